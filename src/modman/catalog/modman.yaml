@@ -1,0 +1,244 @@
+schema: modman-catalog/1
+# The built-in ModMan module family (Yun et al., "ModMan: An Advanced Reconfigurable Manipulator
+# System ...", Table 2 and section II).
+#
+# FROM THE PAPER: module IDs and kinds, 2-DOF joint masses (5.36 / 4.45 / 3.7 kg), link A / B
+# masses (3.88 / 3.4 kg), motors, gear ratio 1:100, rated / peak torque, rated speed and encoder
+# data of Table 2 (the `actuator` entries; joint `velocity` = rated speed in rad/s at the link,
+# joint `effort` = rated torque).
+#
+# ESTIMATES (not in the paper): all geometry (port frames, joint axes, offsets, the capsule
+# geometry), the joint position limits, and the masses of the base (000), dummy end effector (001),
+# torso (003), gripper (004) and 1-DOF module (111). They were chosen from the proportions of
+# Figs. 4-6 so that the paper's example code gives a usable 6-DOF arm.
+#
+# Conventions: the module frame is links[0] at zero configuration; port 0 is proximal (its z, the
+# outward normal, points down -z) and port 1 distal (+z); torso ports are 0 base, 1 right arm,
+# 2 left arm. Type "A" 2-DOF modules roll about the module axis (z) and then pitch about y;
+# type "B" modules pitch about y and then about x, the two axes offset along z.
+# `geometry` lists cylinders (module frame, zero configuration) per link element: used for meshes,
+# collision capsules and inertia estimates.
+
+modules:
+  "000":
+    name: base_link
+    kind: base
+    mass: 8.0
+    links: [plate]
+    ports:
+      - {name: top, link: plate, xyz: [0.0, 0.0, 0.1], rpy: [0.0, 0.0, 0.0]}
+    geometry:
+      plate: [{type: cylinder, from: [0.0, 0.0, 0.0], to: [0.0, 0.0, 0.1], radius: 0.1}]
+
+  "001":
+    name: dummy_end_effector
+    kind: end_effector
+    mass: 0.2
+    links: [tip]
+    ports:
+      - {name: mount, link: tip, xyz: [0.0, 0.0, 0.0], rpy: [3.141592653589793, 0.0, 0.0]}
+    tcp: {name: tcp, link: tip, xyz: [0.0, 0.0, 0.04], rpy: [0.0, 0.0, 0.0]}
+    geometry:
+      tip: [{type: cylinder, from: [0.0, 0.0, 0.0], to: [0.0, 0.0, 0.04], radius: 0.04}]
+
+  "002":
+    name: link_a
+    kind: link
+    mass: 3.88
+    links: [tube]
+    ports:
+      - {name: proximal, link: tube, xyz: [0.0, 0.0, 0.0], rpy: [3.141592653589793, 0.0, 0.0]}
+      - {name: distal, link: tube, xyz: [0.0, 0.0, 0.35], rpy: [0.0, 0.0, 0.0]}
+    geometry:
+      tube: [{type: cylinder, from: [0.0, 0.0, 0.0], to: [0.0, 0.0, 0.35], radius: 0.055}]
+
+  "003":
+    name: torso
+    kind: link
+    mass: 10.0
+    links: [body]
+    ports:
+      - {name: base, link: body, xyz: [0.0, 0.0, 0.0], rpy: [3.141592653589793, 0.0, 0.0]}
+      - {name: right, link: body, xyz: [0.0, -0.18, 0.4], rpy: [1.5707963267948966, 0.0, 0.0]}
+      - {name: left, link: body, xyz: [0.0, 0.18, 0.4], rpy: [-1.5707963267948966, 0.0, 0.0]}
+    geometry:
+      body:
+        - {type: cylinder, from: [0.0, 0.0, 0.0], to: [0.0, 0.0, 0.46], radius: 0.08}
+        - {type: cylinder, from: [0.0, -0.18, 0.4], to: [0.0, 0.18, 0.4], radius: 0.07}
+
+  "004":
+    name: gripper
+    kind: end_effector
+    mass: 1.5
+    links: [palm]
+    ports:
+      - {name: mount, link: palm, xyz: [0.0, 0.0, 0.0], rpy: [3.141592653589793, 0.0, 0.0]}
+    tcp: {name: tcp, link: palm, xyz: [0.0, 0.0, 0.16], rpy: [0.0, 0.0, 0.0]}
+    geometry:
+      palm:
+        - {type: cylinder, from: [0.0, 0.0, 0.0], to: [0.0, 0.0, 0.08], radius: 0.05}
+        - {type: cylinder, from: [0.0, -0.03, 0.08], to: [0.0, -0.03, 0.15], radius: 0.012}
+        - {type: cylinder, from: [0.0, 0.03, 0.08], to: [0.0, 0.03, 0.15], radius: 0.012}
+
+  "005":
+    name: link_b
+    kind: link
+    mass: 3.4
+    links: [tube]
+    ports:
+      - {name: proximal, link: tube, xyz: [0.0, 0.0, 0.0], rpy: [3.141592653589793, 0.0, 0.0]}
+      - {name: distal, link: tube, xyz: [0.0, 0.0, 0.3], rpy: [0.0, 0.0, 0.0]}
+    geometry:
+      tube: [{type: cylinder, from: [0.0, 0.0, 0.0], to: [0.0, 0.0, 0.3], radius: 0.05}]
+
+  "111":
+    name: joint_1dof_large
+    kind: joint
+    mass: 2.9
+    links: [housing, flange]
+    joints:
+      - {name: j1, type: revolute, parent: housing, child: flange, axis: [0.0, 0.0, 1.0], point: [0.0, 0.0, 0.0],
+         limits: {lower: -3.0543, upper: 3.0543, velocity: 4.4255, effort: 93.9}}
+    ports:
+      - {name: proximal, link: housing, xyz: [0.0, 0.0, 0.0], rpy: [3.141592653589793, 0.0, 0.0]}
+      - {name: distal, link: flange, xyz: [0.0, 0.0, 0.14], rpy: [0.0, 0.0, 0.0]}
+    actuator: &large {size: large, motor: TBMS-7615A, gear_ratio: 100, rated_torque: 93.9, peak_torque: 157.0,
+                      rated_speed_rpm: 42.26, encoder_bits: 19, resolution_deg: 0.002, supply_voltage: 48.0}
+    geometry:
+      housing: [{type: cylinder, from: [0.0, 0.0, 0.0], to: [0.0, 0.0, 0.1], radius: 0.065}]
+      flange: [{type: cylinder, from: [0.0, 0.0, 0.1], to: [0.0, 0.0, 0.14], radius: 0.06}]
+
+  # --- 2-DOF joints "2st": s = size (1 large, 2 medium, 3 small), t = type (1 A, 2 B) -------------
+  "211":
+    name: joint_large_a
+    kind: joint
+    mass: 5.36
+    links: [l0, l1, l2]
+    joints:
+      - {name: j1, type: revolute, parent: l0, child: l1, axis: [0.0, 0.0, 1.0], point: [0.0, 0.0, 0.0],
+         limits: {lower: -3.0543, upper: 3.0543, velocity: 4.4255, effort: 93.9}}
+      - {name: j2, type: revolute, parent: l1, child: l2, axis: [0.0, 1.0, 0.0], point: [0.0, 0.0, 0.15],
+         limits: {lower: -2.0944, upper: 2.0944, velocity: 4.4255, effort: 93.9}}
+    ports:
+      - {name: proximal, link: l0, xyz: [0.0, 0.0, 0.0], rpy: [3.141592653589793, 0.0, 0.0]}
+      - {name: distal, link: l2, xyz: [0.0, 0.0, 0.23], rpy: [0.0, 0.0, 0.0]}
+    actuator: *large
+    geometry:
+      l0: [{type: cylinder, from: [0.0, 0.0, 0.0], to: [0.0, 0.0, 0.07], radius: 0.065}]
+      l1:
+        - {type: cylinder, from: [0.0, 0.0, 0.07], to: [0.0, 0.0, 0.15], radius: 0.065}
+        - {type: cylinder, from: [0.0, -0.075, 0.15], to: [0.0, 0.075, 0.15], radius: 0.065}
+      l2: [{type: cylinder, from: [0.0, 0.0, 0.15], to: [0.0, 0.0, 0.23], radius: 0.055}]
+
+  "212":
+    name: joint_large_b
+    kind: joint
+    mass: 5.36
+    links: [l0, l1, l2]
+    joints:
+      - {name: j1, type: revolute, parent: l0, child: l1, axis: [0.0, 1.0, 0.0], point: [0.0, 0.0, 0.09],
+         limits: {lower: -2.0944, upper: 2.0944, velocity: 4.4255, effort: 93.9}}
+      - {name: j2, type: revolute, parent: l1, child: l2, axis: [1.0, 0.0, 0.0], point: [0.0, 0.0, 0.19],
+         limits: {lower: -2.0944, upper: 2.0944, velocity: 4.4255, effort: 93.9}}
+    ports:
+      - {name: proximal, link: l0, xyz: [0.0, 0.0, 0.0], rpy: [3.141592653589793, 0.0, 0.0]}
+      - {name: distal, link: l2, xyz: [0.0, 0.0, 0.26], rpy: [0.0, 0.0, 0.0]}
+    actuator: *large
+    geometry:
+      l0:
+        - {type: cylinder, from: [0.0, 0.0, 0.0], to: [0.0, 0.0, 0.09], radius: 0.065}
+        - {type: cylinder, from: [0.0, -0.075, 0.09], to: [0.0, 0.075, 0.09], radius: 0.065}
+      l1:
+        - {type: cylinder, from: [0.0, 0.0, 0.09], to: [0.0, 0.0, 0.19], radius: 0.06}
+        - {type: cylinder, from: [-0.075, 0.0, 0.19], to: [0.075, 0.0, 0.19], radius: 0.065}
+      l2: [{type: cylinder, from: [0.0, 0.0, 0.19], to: [0.0, 0.0, 0.26], radius: 0.055}]
+
+  "221":
+    name: joint_medium_a
+    kind: joint
+    mass: 4.45
+    links: [l0, l1, l2]
+    joints:
+      - {name: j1, type: revolute, parent: l0, child: l1, axis: [0.0, 0.0, 1.0], point: [0.0, 0.0, 0.0],
+         limits: {lower: -3.0543, upper: 3.0543, velocity: 5.6758, effort: 41.5}}
+      - {name: j2, type: revolute, parent: l1, child: l2, axis: [0.0, 1.0, 0.0], point: [0.0, 0.0, 0.13],
+         limits: {lower: -2.0944, upper: 2.0944, velocity: 5.6758, effort: 41.5}}
+    ports:
+      - {name: proximal, link: l0, xyz: [0.0, 0.0, 0.0], rpy: [3.141592653589793, 0.0, 0.0]}
+      - {name: distal, link: l2, xyz: [0.0, 0.0, 0.2], rpy: [0.0, 0.0, 0.0]}
+    actuator: &medium {size: medium, motor: TBMS-6013A, gear_ratio: 100, rated_torque: 41.5, peak_torque: 82.0,
+                       rated_speed_rpm: 54.2, encoder_bits: 19, resolution_deg: 0.002, supply_voltage: 48.0}
+    geometry:
+      l0: [{type: cylinder, from: [0.0, 0.0, 0.0], to: [0.0, 0.0, 0.06], radius: 0.055}]
+      l1:
+        - {type: cylinder, from: [0.0, 0.0, 0.06], to: [0.0, 0.0, 0.13], radius: 0.055}
+        - {type: cylinder, from: [0.0, -0.065, 0.13], to: [0.0, 0.065, 0.13], radius: 0.055}
+      l2: [{type: cylinder, from: [0.0, 0.0, 0.13], to: [0.0, 0.0, 0.2], radius: 0.047}]
+
+  "222":
+    name: joint_medium_b
+    kind: joint
+    mass: 4.45
+    links: [l0, l1, l2]
+    joints:
+      - {name: j1, type: revolute, parent: l0, child: l1, axis: [0.0, 1.0, 0.0], point: [0.0, 0.0, 0.08],
+         limits: {lower: -2.0944, upper: 2.0944, velocity: 5.6758, effort: 41.5}}
+      - {name: j2, type: revolute, parent: l1, child: l2, axis: [1.0, 0.0, 0.0], point: [0.0, 0.0, 0.165],
+         limits: {lower: -2.0944, upper: 2.0944, velocity: 5.6758, effort: 41.5}}
+    ports:
+      - {name: proximal, link: l0, xyz: [0.0, 0.0, 0.0], rpy: [3.141592653589793, 0.0, 0.0]}
+      - {name: distal, link: l2, xyz: [0.0, 0.0, 0.225], rpy: [0.0, 0.0, 0.0]}
+    actuator: *medium
+    geometry:
+      l0:
+        - {type: cylinder, from: [0.0, 0.0, 0.0], to: [0.0, 0.0, 0.08], radius: 0.055}
+        - {type: cylinder, from: [0.0, -0.065, 0.08], to: [0.0, 0.065, 0.08], radius: 0.055}
+      l1:
+        - {type: cylinder, from: [0.0, 0.0, 0.08], to: [0.0, 0.0, 0.165], radius: 0.05}
+        - {type: cylinder, from: [-0.065, 0.0, 0.165], to: [0.065, 0.0, 0.165], radius: 0.055}
+      l2: [{type: cylinder, from: [0.0, 0.0, 0.165], to: [0.0, 0.0, 0.225], radius: 0.047}]
+
+  "231":
+    name: joint_small_a
+    kind: joint
+    mass: 3.7
+    links: [l0, l1, l2]
+    joints:
+      - {name: j1, type: revolute, parent: l0, child: l1, axis: [0.0, 0.0, 1.0], point: [0.0, 0.0, 0.0],
+         limits: {lower: -3.0543, upper: 3.0543, velocity: 10.8353, effort: 22.3}}
+      - {name: j2, type: revolute, parent: l1, child: l2, axis: [0.0, 1.0, 0.0], point: [0.0, 0.0, 0.105],
+         limits: {lower: -2.0944, upper: 2.0944, velocity: 10.8353, effort: 22.3}}
+    ports:
+      - {name: proximal, link: l0, xyz: [0.0, 0.0, 0.0], rpy: [3.141592653589793, 0.0, 0.0]}
+      - {name: distal, link: l2, xyz: [0.0, 0.0, 0.16], rpy: [0.0, 0.0, 0.0]}
+    actuator: &small {size: small, motor: RBE-01211A, gear_ratio: 100, rated_torque: 22.3, peak_torque: 54.0,
+                      rated_speed_rpm: 103.47, encoder_bits: 19, resolution_deg: 0.002, supply_voltage: 48.0}
+    geometry:
+      l0: [{type: cylinder, from: [0.0, 0.0, 0.0], to: [0.0, 0.0, 0.05], radius: 0.045}]
+      l1:
+        - {type: cylinder, from: [0.0, 0.0, 0.05], to: [0.0, 0.0, 0.105], radius: 0.045}
+        - {type: cylinder, from: [0.0, -0.055, 0.105], to: [0.0, 0.055, 0.105], radius: 0.045}
+      l2: [{type: cylinder, from: [0.0, 0.0, 0.105], to: [0.0, 0.0, 0.16], radius: 0.04}]
+
+  "232":
+    name: joint_small_b
+    kind: joint
+    mass: 3.7
+    links: [l0, l1, l2]
+    joints:
+      - {name: j1, type: revolute, parent: l0, child: l1, axis: [0.0, 1.0, 0.0], point: [0.0, 0.0, 0.065],
+         limits: {lower: -2.0944, upper: 2.0944, velocity: 10.8353, effort: 22.3}}
+      - {name: j2, type: revolute, parent: l1, child: l2, axis: [1.0, 0.0, 0.0], point: [0.0, 0.0, 0.135],
+         limits: {lower: -2.0944, upper: 2.0944, velocity: 10.8353, effort: 22.3}}
+    ports:
+      - {name: proximal, link: l0, xyz: [0.0, 0.0, 0.0], rpy: [3.141592653589793, 0.0, 0.0]}
+      - {name: distal, link: l2, xyz: [0.0, 0.0, 0.185], rpy: [0.0, 0.0, 0.0]}
+    actuator: *small
+    geometry:
+      l0:
+        - {type: cylinder, from: [0.0, 0.0, 0.0], to: [0.0, 0.0, 0.065], radius: 0.045}
+        - {type: cylinder, from: [0.0, -0.055, 0.065], to: [0.0, 0.055, 0.065], radius: 0.045}
+      l1:
+        - {type: cylinder, from: [0.0, 0.0, 0.065], to: [0.0, 0.0, 0.135], radius: 0.04}
+        - {type: cylinder, from: [-0.055, 0.0, 0.135], to: [0.055, 0.0, 0.135], radius: 0.045}
+      l2: [{type: cylinder, from: [0.0, 0.0, 0.135], to: [0.0, 0.0, 0.185], radius: 0.04}]

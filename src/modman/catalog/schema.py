@@ -1,0 +1,382 @@
+"""Module intrinsic parameters (paper section III-B) as immutable, validated dataclasses.
+
+A :class:`ModuleSpec` holds what a module knows before it is connected: its link elements, its
+joint elements (screws ``A_J`` in the module frame), its port frames ``M_{i,p}`` and, derived from
+those rather than typed in, its branches ``B_s``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from modman import se3
+from modman.errors import CatalogError, CodeError, UnknownModuleError, one_of
+
+__all__ = [
+    "Branch",
+    "Catalog",
+    "Frame",
+    "JointLimits",
+    "JointSpec",
+    "ModuleKind",
+    "ModuleSpec",
+]
+
+ModuleKind = Literal["base", "link", "joint", "end_effector"]
+JointType = Literal["revolute", "prismatic"]
+MODULE_KINDS: tuple[str, ...] = ("base", "link", "joint", "end_effector")
+JOINT_TYPES: tuple[str, ...] = ("revolute", "prismatic")
+
+
+def _frozen(a: NDArray[np.float64]) -> NDArray[np.float64]:
+    a = np.array(a, dtype=np.float64)
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True, slots=True)
+class JointLimits:
+    """Joint limits: position ``[lower, upper]`` (rad or m), speed (rad/s, m/s), effort (Nm, N)."""
+
+    lower: float
+    upper: float
+    velocity: float | None = None
+    effort: float | None = None
+
+
+@dataclass(frozen=True)
+class JointSpec:
+    """A joint element of a module, in the module frame at zero configuration."""
+
+    name: str
+    type: JointType
+    parent: str
+    child: str
+    axis: tuple[float, float, float]
+    point: tuple[float, float, float] | None
+    limits: JointLimits
+    screw: NDArray[np.float64] = field(init=False, repr=False, compare=False)
+    """Screw ``A = (w, -w x point)`` (revolute) or ``(0, axis)`` (prismatic), shape (6,)."""
+
+    def __post_init__(self) -> None:
+        wx, wy, wz = self.axis
+        if self.type == "prismatic":
+            A = (0.0, 0.0, 0.0, wx, wy, wz)
+        else:
+            assert self.point is not None
+            px, py, pz = self.point
+            A = (wx, wy, wz, -(wy * pz - wz * py), -(wz * px - wx * pz), -(wx * py - wy * px))
+        object.__setattr__(self, "screw", _frozen(np.array(A)))
+
+
+@dataclass(frozen=True)
+class Frame:
+    """A frame carried by a link (a port or a TCP), pose given in the module frame at zero."""
+
+    name: str
+    link: str
+    xyz: tuple[float, float, float]
+    rpy: tuple[float, float, float]
+    T: NDArray[np.float64] = field(init=False, repr=False, compare=False)
+    T_inv: NDArray[np.float64] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        T = se3.from_xyz_rpy(self.xyz, self.rpy)
+        object.__setattr__(self, "T", _frozen(T))
+        object.__setattr__(self, "T_inv", _frozen(se3.inverse(T)))
+
+
+@dataclass(frozen=True, slots=True)
+class Branch:
+    """Branch ``B_s = {pa, J_s1 .. J_sk, ch}`` of a module (paper section III-A).
+
+    Attributes:
+        index: The branch digit ``s`` of the connection code.
+        parent_port: Index of the parent-side port; ``None`` for a base.
+        child_port: Index of the child-side port; ``None`` for a chain-ending single-port module,
+            whose end frame is its ``tcp`` (or its port when it has none).
+        joints: Joint indices on the path from the parent link to the child link, in path order.
+        signs: ``+1`` where a joint is crossed parent -> child, ``-1`` where crossed the other
+            way; the branch screw is ``sign * A`` so joint readings stay physical when reversed.
+    """
+
+    index: int
+    parent_port: int | None
+    child_port: int | None
+    joints: tuple[int, ...]
+    signs: tuple[int, ...]
+
+
+@dataclass(frozen=True)
+class ModuleSpec:
+    """A module of the catalog: its intrinsic parameters and derived branches.
+
+    Attributes:
+        id: Three-digit module ID, e.g. ``"211"``.
+        name: Human-readable unique name, e.g. ``"joint_large_a"``.
+        kind: One of ``base``, ``link``, ``joint``, ``end_effector``.
+        links: Link element names; ``links[0]`` carries the module frame.
+        joints: Joint elements forming a tree over the links, rooted at ``links[0]``.
+        ports: Connection ports; the port index is the position in this tuple.
+        tcp: Tool frame of an end effector, or ``None``.
+        mass: Module mass in kg, or ``None`` when unknown.
+        extra: Optional keys of the catalog entry that the core does not interpret
+            (actuator data, geometry, colours), read-only.
+    """
+
+    id: str
+    name: str
+    kind: ModuleKind
+    links: tuple[str, ...]
+    joints: tuple[JointSpec, ...]
+    ports: tuple[Frame, ...]
+    tcp: Frame | None = None
+    mass: float | None = None
+    extra: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}), compare=False)
+    branches: tuple[Branch, ...] = field(init=False, repr=False, compare=False)
+    _link_index: Mapping[str, int] = field(init=False, repr=False, compare=False)
+    _parent_joint: tuple[int, ...] = field(init=False, repr=False, compare=False)
+    _walks: dict[int, tuple[tuple[int, int, int, int], ...]] = field(
+        init=False, repr=False, compare=False
+    )
+
+    def __post_init__(self) -> None:
+        where = f"module {self.id!r}"
+        link_index = {name: i for i, name in enumerate(self.links)}
+        if len(link_index) != len(self.links):
+            raise CatalogError(f"{where}: duplicate link name in 'links'")
+        parent_joint = [-1] * len(self.links)
+        for j, joint in enumerate(self.joints):
+            for key in ("parent", "child"):
+                name = getattr(joint, key)
+                if name not in link_index:
+                    raise CatalogError(
+                        f"{where}, joint {joint.name!r}: unknown link {name!r} in '{key}', "
+                        f"{one_of(self.links)}"
+                    )
+            child = link_index[joint.child]
+            if child == 0:
+                raise CatalogError(
+                    f"{where}, joint {joint.name!r}: 'child' is {joint.child!r}, the root link "
+                    "links[0], which no joint may move"
+                )
+            if parent_joint[child] != -1:
+                raise CatalogError(
+                    f"{where}, joint {joint.name!r}: link {joint.child!r} is the child of two joints"
+                    " (the joints must form a tree)"
+                )
+            parent_joint[child] = j
+        for i, name in enumerate(self.links[1:], start=1):
+            if parent_joint[i] == -1:
+                raise CatalogError(
+                    f"{where}: link {name!r} is the child of no joint (every link but links[0] "
+                    "must be, so the joints form a tree)"
+                )
+        # Walk up from every link: a cycle means the graph is not a tree rooted at links[0].
+        for i in range(len(self.links)):
+            seen, k = set(), i
+            while k != 0:
+                if k in seen:
+                    raise CatalogError(f"{where}: the joints form a cycle, not a tree")
+                seen.add(k)
+                k = link_index[self.joints[parent_joint[k]].parent]
+        frames = [*self.ports, *([self.tcp] if self.tcp else [])]
+        for frame in frames:
+            if frame.link not in link_index:
+                raise CatalogError(
+                    f"{where}, frame {frame.name!r}: unknown link {frame.link!r}, {one_of(self.links)}"
+                )
+        object.__setattr__(self, "_link_index", MappingProxyType(link_index))
+        object.__setattr__(self, "_parent_joint", tuple(parent_joint))
+        object.__setattr__(self, "_walks", {})
+        object.__setattr__(self, "branches", self._derive_branches())
+
+    # --- structure -------------------------------------------------------------------------
+
+    @property
+    def dof(self) -> int:
+        """Number of joint elements of the module (K^i)."""
+        return len(self.joints)
+
+    @property
+    def is_terminal(self) -> bool:
+        """True for single-port modules other than bases: they end a chain with ``s = 0``."""
+        return self.kind != "base" and len(self.ports) == 1
+
+    def link_index(self, name: str) -> int:
+        """Index of a link element by name."""
+        return self._link_index[name]
+
+    def parent_joint(self, link: int) -> int:
+        """Index of the joint whose child is ``link`` (``-1`` for ``links[0]``)."""
+        return self._parent_joint[link]
+
+    def parent_link(self, link: int) -> int:
+        """Index of the parent link of ``link`` in the link tree (``-1`` for ``links[0]``)."""
+        j = self._parent_joint[link]
+        return -1 if j < 0 else self._link_index[self.joints[j].parent]
+
+    def path(self, start: int, goal: int) -> tuple[tuple[int, int], ...]:
+        """Joints on the link-tree path from link ``start`` to link ``goal``.
+
+        Returns:
+            ``((joint, sign), ...)`` in path order; ``sign = -1`` where the joint is crossed from
+            its child link toward its parent link.
+        """
+        up = self._ancestors(start)
+        down = self._ancestors(goal)
+        common = set(up) & set(down)
+        out: list[tuple[int, int]] = []
+        for link in up:
+            if link in common:
+                break
+            out.append((self._parent_joint[link], -1))
+        tail: list[tuple[int, int]] = []
+        for link in down:
+            if link in common:
+                break
+            tail.append((self._parent_joint[link], +1))
+        return (*out, *reversed(tail))
+
+    def walk(self, root: int) -> tuple[tuple[int, int, int, int], ...]:
+        """Every link, breadth first from link ``root``, as ``(link, from_link, joint, sign)``.
+
+        ``from_link`` is the previous link on the way from ``root`` (``-1`` for the root itself)
+        and ``sign`` is ``-1`` where ``joint`` is crossed from its child toward its parent.
+        Memoised per root: the module is immutable and models are built often.
+        """
+        cached = self._walks.get(root)
+        if cached is not None:
+            return cached
+        out = [(root, -1, -1, 0)]
+        seen = {root}
+        k = 0
+        while k < len(out):
+            link = out[k][0]
+            k += 1
+            for j, js in enumerate(self.joints):
+                a, b = self._link_index[js.parent], self._link_index[js.child]
+                for here, there, sign in ((a, b, 1), (b, a, -1)):
+                    if here == link and there not in seen:
+                        seen.add(there)
+                        out.append((there, link, j, sign))
+        result = tuple(out)
+        self._walks[root] = result
+        return result
+
+    def _ancestors(self, link: int) -> list[int]:
+        chain = [link]
+        while link != 0:
+            link = self.parent_link(link)
+            chain.append(link)
+        return chain
+
+    def port_link(self, port: int) -> int:
+        """Index of the link that carries port ``port``."""
+        return self._link_index[self.ports[port].link]
+
+    def end_frame(self) -> Frame:
+        """Tool frame of a terminal module: its ``tcp``, else its only port."""
+        return self.tcp if self.tcp is not None else self.ports[0]
+
+    # --- branches --------------------------------------------------------------------------
+
+    def _derive_branches(self) -> tuple[Branch, ...]:
+        P = len(self.ports)
+        pairs: list[tuple[int, int | None, int | None]]
+        if self.kind == "base":
+            pairs = [(s, None, s - 1) for s in range(1, P + 1)]
+        elif P == 1:
+            pairs = [(0, 0, None)]
+        else:
+            ordered = [(pa, ch) for pa in range(P) for ch in range(P) if pa != ch]
+            pairs = [(s, pa, ch) for s, (pa, ch) in enumerate(ordered, start=1)]
+        out = []
+        for s, pa, ch in pairs:
+            start = 0 if pa is None else self.port_link(pa)
+            goal = self.port_link(ch) if ch is not None else self._link_index[self.end_frame().link]
+            path = self.path(start, goal)
+            out.append(
+                Branch(
+                    index=s,
+                    parent_port=pa,
+                    child_port=ch,
+                    joints=tuple(j for j, _ in path),
+                    signs=tuple(sign for _, sign in path),
+                )
+            )
+        return tuple(out)
+
+    def branch(self, s: int) -> Branch:
+        """The branch with digit ``s``.
+
+        Raises:
+            CodeError: ``s`` is not a branch of this module; the message lists the valid digits.
+        """
+        for b in self.branches:
+            if b.index == s:
+                return b
+        raise CodeError(
+            f"branch digit {s} is out of range for module {self.id} ({self.name}, "
+            f"{len(self.ports)} ports), {one_of(b.index for b in self.branches)}"
+        )
+
+    def branch_for(self, parent_port: int | None, child_port: int | None) -> Branch:
+        """The branch from ``parent_port`` to ``child_port`` (``None`` where not applicable)."""
+        for b in self.branches:
+            if b.parent_port == parent_port and b.child_port == child_port:
+                return b
+        raise CodeError(
+            f"module {self.id} ({self.name}) has no branch from port {parent_port} to port "
+            f"{child_port}"
+        )
+
+
+class Catalog(Mapping[str, ModuleSpec]):
+    """An immutable mapping from module ID to :class:`ModuleSpec`.
+
+    Look-ups of unknown IDs raise :class:`UnknownModuleError` listing the known IDs.
+    """
+
+    __slots__ = ("_modules", "source")
+
+    def __init__(self, modules: Mapping[str, ModuleSpec], *, source: str = "<memory>") -> None:
+        self._modules: Mapping[str, ModuleSpec] = MappingProxyType(dict(modules))
+        self.source = source
+
+    def __getitem__(self, module_id: str) -> ModuleSpec:
+        try:
+            return self._modules[module_id]
+        except KeyError:
+            raise UnknownModuleError(
+                f"unknown module ID {module_id!r} (catalog {self.source}), {one_of(self._modules)}"
+            ) from None
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._modules)
+
+    def __len__(self) -> int:
+        return len(self._modules)
+
+    def __repr__(self) -> str:
+        return f"Catalog({len(self)} modules from {self.source})"
+
+    def __hash__(self) -> int:
+        return id(self)
+
+    def __eq__(self, other: object) -> bool:
+        return self is other
+
+
+def check_unit(axis: tuple[float, float, float], where: str) -> None:
+    """Raise :class:`CatalogError` unless ``axis`` has unit length within 1e-6."""
+    norm = math.sqrt(sum(a * a for a in axis))
+    if abs(norm - 1.0) > 1e-6:
+        raise CatalogError(f"{where}: 'axis' must be unit length within 1e-6, has length {norm:.9g}")

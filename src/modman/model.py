@@ -1,0 +1,446 @@
+"""The kinematic model of an assembly (paper eqs. 5-8), built once.
+
+The model is a tree with one node per link element. Node ``k`` has a parent node, a fixed
+transform ``X_k`` and, when a model joint moves it, a signed screw ``S_k``::
+
+    T_world_k(q) = T_world_parent(q) @ X_k @ exp([S_k] q_j)
+
+Inside a module every link frame coincides with the module frame at zero configuration, so
+``X_k = I`` and ``S_k = +-A_J`` (eq. 6). The first node of a module is its parent-port link, and
+``X = M_ch(parent) @ T_off(phi) @ M_pa^-1`` (eqs. 7-8). End-effector frames hang from link nodes.
+
+The model also keeps a reduced form for the compiled kernels (:class:`JointTree`): one frame per
+model joint with its axis along z, so that each joint contributes ``Rz(q)`` or ``Tz(q)``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from modman import se3
+from modman.assembly import Assembly, assemble
+from modman.catalog import Catalog, JointLimits
+from modman.errors import ConfigurationError, UnknownNameError, one_of
+
+__all__ = ["JointInfo", "JointTree", "LinkInfo", "Model", "build_model"]
+
+Array = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+
+def _ro(a: ArrayLike, dtype: type = np.float64) -> NDArray:  # type: ignore[type-arg]
+    out = np.ascontiguousarray(a, dtype=dtype)
+    out.setflags(write=False)
+    return out
+
+
+@dataclass(frozen=True, slots=True)
+class JointInfo:
+    """A model joint.
+
+    Attributes:
+        name: Unique, stable name ``m{instance}_{module joint name}``, used in JSON and URDF.
+        type: ``revolute`` or ``prismatic``.
+        limits: Position, velocity and effort limits from the catalog (physical readings).
+        instance: Index of the module instance in the assembly.
+        module_joint: Index of the joint element within its module.
+        sign: ``-1`` when the module is mounted so that the joint is crossed child -> parent.
+    """
+
+    name: str
+    type: Literal["revolute", "prismatic"]
+    limits: JointLimits
+    instance: int
+    module_joint: int
+    sign: int
+
+
+@dataclass(frozen=True, slots=True)
+class LinkInfo:
+    """A link element of the assembly: name ``m{instance}_{module link name}``."""
+
+    name: str
+    instance: int
+    module_link: int
+
+
+@dataclass(frozen=True, eq=False)
+class JointTree:
+    """Reduced kinematic tree over the model joints, for the compiled kernels.
+
+    With ``F_j`` the frame of joint ``j`` (z along its axis, origin on it) and ``Z_j(q)`` the
+    motion ``Rz(q)`` (revolute) or ``Tz(q)`` (prismatic)::
+
+        F_j = F_parent(j) @ Z_parent(q_parent) @ C[j]        (F_j = C[j] for a root joint)
+        T_world_ee[e] = F_p @ Z_p(q_p) @ C_ee[e]              p = ee_parent[e] (or C_ee alone)
+        T_world_link[l] = F_p @ Z_p(q_p) @ C_link[l]          p = link_parent[l]
+
+    Attributes:
+        parent: ``(n,)`` parent joint of each joint, ``-1`` for a root.
+        prismatic: ``(n,)`` 1 for prismatic joints, 0 for revolute.
+        C: ``(n, 4, 4)``.
+        ee_parent: ``(n_ee,)``.
+        C_ee: ``(n_ee, 4, 4)``.
+        link_parent: ``(n_links,)``.
+        C_link: ``(n_links, 4, 4)``.
+        idx: ``(2 n + n_ee,)`` packed ``[parent | prismatic | ee_parent]`` for the kernels.
+        Cs: ``(n + n_ee, 16)`` packed row-major ``[C | C_ee]`` for the kernels.
+    """
+
+    parent: IntArray
+    prismatic: IntArray
+    C: Array
+    ee_parent: IntArray
+    C_ee: Array
+    link_parent: IntArray
+    C_link: Array
+    idx: IntArray = field(init=False, repr=False)
+    Cs: Array = field(init=False, repr=False)
+    n_ee: int = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        idx = np.concatenate([self.parent, self.prismatic, self.ee_parent]).astype(np.int64)
+        Cs = np.concatenate([self.C.reshape(-1, 16), self.C_ee.reshape(-1, 16)])
+        object.__setattr__(self, "idx", _ro(idx, np.int64))
+        object.__setattr__(self, "Cs", _ro(Cs))
+        object.__setattr__(self, "n_ee", len(self.ee_parent))
+
+
+@dataclass(frozen=True, eq=False)
+class Model:
+    """Kinematic model of an assembly. Build it with :func:`build_model`.
+
+    Attributes:
+        assembly: The assembly it models.
+        joints: Model joints in model order (chain by chain, base to tip, shared joints once).
+        links: Link elements, one per node, parents before children.
+        end_effectors: End-effector names ``ee0, ee1, ...``; ``ee{k}`` ends chain ``k``.
+        branches: Per instance, the branch digits its chains use (sorted).
+        T_world_base: ``(4, 4)`` base pose.
+        T_ee_tool: ``(n_ee, 4, 4)`` tool offset of each end effector.
+        node_parent: ``(n_links,)`` parent node, ``-1`` for the root.
+        node_X: ``(n_links, 4, 4)`` fixed transform parent node -> node (before its joint).
+        node_joint: ``(n_links,)`` model joint moving the node, ``-1`` if none.
+        node_screw: ``(n_links, 6)`` signed screw ``(w, v)`` of that joint in the ``X`` frame.
+        ee_node: ``(n_ee,)`` node carrying each end-effector frame.
+        ee_X: ``(n_ee, 4, 4)`` node frame -> end-effector frame (tool offset included).
+        ee_mask: ``(n_ee, n)`` True where joint ``j`` is on end effector ``e``'s chain.
+        tree: Reduced joint tree for the compiled kernels.
+    """
+
+    assembly: Assembly
+    joints: tuple[JointInfo, ...]
+    links: tuple[LinkInfo, ...]
+    end_effectors: tuple[str, ...]
+    branches: tuple[tuple[int, ...], ...]
+    T_world_base: Array
+    T_ee_tool: Array
+    node_parent: IntArray
+    node_X: Array
+    node_joint: IntArray
+    node_screw: Array
+    ee_node: IntArray
+    ee_X: Array
+    ee_mask: NDArray[np.bool_]
+    tree: JointTree = field(repr=False)
+
+    @property
+    def dof(self) -> int:
+        """Number of model joints ``n``."""
+        return len(self.joints)
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """Joint names in model order."""
+        return tuple(j.name for j in self.joints)
+
+    @property
+    def lower(self) -> Array:
+        """``(n,)`` lower joint limits."""
+        return np.array([j.limits.lower for j in self.joints], dtype=np.float64)
+
+    @property
+    def upper(self) -> Array:
+        """``(n,)`` upper joint limits."""
+        return np.array([j.limits.upper for j in self.joints], dtype=np.float64)
+
+    @property
+    def codes(self) -> str:
+        """Connection codes of the modelled assembly."""
+        return self.assembly.codes()
+
+    def ee_index(self, name: str | int) -> int:
+        """Index of an end effector given by name (``"ee1"``) or index."""
+        if isinstance(name, int) and not isinstance(name, bool):
+            if 0 <= name < len(self.end_effectors):
+                return name
+        elif name in self.end_effectors:
+            return self.end_effectors.index(name)
+        raise UnknownNameError(f"unknown end effector {name!r}, {one_of(self.end_effectors)}")
+
+    def check_q(self, q: ArrayLike) -> Array:
+        """Validate joint values of shape ``(..., n)`` and return them as float64.
+
+        Raises:
+            ConfigurationError: Non-numeric values, NaN, or a last axis that is not ``n``.
+        """
+        try:
+            arr = np.asarray(q, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ConfigurationError(f"joint values must be numeric, got {q!r:.80}") from None
+        if arr.ndim == 0 or arr.shape[-1] != self.dof:
+            got = "a scalar" if arr.ndim == 0 else f"{arr.shape[-1]} values (shape {arr.shape})"
+            raise ConfigurationError(
+                f"expected {self.dof} joint values (shape (..., {self.dof})) for {self.codes}, got {got}"
+            )
+        if not np.all(np.isfinite(arr)):
+            raise ConfigurationError("joint values must be finite numbers (no NaN or inf)")
+        return arr
+
+    def zero(self) -> Array:
+        """``(n,)`` zero configuration."""
+        return np.zeros(self.dof)
+
+    def within_limits(self, q: ArrayLike, tol: float = 0.0) -> NDArray[np.bool_]:
+        """``(...)`` True where every joint value of ``q (..., n)`` is within its limits."""
+        arr = self.check_q(q)
+        return np.all((arr >= self.lower - tol) & (arr <= self.upper + tol), axis=-1)
+
+
+def build_model(
+    assembly: Assembly | str,
+    *,
+    catalog: Catalog | None = None,
+    T_world_base: ArrayLike | None = None,
+    T_ee_tool: ArrayLike | None = None,
+) -> Model:
+    """Build the kinematic model of an assembly (or of connection codes).
+
+    Args:
+        assembly: An :class:`Assembly`, or a connection-code string.
+        catalog: Catalog for a code string (default: built-in); ignored for an Assembly.
+        T_world_base: ``(4, 4)`` pose of the base in the world, identity by default.
+        T_ee_tool: ``(n_ee, 4, 4)`` or ``(4, 4)`` (all end effectors) tool offsets, identity by
+            default.
+
+    Returns:
+        The immutable :class:`Model`.
+    """
+    asm = assemble(assembly, catalog) if isinstance(assembly, str) else assembly
+    base = np.eye(4) if T_world_base is None else _transform(T_world_base, "T_world_base")
+    n_ee = len(asm.chains)
+    if T_ee_tool is None:
+        tools = np.broadcast_to(np.eye(4), (n_ee, 4, 4))
+    else:
+        t = np.asarray(T_ee_tool, dtype=np.float64)
+        if t.shape == (4, 4):
+            t = np.broadcast_to(t, (n_ee, 4, 4))
+        if t.shape != (n_ee, 4, 4):
+            raise ConfigurationError(f"T_ee_tool must have shape (4, 4) or ({n_ee}, 4, 4), got {t.shape}")
+        tools = np.stack([_transform(x, "T_ee_tool") for x in t])
+
+    # --- joint order: chain by chain, base to tip, each (instance, joint) once --------------
+    joint_index: dict[tuple[int, int], int] = {}
+    joints: list[JointInfo] = []
+    branches: list[set[int]] = [set() for _ in asm.instances]
+    chain_ends: list[tuple[int, int, int | None]] = []  # (instance, link, port)
+    for k in range(n_ee):
+        path = asm.chain_path(k)
+        for n, i in enumerate(path):
+            inst = asm.instances[i]
+            spec = asm.module(i)
+            child_port = asm.instances[path[n + 1]].parent_port if n + 1 < len(path) else asm.chains[k].port
+            branch = spec.branch_for(inst.port, child_port)
+            branches[i].add(branch.index)
+            for j, sign in zip(branch.joints, branch.signs, strict=True):
+                if (i, j) not in joint_index:
+                    js = spec.joints[j]
+                    joint_index[(i, j)] = len(joints)
+                    joints.append(JointInfo(f"m{i}_{js.name}", js.type, js.limits, i, j, sign))
+        end_i = asm.chains[k].instance
+        end_spec = asm.module(end_i)
+        end_port = asm.chains[k].port
+        frame = end_spec.ports[end_port] if end_port is not None else end_spec.end_frame()
+        chain_ends.append((end_i, end_spec.link_index(frame.link), end_port))
+
+    # --- link nodes: per instance, breadth first from the parent-port link -------------------
+    links: list[LinkInfo] = []
+    node_of: dict[tuple[int, int], int] = {}
+    parent_l: list[int] = []
+    X_l: list[Array] = []
+    joint_l: list[int] = []
+    screw_l: list[Array] = []
+    for i, inst in enumerate(asm.instances):
+        spec = asm.module(i)
+        if inst.parent is None:
+            root_link, root_parent, X = 0, -1, base
+        else:
+            pspec = asm.module(inst.parent)
+            assert inst.parent_port is not None and inst.port is not None
+            root_link = spec.port_link(inst.port)
+            root_parent = node_of[(inst.parent, pspec.port_link(inst.parent_port))]
+            X = pspec.ports[inst.parent_port].T @ _CONNECTION[inst.offset] @ spec.ports[inst.port].T_inv
+        for link, from_link, j, sign in spec.walk(root_link):
+            node_of[(i, link)] = len(links)
+            links.append(LinkInfo(f"m{i}_{spec.links[link]}", i, link))
+            if from_link < 0:
+                parent_l.append(root_parent)
+                X_l.append(X)
+                joint_l.append(-1)
+                screw_l.append(_ZERO6)
+                continue
+            parent_l.append(node_of[(i, from_link)])
+            X_l.append(_EYE)
+            mj = joint_index.get((i, j), -1)
+            joint_l.append(mj)
+            screw_l.append(sign * spec.joints[j].screw if mj >= 0 else _ZERO6)
+
+    ee_node = np.array([node_of[(i, link)] for i, link, _ in chain_ends], dtype=np.int64)
+    ee_X = np.empty((n_ee, 4, 4))
+    for e, (i, _, port) in enumerate(chain_ends):
+        spec = asm.module(i)
+        frame = spec.ports[port] if port is not None else spec.end_frame()
+        ee_X[e] = frame.T @ tools[e]
+
+    node_parent = np.array(parent_l, dtype=np.int64)
+    node_joint = np.array(joint_l, dtype=np.int64)
+    node_X = np.array(X_l)
+    node_screw = np.array(screw_l)
+    n = len(joints)
+    ee_mask = np.zeros((n_ee, n), dtype=bool)
+    for e in range(n_ee):
+        k = int(ee_node[e])
+        while k >= 0:
+            if node_joint[k] >= 0:
+                ee_mask[e, node_joint[k]] = True
+            k = int(node_parent[k])
+
+    tree = _reduce(node_parent, node_X, node_joint, node_screw, ee_node, ee_X, n)
+    return Model(
+        assembly=asm,
+        joints=tuple(joints),
+        links=tuple(links),
+        end_effectors=tuple(f"ee{k}" for k in range(n_ee)),
+        branches=tuple(tuple(sorted(b)) for b in branches),
+        T_world_base=_ro(base),
+        T_ee_tool=_ro(tools),
+        node_parent=_ro(node_parent, np.int64),
+        node_X=_ro(node_X),
+        node_joint=_ro(node_joint, np.int64),
+        node_screw=_ro(node_screw),
+        ee_node=_ro(ee_node, np.int64),
+        ee_X=_ro(ee_X),
+        ee_mask=_ro(ee_mask, np.bool_),
+        tree=tree,
+    )
+
+
+_EYE = _ro(np.eye(4))
+_ZERO6 = _ro(np.zeros(6))
+_CONNECTION = {d: _ro(se3.connection((d - 1) * np.pi / 2.0)) for d in (1, 2, 3, 4)}
+
+
+def _cross(a: Array, b: Array) -> Array:
+    """Row-wise cross product of ``(k, 3)`` arrays (np.cross is slow for small inputs)."""
+    a0, a1, a2 = a[:, 0], a[:, 1], a[:, 2]
+    b0, b1, b2 = b[:, 0], b[:, 1], b[:, 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=1)
+
+
+def _transform(T: ArrayLike, name: str) -> Array:
+    arr = np.asarray(T, dtype=np.float64)
+    if arr.shape != (4, 4):
+        raise ConfigurationError(f"{name} must be a 4x4 transform, got shape {arr.shape}")
+    R = arr[:3, :3]
+    if not (np.allclose(R.T @ R, np.eye(3), atol=1e-9) and np.isclose(np.linalg.det(R), 1.0, atol=1e-9)):
+        raise ConfigurationError(f"{name} is not a rigid transform (its rotation is not orthonormal)")
+    if not np.allclose(arr[3], [0.0, 0.0, 0.0, 1.0]):
+        raise ConfigurationError(f"{name} must have last row [0, 0, 0, 1]")
+    return arr
+
+
+def _align_z(S: Array) -> Array:
+    """Frames ``G (k, 4, 4)`` with z along each screw axis of ``S (k, 6)`` and origin on it.
+
+    Then ``exp([S] t) = G Z(t) G^-1`` with ``Z`` a rotation about (or translation along) z.
+    """
+    w, v = S[:, :3], S[:, 3:]
+    rev = np.einsum("ij,ij->i", w, w) > 1e-24
+    z = np.where(rev[:, None], w, v)
+    z = z / np.linalg.norm(z, axis=1, keepdims=True)
+    a = np.where((np.abs(z[:, 0]) < 0.9)[:, None], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
+    x = a - np.einsum("ij,ij->i", a, z)[:, None] * z
+    x /= np.linalg.norm(x, axis=1, keepdims=True)
+    G = np.zeros((len(S), 4, 4))
+    G[:, :3, 0], G[:, :3, 1], G[:, :3, 2], G[:, 3, 3] = x, _cross(z, x), z, 1.0
+    # the point of a revolute axis closest to the origin
+    G[:, :3, 3] = np.where(rev[:, None], _cross(w, v), 0.0)
+    return G
+
+
+def _reduce(
+    node_parent: IntArray,
+    node_X: Array,
+    node_joint: IntArray,
+    node_screw: Array,
+    ee_node: IntArray,
+    ee_X: Array,
+    n: int,
+) -> JointTree:
+    """Fold the fixed transforms of the node tree into one constant per joint, link and EE."""
+    N = len(node_parent)
+    T0 = np.empty((N, 4, 4))  # node poses at q = 0
+    owner = np.full(N, -1, dtype=np.int64)  # nearest model joint at or above each node
+    F0 = np.empty((n, 4, 4))  # joint frames at q = 0
+    parent = np.full(n, -1, dtype=np.int64)
+    jnodes = np.flatnonzero(node_joint >= 0)
+    G = np.empty((n, 4, 4))
+    G[node_joint[jnodes]] = _align_z(node_screw[jnodes]) if n else G
+    for k in range(N):
+        p = node_parent[k]
+        X = node_X[k]
+        if p < 0:
+            T0[k] = X
+        elif X is _EYE or (X[0, 0] == 1.0 and X[1, 1] == 1.0 and X[2, 2] == 1.0 and not X[:3, 3].any()):
+            T0[k] = T0[p]  # inside a module every link frame is the module frame at q = 0
+            owner[k] = owner[p]
+        else:
+            T0[k] = T0[p] @ X
+            owner[k] = owner[p]
+        j = node_joint[k]
+        if j >= 0:
+            F0[j] = T0[k] @ G[j]
+            parent[j] = owner[k]
+            owner[k] = j
+    prismatic = (np.abs(node_screw[jnodes, :3]).sum(axis=1) == 0.0).astype(np.int64)
+    order = np.empty(n, dtype=np.int64)
+    order[node_joint[jnodes]] = np.arange(len(jnodes))
+    prismatic = prismatic[order]
+    F0_inv = se3.inverse(F0)
+
+    def fold(par: IntArray, T: Array) -> Array:
+        """``inv(F0[par]) @ T`` (``T`` itself where ``par < 0``)."""
+        out = T.copy()
+        has = par >= 0
+        out[has] = F0_inv[par[has]] @ T[has]
+        return out
+
+    C = fold(parent, F0)
+    ee_parent = owner[ee_node]
+    C_ee = fold(ee_parent, T0[ee_node] @ ee_X)
+    link_parent = owner.copy()
+    C_link = fold(link_parent, T0)
+    return JointTree(
+        parent=_ro(parent, np.int64),
+        prismatic=_ro(prismatic, np.int64),
+        C=_ro(C),
+        ee_parent=_ro(ee_parent, np.int64),
+        C_ee=_ro(C_ee),
+        link_parent=_ro(link_parent, np.int64),
+        C_link=_ro(C_link),
+    )
