@@ -156,10 +156,7 @@ class Assembly:
         except (OSError, UnicodeDecodeError) as exc:
             raise AssemblyError(f"cannot read assembly file {str(p)!r}: {exc}") from None
         try:
-            if p.suffix.lower() == ".json":
-                data = json.loads(text)
-            else:
-                data = read_yaml(text, p.name)
+            data = json.loads(text) if p.suffix.lower() == ".json" else read_yaml(text, p.name)
         except json.JSONDecodeError as exc:
             raise AssemblyError(f"{p.name}: not valid JSON at line {exc.lineno}: {exc.msg}") from None
         except CatalogError as exc:
@@ -171,7 +168,9 @@ class Assembly:
         """Build from parsed assembly-file data (see :meth:`from_file`)."""
         if isinstance(data, Mapping):
             if data.get("schema", FILE_SCHEMA) != FILE_SCHEMA:
-                raise AssemblyError(f"{source}: unsupported 'schema' {data.get('schema')!r}, expected {FILE_SCHEMA!r}")
+                raise AssemblyError(
+                    f"{source}: unsupported 'schema' {data.get('schema')!r}, expected {FILE_SCHEMA!r}"
+                )
             data = data.get("modules")
         if not isinstance(data, list) or not data:
             raise AssemblyError(f"{source}: an assembly is a non-empty list of module instances")
@@ -226,7 +225,9 @@ class Assembly:
                 ep = entry["end_port"]
                 ports = ep if isinstance(ep, list) else [ep]
                 if not all(isinstance(v, int) and not isinstance(v, bool) for v in ports):
-                    raise AssemblyError(f"{at}: 'end_port' must be a port index or a list of them, got {ep!r}")
+                    raise AssemblyError(
+                        f"{at}: 'end_port' must be a port index or a list of them, got {ep!r}"
+                    )
                 end_ports[i] = ports
         try:
             return cls.from_instances(instances, catalog, end_ports=end_ports)
@@ -252,9 +253,7 @@ class Assembly:
         out = []
         for n, i in enumerate(path):
             inst = self.instances[i]
-            child_port = (
-                self.instances[path[n + 1]].parent_port if n + 1 < len(path) else self.chains[k].port
-            )
+            child_port = self.instances[path[n + 1]].parent_port if n + 1 < len(path) else self.chains[k].port
             branch = self.module(i).branch_for(inst.port, child_port)
             out.append(ModuleCode(inst.module_id, branch.index, inst.offset))
         return tuple(out)
@@ -337,7 +336,9 @@ def assemble(codes: str, catalog: Catalog | None = None) -> Assembly:
             spec = _lookup(catalog, code, at)
             if pos == 0:
                 if spec.kind != "base":
-                    raise CodeError(f"{at}: a chain starts with a base module, {spec.id} is kind {spec.kind!r}")
+                    raise CodeError(
+                        f"{at}: a chain starts with a base module, {spec.id} is kind {spec.kind!r}"
+                    )
                 if code.offset != 0:
                     raise CodeError(f"{at}: the base's offset digit is always 0, got {code.offset}")
                 branch = _branch(spec, code, at)
@@ -356,7 +357,9 @@ def assemble(codes: str, catalog: Catalog | None = None) -> Assembly:
                 prev = chain[pos - 1]
                 raise CodeError(f"{at}: a module after an end effector ({prev.module_id} ends the chain)")
             if not 1 <= code.offset <= 4:
-                raise CodeError(f"{at}: offset digit must be 1..4 (0, 90, 180, 270 degrees), got {code.offset}")
+                raise CodeError(
+                    f"{at}: offset digit must be 1..4 (0, 90, 180, 270 degrees), got {code.offset}"
+                )
             branch = _branch(spec, code, at)
             key = (current, child_port)
             if key in end_at:
@@ -438,7 +441,9 @@ def _validate_tree(instances: Sequence[Instance], catalog: Catalog) -> None:
         spec = catalog[inst.module_id]
         if i == 0:
             if spec.kind != "base":
-                raise AssemblyError(f"{at}: the first instance must be a base, {spec.id} is kind {spec.kind!r}")
+                raise AssemblyError(
+                    f"{at}: the first instance must be a base, {spec.id} is kind {spec.kind!r}"
+                )
             if inst.parent is not None or inst.offset != 0:
                 raise AssemblyError(f"{at}: the base has no parent and offset digit 0")
             continue
@@ -455,9 +460,13 @@ def _validate_tree(instances: Sequence[Instance], catalog: Catalog) -> None:
                 f"({parent_spec.name}), {one_of(range(len(parent_spec.ports)))}"
             )
         if inst.parent_port == instances[inst.parent].port:
-            raise AssemblyError(f"{at}: parent_port {inst.parent_port} is the parent's own port toward its parent")
+            raise AssemblyError(
+                f"{at}: parent_port {inst.parent_port} is the parent's own port toward its parent"
+            )
         if parent_spec.is_terminal:
-            raise AssemblyError(f"{at}: nothing can hang from end effector {parent_spec.id} ({parent_spec.name})")
+            raise AssemblyError(
+                f"{at}: nothing can hang from end effector {parent_spec.id} ({parent_spec.name})"
+            )
         if inst.port is None or not 0 <= inst.port < len(spec.ports):
             raise AssemblyError(
                 f"{at}: port {inst.port} is not a port of {spec.id} ({spec.name}), "
@@ -465,7 +474,10 @@ def _validate_tree(instances: Sequence[Instance], catalog: Catalog) -> None:
             )
         key = (inst.parent, inst.parent_port)
         if key in taken:
-            raise AssemblyError(f"{at}: port {inst.parent_port} of instance {inst.parent} is also taken by instance {taken[key]}")
+            raise AssemblyError(
+                f"{at}: port {inst.parent_port} of instance {inst.parent} is also taken by "
+                f"instance {taken[key]}"
+            )
         taken[key] = i
 
 
@@ -481,12 +493,17 @@ def _validate(instances: Sequence[Instance], chains: Sequence[ChainEnd], catalog
             raise AssemblyError(f"chain {k + 1}: ends at unknown instance {end.instance}")
         spec = catalog[instances[end.instance].module_id]
         if spec.is_terminal != (end.port is None):
-            raise AssemblyError(f"chain {k + 1}: a chain ends at a tool frame exactly when it ends at a single-port module")
+            raise AssemblyError(
+                f"chain {k + 1}: a chain ends at a tool frame exactly when it ends at a single-port module"
+            )
         if end.port is not None:
             if end.port == instances[end.instance].port or not 0 <= end.port < len(spec.ports):
                 raise AssemblyError(f"chain {k + 1}: end port {end.port} is not a child port of {spec.id}")
             if (end.instance, end.port) in children:
-                raise AssemblyError(f"chain {k + 1}: ends on port {end.port} of instance {end.instance}, which another chain continues through")
+                raise AssemblyError(
+                    f"chain {k + 1}: ends on port {end.port} of instance {end.instance}, which another "
+                    "chain continues through"
+                )
         key = (end.instance, end.port)
         if key in seen:
             raise AssemblyError(f"chain {k + 1}: duplicate chain")

@@ -15,9 +15,8 @@ model joint with its axis along z, so that each joint contributes ``Rz(q)`` or `
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -33,8 +32,9 @@ Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 
-def _ro(a: ArrayLike, dtype: type = np.float64) -> NDArray:  # type: ignore[type-arg]
-    out = np.ascontiguousarray(a, dtype=dtype)
+def _ro(a: ArrayLike, dtype: type = np.float64) -> NDArray[Any]:
+    """A read-only C-contiguous copy (model arrays are immutable once built)."""
+    out: NDArray[Any] = np.ascontiguousarray(a, dtype=dtype)
     out.setflags(write=False)
     return out
 
@@ -62,11 +62,20 @@ class JointInfo:
 
 @dataclass(frozen=True, slots=True)
 class LinkInfo:
-    """A link element of the assembly: name ``m{instance}_{module link name}``."""
+    """A link element of the assembly.
+
+    Attributes:
+        name: ``m{instance}_{module link name}``.
+        instance: Index of the module instance.
+        module_link: Index of the link element within its module.
+        via_joint: Module joint crossed from the parent node to reach it, ``-1`` for the link
+            that carries the module's parent port (joined to the parent module).
+    """
 
     name: str
     instance: int
     module_link: int
+    via_joint: int = -1
 
 
 @dataclass(frozen=True, eq=False)
@@ -287,7 +296,7 @@ def build_model(
             X = pspec.ports[inst.parent_port].T @ _CONNECTION[inst.offset] @ spec.ports[inst.port].T_inv
         for link, from_link, j, sign in spec.walk(root_link):
             node_of[(i, link)] = len(links)
-            links.append(LinkInfo(f"m{i}_{spec.links[link]}", i, link))
+            links.append(LinkInfo(f"m{i}_{spec.links[link]}", i, link, j))
             if from_link < 0:
                 parent_l.append(root_parent)
                 X_l.append(X)

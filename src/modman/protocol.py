@@ -52,7 +52,9 @@ class ModuleCode:
                 if token.isdigit() or not token
                 else "contains characters other than digits"
             )
-            raise CodeError(f"{where(chain, position)} {token!r}: a module code is five digits, this one {problem}")
+            raise CodeError(
+                f"{where(chain, position, token)}: a module code is five digits, this one {problem}"
+            )
         return cls(module_id=token[:3], branch=int(token[3]), offset=int(token[4]))
 
 
@@ -77,9 +79,7 @@ def parse_chains(text: str) -> tuple[tuple[ModuleCode, ...], ...]:
         if not chain_text.strip():
             raise CodeError(f"chain {c + 1} is empty (two ';' in a row, or a ';' at an end)")
         tokens = chain_text.split("-")
-        chains.append(
-            tuple(ModuleCode.parse(tok, chain=c, position=p) for p, tok in enumerate(tokens))
-        )
+        chains.append(tuple(ModuleCode.parse(tok, chain=c, position=p) for p, tok in enumerate(tokens)))
     return tuple(chains)
 
 

@@ -95,11 +95,7 @@ def exp(screw: ArrayLike, theta: ArrayLike) -> Array:
     KK = K @ K
     eye = np.eye(3)
     R = eye + s[..., None, None] * K + (1.0 - c)[..., None, None] * KK
-    G = (
-        th[..., None, None] * eye
-        + (1.0 - c)[..., None, None] * K
-        + (th - s)[..., None, None] * KK
-    )
+    G = th[..., None, None] * eye + (1.0 - c)[..., None, None] * K + (th - s)[..., None, None] * KK
     p_rev = np.einsum("...ij,...j->...i", G, v)
     p_pri = v * th[..., None]
     rev = np.broadcast_to(revolute, shape)

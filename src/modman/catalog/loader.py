@@ -17,6 +17,7 @@ from typing import Any
 
 import yaml
 
+from modman.catalog.geometry import parse_geometry
 from modman.catalog.schema import (
     JOINT_TYPES,
     MODULE_KINDS,
@@ -36,7 +37,7 @@ _ID = re.compile(r"^[0-9]{3}$")
 _JOINT_KEYS = {"name", "type", "parent", "child", "axis", "point", "limits"}
 _FRAME_KEYS = {"name", "link", "xyz", "rpy"}
 _LIMIT_KEYS = {"lower", "upper", "velocity", "effort"}
-_MODULE_KEYS = {"name", "kind", "mass", "links", "joints", "ports", "tcp"}
+_MODULE_KEYS = {"name", "kind", "mass", "links", "joints", "ports", "tcp", "geometry"}
 
 try:  # libyaml is several times faster; the pure-Python loader is the fallback.
     _BaseLoader: type = yaml.CSafeLoader
@@ -69,7 +70,7 @@ _UniqueKeyLoader.add_constructor(
 def read_yaml(text: str, where: str) -> Any:
     """Parse YAML text, turning syntax errors into one-line :class:`CatalogError` messages."""
     try:
-        return yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 - a safe loader subclass
+        return yaml.load(text, Loader=_UniqueKeyLoader)
     except CatalogError as exc:
         raise CatalogError(f"{where}: {exc}") from None
     except yaml.YAMLError as exc:
@@ -118,7 +119,7 @@ def catalog_from_dict(data: Any, *, source: str = "<memory>") -> Catalog:
     for key, entry in modules.items():
         if not isinstance(key, str):
             raise CatalogError(
-                f"{source}: module ID {key!r} must be a quoted three-digit string such as \"002\" "
+                f'{source}: module ID {key!r} must be a quoted three-digit string such as "002" '
                 "(unquoted, YAML reads 002 as the integer 2)"
             )
         if not _ID.match(key):
@@ -205,9 +206,9 @@ def _limits(entry: Any, where: str) -> JointLimits:
 def _joint(entry: Any, where: str) -> JointSpec:
     if not isinstance(entry, Mapping):
         raise CatalogError(f"{where}: must be a mapping with keys name, type, parent, child, axis")
-    _check_keys(entry, _JOINT_KEYS, where)
     name = _name(_require(entry, "name", where), where, "name")
     where = f"{where} {name!r}"
+    _check_keys(entry, _JOINT_KEYS, where)
     jtype = _require(entry, "type", where)
     if jtype not in JOINT_TYPES:
         raise CatalogError(f"{where}: 'type' {jtype!r} is not {one_of(JOINT_TYPES)}")
@@ -282,6 +283,7 @@ def _module(module_id: str, entry: Any, where: str) -> ModuleSpec:
         mass = _number(entry["mass"], where, "mass")
         if mass <= 0:
             raise CatalogError(f"{where}: 'mass' must be positive, got {mass}")
+    geometry = parse_geometry(entry["geometry"], links_t, where) if entry.get("geometry") else {}
     extra = {k: v for k, v in entry.items() if k not in _MODULE_KEYS}
     try:
         return ModuleSpec(
@@ -293,6 +295,7 @@ def _module(module_id: str, entry: Any, where: str) -> ModuleSpec:
             ports=ports,
             tcp=tcp,
             mass=mass,
+            geometry=MappingProxyType(geometry),
             extra=MappingProxyType(extra),
         )
     except ModmanError as exc:

@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from modman import se3
+from modman.catalog.geometry import Shape
 from modman.errors import CatalogError, CodeError, UnknownModuleError, one_of
 
 __all__ = [
@@ -127,6 +128,7 @@ class ModuleSpec:
         ports: Connection ports; the port index is the position in this tuple.
         tcp: Tool frame of an end effector, or ``None``.
         mass: Module mass in kg, or ``None`` when unknown.
+        geometry: Solid primitives per link name (module frame, zero configuration); may be empty.
         extra: Optional keys of the catalog entry that the core does not interpret
             (actuator data, geometry, colours), read-only.
     """
@@ -139,13 +141,14 @@ class ModuleSpec:
     ports: tuple[Frame, ...]
     tcp: Frame | None = None
     mass: float | None = None
+    geometry: Mapping[str, tuple[Shape, ...]] = field(
+        default_factory=lambda: MappingProxyType({}), compare=False
+    )
     extra: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}), compare=False)
     branches: tuple[Branch, ...] = field(init=False, repr=False, compare=False)
     _link_index: Mapping[str, int] = field(init=False, repr=False, compare=False)
     _parent_joint: tuple[int, ...] = field(init=False, repr=False, compare=False)
-    _walks: dict[int, tuple[tuple[int, int, int, int], ...]] = field(
-        init=False, repr=False, compare=False
-    )
+    _walks: dict[int, tuple[tuple[int, int, int, int], ...]] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         where = f"module {self.id!r}"
@@ -334,8 +337,7 @@ class ModuleSpec:
             if b.parent_port == parent_port and b.child_port == child_port:
                 return b
         raise CodeError(
-            f"module {self.id} ({self.name}) has no branch from port {parent_port} to port "
-            f"{child_port}"
+            f"module {self.id} ({self.name}) has no branch from port {parent_port} to port {child_port}"
         )
 
 

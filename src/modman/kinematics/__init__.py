@@ -57,10 +57,19 @@ def _use_numba(backend: str) -> bool:
     raise UnknownNameError(f"unknown backend {backend!r}, {one_of(('auto', 'numba', 'numpy'))}")
 
 
-def _flat(model: Model, q: ArrayLike) -> tuple[Array, tuple[int, ...]]:
-    """``q (..., n)`` as a C-contiguous ``(B, n)`` float array and the leading shape."""
-    if type(q) is np.ndarray and q.dtype is _F64 and q.ndim == 1 and q.shape[0] == model.dof:
-        # The common single-configuration call: the kernels check finiteness themselves.
+def _flat(model: Model, q: ArrayLike, kernel_checks: bool = False) -> tuple[Array, tuple[int, ...]]:
+    """``q (..., n)`` as a C-contiguous ``(B, n)`` float array and the leading shape.
+
+    With ``kernel_checks`` a single float64 configuration skips the finiteness check, which the
+    serial kernels do themselves.
+    """
+    if (
+        kernel_checks
+        and type(q) is np.ndarray
+        and q.dtype is _F64
+        and q.ndim == 1
+        and q.shape[0] == model.dof
+    ):
         return q[None], ()
     arr = model.check_q(q)
     lead = arr.shape[:-1]
@@ -89,8 +98,9 @@ def _shape(a: Array, lead: tuple[int, ...]) -> Array:
 
 def forward_kinematics(model: Model, q: ArrayLike, *, backend: Backend = "auto") -> Array:
     """End-effector poses ``T_world_ee``: ``q (..., n) -> (..., n_ee, 4, 4)``."""
-    q2, lead = _flat(model, q)
-    if _use_numba(backend):
+    numba = _use_numba(backend)
+    q2, lead = _flat(model, q, numba)
+    if numba:
         T, _ = _run(model, q2, 0)
     else:
         from modman.kinematics import reference
@@ -121,8 +131,9 @@ def fk_and_jacobian(
         if (_kernels or _compiled()).fk_jac_one(q, t.idx, t.Cs, mode, T1, J1):
             raise ConfigurationError("joint values must be finite numbers (no NaN or inf)")
         return T1, J1
-    q2, lead = _flat(model, q)
-    if _use_numba(backend):
+    numba = _use_numba(backend)
+    q2, lead = _flat(model, q, numba)
+    if numba:
         T, J = _run(model, q2, mode)
     else:
         from modman.kinematics import reference
@@ -143,9 +154,9 @@ def link_poses(model: Model, q: ArrayLike, *, backend: Backend = "auto") -> Arra
         if not np.isfinite(q2).all():
             raise ConfigurationError("joint values must be finite numbers (no NaN or inf)")
         t = model.tree
-        T = np.empty((q2.shape[0], len(model.links), 16))
-        _compiled().links_kernel(q2, t.idx, t.Cs, t.link_parent, t.C_link.reshape(-1, 16), T)
-        T = T.reshape(q2.shape[0], len(model.links), 4, 4)
+        T = np.empty((q2.shape[0], len(model.links), 4, 4))
+        T16 = T.reshape(q2.shape[0], len(model.links), 16)
+        _compiled().links_kernel(q2, t.idx, t.Cs, t.link_parent, t.C_link.reshape(-1, 16), T16)
     else:
         from modman.kinematics import reference
 

@@ -1,0 +1,145 @@
+"""Options and input parsing shared by the CLI commands."""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, TypeVar
+
+import click
+import numpy as np
+from numpy.typing import NDArray
+
+from modman.assembly import Assembly, assemble
+from modman.catalog import Catalog, load_catalog
+from modman.errors import AssemblyError, ConfigurationError, ModmanError
+from modman.model import Model, build_model
+
+F = TypeVar("F", bound=Callable[..., Any])
+ASSEMBLY_SUFFIXES = (".json", ".yaml", ".yml")
+
+
+def catalog_option(f: F) -> F:
+    """``--catalog PATH``: use another catalog file instead of the built-in one."""
+    return click.option(
+        "--catalog",
+        "catalog_path",
+        type=click.Path(dir_okay=False),
+        default=None,
+        help="Catalog YAML file to use instead of the built-in ModMan catalog.",
+    )(f)
+
+
+def json_option(f: F) -> F:
+    """``--json``: print one JSON document on stdout and nothing else."""
+    return click.option("--json", "as_json", is_flag=True, help="Print one JSON document on stdout.")(f)
+
+
+def codes_argument(f: F) -> F:
+    """The ``CODES`` argument: connection codes, or an assembly file path."""
+    return click.argument("codes", metavar="CODES")(f)
+
+
+def get_catalog(catalog_path: str | None) -> Catalog:
+    """The catalog of ``--catalog`` (or the built-in one)."""
+    return load_catalog(catalog_path)
+
+
+def get_assembly(codes: str, catalog_path: str | None) -> Assembly:
+    """Connection codes, or an assembly file when ``codes`` names one."""
+    catalog = get_catalog(catalog_path)
+    path = Path(codes)
+    if codes.lower().endswith(ASSEMBLY_SUFFIXES):
+        if not path.is_file():
+            raise AssemblyError(f"assembly file {codes!r} does not exist")
+        return Assembly.from_file(path, catalog)
+    return assemble(codes, catalog)
+
+
+def get_model(codes: str, catalog_path: str | None) -> Model:
+    """The model of ``CODES`` over ``--catalog``."""
+    return build_model(get_assembly(codes, catalog_path))
+
+
+def parse_floats(text: str, option: str) -> list[float]:
+    """Comma-separated numbers; the error names the option and the position of a bad value."""
+    items = [t.strip() for t in text.split(",")]
+    if items == [""]:
+        return []
+    out = []
+    for k, item in enumerate(items, start=1):
+        try:
+            value = float(item)
+        except ValueError:
+            raise ConfigurationError(f"{option}: value {k} ({item!r}) is not a number") from None
+        if not math.isfinite(value):
+            raise ConfigurationError(f"{option}: value {k} ({item!r}) is not a finite number")
+        out.append(value)
+    return out
+
+
+def parse_q(text: str, model: Model, *, deg: bool = False, option: str = "--q") -> NDArray[np.float64]:
+    """Joint values for ``model``: one per joint, radians or metres (degrees for revolute if deg)."""
+    values = parse_floats(text, option)
+    if len(values) != model.dof:
+        raise ConfigurationError(
+            f"{option}: expected {model.dof} joint values ({', '.join(model.joint_names) or 'none'}), "
+            f"got {len(values)}"
+        )
+    q = np.array(values, dtype=np.float64)
+    if deg:
+        revolute = np.array([j.type == "revolute" for j in model.joints], dtype=bool)
+        q[revolute] = np.deg2rad(q[revolute])
+    return q
+
+
+def load_npy(path: str, option: str) -> NDArray[Any]:
+    """Load an ``.npy`` file; any problem is a one-line :class:`ModmanError`."""
+    try:
+        arr = np.load(path, allow_pickle=False)
+    except FileNotFoundError:
+        raise ConfigurationError(f"{option}: file {path!r} does not exist") from None
+    except (OSError, ValueError, EOFError) as exc:
+        raise ConfigurationError(f"{option}: {path!r} is not a readable .npy array ({exc})") from None
+    if not isinstance(arr, np.ndarray):
+        raise ConfigurationError(f"{option}: {path!r} holds an archive, not one array")
+    return arr
+
+
+def load_q_batch(path: str, model: Model, *, deg: bool = False) -> NDArray[np.float64]:
+    """A ``(B, n)`` batch of joint values from ``--q-file``."""
+    arr = load_npy(path, "--q-file")
+    if arr.ndim != 2 or arr.shape[1] != model.dof:
+        raise ConfigurationError(
+            f"--q-file: {path!r} must hold an array of shape (B, {model.dof}), got shape {arr.shape}"
+        )
+    if not np.issubdtype(arr.dtype, np.number) or np.iscomplexobj(arr):
+        raise ConfigurationError(f"--q-file: {path!r} holds {arr.dtype} values, expected real numbers")
+    q = arr.astype(np.float64)
+    if not np.isfinite(q).all():
+        raise ConfigurationError(f"--q-file: {path!r} contains NaN or infinite values")
+    if deg:
+        revolute = np.array([j.type == "revolute" for j in model.joints], dtype=bool)
+        q[:, revolute] = np.deg2rad(q[:, revolute])
+    return q
+
+
+def save_npy(path: str, arr: NDArray[Any], option: str = "--out") -> None:
+    """Save an array, reporting an unwritable path as a :class:`ModmanError`."""
+    try:
+        np.save(path, arr)
+    except OSError as exc:
+        raise ModmanError(f"{option}: cannot write {path!r}: {exc.strerror or exc}") from None
+
+
+def emit_json(doc: Any) -> None:
+    """Print one JSON document on stdout."""
+    sys.stdout.write(json.dumps(doc) + "\n")
+
+
+def matrix(a: NDArray[np.float64]) -> list[Any]:
+    """A numpy array as row-major nested lists of Python floats."""
+    return np.asarray(a, dtype=np.float64).tolist()  # type: ignore[no-any-return]

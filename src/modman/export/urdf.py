@@ -1,0 +1,160 @@
+"""URDF export of a model.
+
+URDF moves a child link by a rotation about an axis through its joint frame's origin, while a
+modman link frame is the module frame (the axis need not pass through it). Each moving link's URDF
+frame is therefore placed on its joint axis: ``U_k = T_k @ D_k`` with ``D_k = Tr(p_k)``, ``p_k`` the
+point of the axis closest to the node origin. Inertials, visuals and child joint origins are
+expressed in ``U_k``; link poses in the world are unchanged, so FK from any URDF library matches
+``modman fk``.
+
+Names: link elements ``m{instance}_{link}``, model joints ``m{instance}_{joint}`` (movable, in model
+order), off-branch joints ``m{instance}_{joint}`` as ``fixed``, module connections
+``m{instance}_mount``, and one fixed frame link ``ee{k}`` per end effector (joint ``ee{k}_fixed``).
+Numbers are written with full double precision.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+import numpy as np
+from numpy.typing import NDArray
+
+from modman import se3
+from modman.catalog.geometry import Cylinder
+from modman.inertia import link_mass_properties
+from modman.model import Model
+
+__all__ = ["to_urdf", "write_urdf"]
+
+Array = NDArray[np.float64]
+
+
+def _f(x: float) -> str:
+    return repr(float(x)) if x != 0.0 else "0"
+
+
+def _vec(v: Array) -> str:
+    return " ".join(_f(x) for x in v)
+
+
+def _origin(T: Array) -> str:
+    xyz, rpy = se3.to_xyz_rpy(T)
+    return f'<origin xyz="{_vec(xyz)}" rpy="{_vec(rpy)}"/>'
+
+
+def link_offsets(model: Model) -> Array:
+    """``D_k (n_links, 4, 4)``: node frame -> URDF link frame (a translation onto the joint axis)."""
+    D = np.broadcast_to(np.eye(4), (len(model.links), 4, 4)).copy()
+    for k in range(len(model.links)):
+        if model.node_joint[k] >= 0:
+            w, v = model.node_screw[k, :3], model.node_screw[k, 3:]
+            if w @ w > 1e-24:
+                D[k, :3, 3] = np.cross(w, v)
+    return D
+
+
+def to_urdf(model: Model, *, name: str = "modman", visuals: bool = True) -> str:
+    """The URDF document of a model, as a string.
+
+    Args:
+        model: The model to export.
+        name: Robot name.
+        visuals: Write cylinders from the catalog geometry as visual and collision shapes.
+    """
+    asm = model.assembly
+    D = link_offsets(model)
+    D_inv = se3.inverse(D)
+    mass_props = {i: link_mass_properties(asm.module(i)) for i in range(len(asm.instances))}
+    lines = [
+        '<?xml version="1.0"?>',
+        f"<!-- modman URDF export of {model.codes} ({model.dof} DOF). -->",
+        f"<robot name={quoteattr(name)}>",
+    ]
+    base = model.T_world_base
+    has_world = not np.allclose(base, np.eye(4), atol=0.0)
+    if has_world:
+        lines.append('  <link name="world"/>')
+
+    for k, link in enumerate(model.links):
+        spec = asm.module(link.instance)
+        mp = mass_props[link.instance][link.module_link]
+        Dk = D_inv[k]
+        com_T = np.eye(4)
+        com_T[:3, 3] = mp.com
+        inertial_T = Dk @ com_T
+        I = mp.inertia
+        lines.append(f"  <link name={quoteattr(link.name)}>")
+        lines.append("    <inertial>")
+        lines.append(f"      {_origin(inertial_T)}")
+        lines.append(f'      <mass value="{_f(mp.mass)}"/>')
+        lines.append(
+            f'      <inertia ixx="{_f(I[0, 0])}" ixy="{_f(I[0, 1])}" ixz="{_f(I[0, 2])}" '
+            f'iyy="{_f(I[1, 1])}" iyz="{_f(I[1, 2])}" izz="{_f(I[2, 2])}"/>'
+        )
+        lines.append("    </inertial>")
+        if visuals:
+            for shape in spec.geometry.get(spec.links[link.module_link], ()):
+                pose = _origin(Dk @ shape.frame())
+                geom = (
+                    f'<cylinder radius="{_f(shape.radius)}" length="{_f(shape.length)}"/>'
+                    if isinstance(shape, Cylinder)
+                    else f'<sphere radius="{_f(shape.radius)}"/>'
+                )
+                for tag in ("visual", "collision"):
+                    lines.append(f"    <{tag}>{pose}<geometry>{geom}</geometry></{tag}>")
+        lines.append("  </link>")
+    for ee in model.end_effectors:
+        lines.append(f"  <link name={quoteattr(ee)}/>")
+
+    def joint_xml(name: str, jtype: str, parent: str, child: str, origin: Array, extra: str = "") -> None:
+        lines.append(f"  <joint name={quoteattr(name)} type={quoteattr(jtype)}>")
+        lines.append(f"    <parent link={quoteattr(parent)}/>")
+        lines.append(f"    <child link={quoteattr(child)}/>")
+        lines.append(f"    {_origin(origin)}")
+        if extra:
+            lines.append(f"    {extra}")
+        lines.append("  </joint>")
+
+    # Moving joints first in model order, then the fixed ones: the file lists joints in the
+    # model's order (trees are walked by parent/child links, whatever the order in the file).
+    order = sorted(range(len(model.links)), key=lambda k: (model.node_joint[k] < 0, model.node_joint[k], k))
+    for k in order:
+        link = model.links[k]
+        p = model.node_parent[k]
+        if p < 0:
+            if has_world:
+                joint_xml("world_fixed", "fixed", "world", link.name, base)
+            continue
+        origin = D_inv[p] @ model.node_X[k] @ D[k]
+        j = model.node_joint[k]
+        parent_name = model.links[p].name
+        if j >= 0:
+            info = model.joints[j]
+            S = model.node_screw[k]
+            axis = S[:3] if info.type == "revolute" else S[3:]
+            lim = info.limits
+            extra = (
+                f'<axis xyz="{_vec(axis)}"/>\n    <limit lower="{_f(lim.lower)}" upper="{_f(lim.upper)}" '
+                f'effort="{_f(lim.effort or 0.0)}" velocity="{_f(lim.velocity or 0.0)}"/>'
+            )
+            joint_xml(info.name, info.type, parent_name, link.name, origin, extra)
+        else:
+            if link.via_joint < 0:
+                jname = f"m{link.instance}_mount"
+            else:  # a joint of the module that no chain in use crosses: drawn at zero
+                jname = f"m{link.instance}_{asm.module(link.instance).joints[link.via_joint].name}"
+            joint_xml(jname, "fixed", parent_name, link.name, origin)
+    for e, ee in enumerate(model.end_effectors):
+        k = int(model.ee_node[e])
+        joint_xml(f"{ee}_fixed", "fixed", model.links[k].name, ee, D_inv[k] @ model.ee_X[e])
+    lines.append("</robot>")
+    return "\n".join(lines) + "\n"
+
+
+def write_urdf(model: Model, path: str | Path, **kwargs: object) -> Path:
+    """Write :func:`to_urdf` to ``path`` and return it."""
+    p = Path(path)
+    p.write_text(to_urdf(model, **kwargs), encoding="utf-8")  # type: ignore[arg-type]
+    return p
