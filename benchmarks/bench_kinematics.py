@@ -15,9 +15,9 @@ from typing import Any
 
 import numpy as np
 import pinocchio as pin
-from common import row, side_by_side
 
 import modman
+from common import row, side_by_side
 from modman import PAPER_6DOF, PAPER_7DOF, build_model, fk_and_jacobian
 from modman.export import to_urdf
 
@@ -90,5 +90,7 @@ def run(quick: bool = False) -> list[dict[str, Any]]:
             repeats=reps if B == 10_000 else max(3, reps // 2),
             per=B,
         )
-        rows.append(row("FK + body Jacobian, batched, per configuration (7-DOF)", B, ours, "pinocchio loop", peer))
+        rows.append(
+            row("FK + body Jacobian, batched, per configuration (7-DOF)", B, ours, "pinocchio loop", peer)
+        )
     return rows

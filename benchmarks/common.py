@@ -34,7 +34,9 @@ def side_by_side(
     return statistics.median(a) / per, statistics.median(b) / per
 
 
-def row(operation: str, n: int, modman_us: float, peer: str, peer_us: float | None, **extra: Any) -> dict[str, Any]:
+def row(
+    operation: str, n: int, modman_us: float, peer: str, peer_us: float | None, **extra: Any
+) -> dict[str, Any]:
     """One result row; ``ratio`` is peer time / modman time."""
     return {
         "operation": operation,

@@ -23,7 +23,9 @@ sys.path.insert(0, str(HERE))
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--json", action="store_true", help="print a JSON list of rows")
     parser.add_argument("--only", default=None, help="run only benchmarks/bench_<ONLY>.py")
     parser.add_argument("--quick", action="store_true", help="fewer repeats (a smoke run)")

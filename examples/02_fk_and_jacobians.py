@@ -19,4 +19,7 @@ rng = np.random.default_rng(0)
 qs = rng.uniform(model.lower, model.upper, size=(10_000, model.dof))
 T, J = modman.fk_and_jacobian(model, qs, frame="space")
 print("batch shapes:", T.shape, J.shape)
-print("Yoshikawa manipulability, median:", np.median(np.sqrt(np.linalg.det(J[:, 0] @ J[:, 0].transpose(0, 2, 1)))))
+print(
+    "Yoshikawa manipulability, median:",
+    np.median(np.sqrt(np.linalg.det(J[:, 0] @ J[:, 0].transpose(0, 2, 1)))),
+)

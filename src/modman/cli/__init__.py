@@ -26,6 +26,10 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "urdf": ("modman.cli.core", "urdf_cmd", "Export the model as URDF."),
     "codes": ("modman.cli.core", "codes_cmd", "Convert between connection codes and assembly files."),
     "demo": ("modman.cli.demo", "demo_cmd", "Run the main demo on the paper's 6-DOF right arm."),
+    # --- ik and workspace (issue 3) ---
+    # --- planning, control, simulation, bus (issue 4) ---
+    # --- stream and viewer (issue 5) ---
+    # --- assembly search (issue 6) ---
 }
 
 
