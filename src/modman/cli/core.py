@@ -27,9 +27,12 @@ from modman.model import Model
 
 
 def _console() -> Any:
+    import sys
+
     from rich.console import Console
 
-    return Console(highlight=False)
+    # rich falls back to 80 columns when stdout is not a terminal, which wraps every table
+    return Console(highlight=False, width=None if sys.stdout.isatty() else 120)
 
 
 def _fmt(x: float | None, digits: int = 4) -> str:

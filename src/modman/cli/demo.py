@@ -19,7 +19,9 @@ def demo_cmd(codes: str | None, catalog_path: str | None) -> None:
     from modman.cli.core import print_model, print_poses
     from modman.kinematics import forward_kinematics
 
-    console = Console(highlight=False)
+    import sys
+
+    console = Console(highlight=False, width=None if sys.stdout.isatty() else 120)
     model = get_model(codes or PAPER_6DOF, catalog_path)
     print_model(model, console)
     rng = np.random.default_rng(0)

@@ -19,6 +19,7 @@ from __future__ import annotations
 import importlib.util
 import math
 import os
+import threading
 from typing import Any, Literal
 
 import numpy as np
@@ -37,6 +38,9 @@ _PARALLEL_MIN = 4096  # below this, starting the threads costs more than they sa
 _HAVE_NUMBA = importlib.util.find_spec("numba") is not None
 _NO_J = np.empty((1, 1, 1, 1))
 _F64 = np.dtype(np.float64)
+# numba's fallback "workqueue" threading layer aborts the process when two Python threads launch
+# parallel kernels at once (a viewer thread and a simulation thread, say): serialise them.
+_PARALLEL_LOCK = threading.Lock()
 _kernels: Any = None  # modman.kinematics.compiled, imported on first use (numba is slow to import)
 
 
@@ -86,7 +90,8 @@ def _run(model: Model, q2: Array, mode: int) -> tuple[Array, Array]:
     T16 = T.reshape(B, m, 16)
     if B >= _PARALLEL_MIN:
         # check_q has already rejected non-finite values on this (general) path
-        kernels.fk_jac_parallel(q2, t.idx, t.Cs, mode, T16, J, 4 * (os.cpu_count() or 1))
+        with _PARALLEL_LOCK:
+            kernels.fk_jac_parallel(q2, t.idx, t.Cs, mode, T16, J, 4 * (os.cpu_count() or 1))
     elif kernels.fk_jac(q2, t.idx, t.Cs, mode, T16, J):
         raise ConfigurationError("joint values must be finite numbers (no NaN or inf)")
     return T, J
