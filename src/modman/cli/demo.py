@@ -13,13 +13,13 @@ from modman.cli._common import catalog_option, get_model
 @catalog_option
 def demo_cmd(codes: str | None, catalog_path: str | None) -> None:
     """Build the paper's 6-DOF right arm from its codes, print the model and a pose table."""
+    import sys
+
     from rich.console import Console
 
     from modman import PAPER_6DOF
     from modman.cli.core import print_model, print_poses
     from modman.kinematics import forward_kinematics
-
-    import sys
 
     console = Console(highlight=False, width=None if sys.stdout.isatty() else 120)
     model = get_model(codes or PAPER_6DOF, catalog_path)
