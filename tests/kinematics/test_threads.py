@@ -28,3 +28,20 @@ def test_parallel_kernel_from_concurrent_threads() -> None:
         t.join(timeout=60)
     assert not any(t.is_alive() for t in threads)
     assert mismatches == []
+
+
+def _child_fk(q: np.ndarray) -> np.ndarray:
+    model = build_model(PAPER_7DOF)
+    return fk_and_jacobian(model, q, frame="body")[0]
+
+
+def test_forked_workers_after_a_parallel_call() -> None:
+    import multiprocessing
+
+    model = build_model(PAPER_7DOF)
+    q = np.random.default_rng(1).uniform(model.lower, model.upper, size=(6000, model.dof))
+    T_ref = fk_and_jacobian(model, q, frame="body")[0]  # the parent starts the OpenMP threads
+    with multiprocessing.get_context("fork").Pool(2) as pool:
+        results = pool.map_async(_child_fk, [q, q]).get(timeout=120)
+    for T in results:
+        np.testing.assert_array_equal(T, T_ref)

@@ -41,6 +41,18 @@ _F64 = np.dtype(np.float64)
 # numba's fallback "workqueue" threading layer aborts the process when two Python threads launch
 # parallel kernels at once (a viewer thread and a simulation thread, say): serialise them.
 _PARALLEL_LOCK = threading.Lock()
+_parallel_allowed = True
+
+
+def _no_parallel_after_fork() -> None:
+    # GNU OpenMP (numba's "omp" layer) is not fork safe: a forked child that launches a parallel
+    # kernel after its parent did can hang. Forked children are usually pool workers anyway, where
+    # threads would only oversubscribe the cores, so they use the serial kernel.
+    global _parallel_allowed
+    _parallel_allowed = False
+
+
+os.register_at_fork(after_in_child=_no_parallel_after_fork)
 _kernels: Any = None  # modman.kinematics.compiled, imported on first use (numba is slow to import)
 
 
@@ -88,7 +100,7 @@ def _run(model: Model, q2: Array, mode: int) -> tuple[Array, Array]:
     J = np.empty((B, m, 6, n)) if mode else _NO_J
     t = model.tree
     T16 = T.reshape(B, m, 16)
-    if B >= _PARALLEL_MIN:
+    if B >= _PARALLEL_MIN and _parallel_allowed:
         # check_q has already rejected non-finite values on this (general) path
         with _PARALLEL_LOCK:
             kernels.fk_jac_parallel(q2, t.idx, t.Cs, mode, T16, J, 4 * (os.cpu_count() or 1))
