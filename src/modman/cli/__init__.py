@@ -28,6 +28,7 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "demo": ("modman.cli.demo", "demo_cmd", "Run the main demo on the paper's 6-DOF right arm."),
     # --- ik and workspace (issue 3) ---
     # --- planning, control, simulation, bus (issue 4) ---
+    "mjcf": ("modman.cli.sim", "mjcf_cmd", "Export the model as MuJoCo MJCF."),
     # --- stream and viewer (issue 5) ---
     # --- assembly search (issue 6) ---
 }

@@ -1,0 +1,253 @@
+"""MJCF (MuJoCo) export of a model.
+
+The body tree follows the URDF export (:mod:`modman.export.urdf`): one body per link element,
+named ``m{instance}_{link}``, its frame placed on its joint axis by
+:func:`~modman.export.urdf.link_offsets` (``U_k = T_k @ D_k``), so MuJoCo body poses equal the
+URDF link poses and each joint sits at its body's origin. Model joints are ``hinge`` or ``slide``
+joints with the model's names, axes and limits; off-branch joints and module connections are
+rigid (no joint). Each end effector is a site named like it (``ee0``, ``ee1``, ...), so
+``data.site("ee0")`` is ``modman.forward_kinematics(model, q)[..., 0, :, :]``.
+
+Masses and inertias are the estimates of :func:`modman.inertia.link_mass_properties`; catalog
+cylinders become capsules and spheres spheres. The geoms are visual only (``contype = conaffinity
+= 0``): the catalog's estimated shapes of neighbouring link elements overlap at their joints, and
+self-collision is checked by the planners, not by the physics. One ``motor`` actuator per model
+joint (gear 1, in model joint order) takes link-side torque in ``data.ctrl``.
+
+MuJoCo orders joints depth first through the body tree, which for trees differs from the model's
+chain-by-chain order: use :func:`joint_addresses` to map between the two.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+from xml.sax.saxutils import quoteattr
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from modman import se3, so3
+from modman.catalog.geometry import Cylinder
+from modman.errors import ConfigurationError, UnknownNameError, one_of
+from modman.export.urdf import link_offsets
+from modman.inertia import link_mass_properties
+from modman.model import Model
+
+if TYPE_CHECKING:
+    import mujoco
+
+__all__ = ["INTEGRATORS", "compile_mjcf", "joint_addresses", "to_mjcf", "write_mjcf"]
+
+Array = NDArray[np.float64]
+INTEGRATORS = ("Euler", "implicitfast", "implicit", "RK4")
+GRAVITY = (0.0, 0.0, -9.81)
+
+
+def _f(x: float) -> str:
+    return repr(float(x)) if x != 0.0 else "0"
+
+
+def _vec(v: ArrayLike) -> str:
+    return " ".join(_f(x) for x in np.asarray(v, dtype=np.float64).ravel())
+
+
+def _pose(T: Array) -> str:
+    """``pos``/``quat`` attributes of a transform (omitted when they are the identity)."""
+    out = []
+    if np.any(T[:3, 3] != 0.0):
+        out.append(f'pos="{_vec(T[:3, 3])}"')
+    if not np.array_equal(T[:3, :3], np.eye(3)):
+        out.append(f'quat="{_vec(so3.to_quaternion(T[:3, :3]))}"')
+    return (" " + " ".join(out)) if out else ""
+
+
+def _per_joint(value: float | ArrayLike, n: int, name: str) -> Array:
+    arr = np.asarray(value, dtype=np.float64)
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
+    if arr.shape != (n,):
+        raise ConfigurationError(
+            f"{name} must be a number or {n} values (one per joint), got shape {arr.shape}"
+        )
+    if not np.all(np.isfinite(arr)) or np.any(arr < 0.0):
+        raise ConfigurationError(f"{name} must be finite and non-negative")
+    return arr
+
+
+def _peak_torques(model: Model) -> Array:
+    """Per model joint: the catalog's peak torque (actuator data), else its effort, else 0 (none)."""
+    out = np.zeros(model.dof)
+    for k, joint in enumerate(model.joints):
+        actuator = model.assembly.module(joint.instance).extra.get("actuator")
+        peak = actuator.get("peak_torque") if isinstance(actuator, Mapping) else None
+        if isinstance(peak, int | float) and peak > 0:
+            out[k] = float(peak)
+        else:
+            out[k] = float(joint.limits.effort or 0.0)
+    return out
+
+
+def to_mjcf(
+    model: Model,
+    *,
+    name: str = "modman",
+    timestep: float = 1e-3,
+    gravity: Sequence[float] = GRAVITY,
+    integrator: str = "implicitfast",
+    armature: float | ArrayLike = 0.0,
+    damping: float | ArrayLike = 0.0,
+    frictionloss: float | ArrayLike = 0.0,
+    actuators: bool = True,
+    visuals: bool = True,
+) -> str:
+    """The MJCF document of a model, as a string.
+
+    Args:
+        model: The model to export.
+        name: Model name.
+        timestep: Physics time step (s).
+        gravity: ``(3,)`` gravity in the world frame (m/s^2).
+        integrator: MuJoCo integrator, one of :data:`INTEGRATORS`.
+        armature: Reflected rotor inertia per joint (kg m^2, scalar or ``(n,)``, model order).
+        damping: Viscous joint damping (Nm s/rad, scalar or ``(n,)``).
+        frictionloss: Coulomb joint friction (Nm, scalar or ``(n,)``).
+        actuators: Add one ``motor`` per model joint, ctrl = link-side torque, ``ctrlrange`` the
+            catalog peak torque when known.
+        visuals: Add capsules/spheres from the catalog geometry.
+
+    Raises:
+        ConfigurationError: A non-positive time step, bad gravity or per-joint values.
+        UnknownNameError: An unknown integrator.
+    """
+    if not (np.isfinite(timestep) and timestep > 0.0):
+        raise ConfigurationError(f"timestep must be a positive number of seconds, got {timestep!r}")
+    g = np.asarray(gravity, dtype=np.float64)
+    if g.shape != (3,) or not np.all(np.isfinite(g)):
+        raise ConfigurationError(f"gravity must be 3 finite numbers, got {gravity!r}")
+    if integrator not in INTEGRATORS:
+        raise UnknownNameError(f"unknown integrator {integrator!r}, {one_of(INTEGRATORS)}")
+    n = model.dof
+    arm = _per_joint(armature, n, "armature")
+    damp = _per_joint(damping, n, "damping")
+    fric = _per_joint(frictionloss, n, "frictionloss")
+
+    asm = model.assembly
+    D = link_offsets(model)
+    D_inv = se3.inverse(D)
+    mass_props = {i: link_mass_properties(asm.module(i)) for i in range(len(asm.instances))}
+    children: list[list[int]] = [[] for _ in model.links]
+    for k, p in enumerate(model.node_parent):
+        if p >= 0:
+            children[p].append(k)
+    sites: dict[int, list[int]] = {}
+    for e, k in enumerate(model.ee_node):
+        sites.setdefault(int(k), []).append(e)
+
+    lines = [
+        f"<!-- modman MJCF export of {model.codes} ({n} DOF). -->",
+        f"<mujoco model={quoteattr(name)}>",
+        '  <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>',
+        f'  <option timestep="{_f(timestep)}" gravity="{_vec(g)}" integrator="{integrator}"/>',
+        "  <default>",
+        '    <geom contype="0" conaffinity="0" group="1" rgba="0.75 0.75 0.78 1"/>',
+        '    <site group="2" size="0.01" rgba="0.9 0.2 0.2 1"/>',
+        "  </default>",
+        "  <worldbody>",
+    ]
+
+    def body(k: int, depth: int) -> None:
+        pad = "  " * depth
+        link = model.links[k]
+        p = int(model.node_parent[k])
+        T_parent_body = (model.T_world_base if p < 0 else D_inv[p] @ model.node_X[k]) @ D[k]
+        lines.append(f"{pad}<body name={quoteattr(link.name)}{_pose(T_parent_body)}>")
+        mp = mass_props[link.instance][link.module_link]
+        com = D_inv[k, :3, :3] @ mp.com + D_inv[k, :3, 3]
+        I = D_inv[k, :3, :3] @ mp.inertia @ D_inv[k, :3, :3].T
+        lines.append(
+            f'{pad}  <inertial pos="{_vec(com)}" mass="{_f(mp.mass)}" fullinertia="'
+            f'{_vec([I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]])}"/>'
+        )
+        j = int(model.node_joint[k])
+        if j >= 0:
+            info = model.joints[j]
+            S = model.node_screw[k]
+            kind = "hinge" if info.type == "revolute" else "slide"
+            axis = S[:3] if info.type == "revolute" else S[3:]
+            extras = "".join(
+                f' {attr}="{_f(v[j])}"'
+                for attr, v in (("armature", arm), ("damping", damp), ("frictionloss", fric))
+                if v[j] > 0.0
+            )
+            lines.append(
+                f"{pad}  <joint name={quoteattr(info.name)} type={quoteattr(kind)} "
+                f'axis="{_vec(axis)}" range="{_f(info.limits.lower)} {_f(info.limits.upper)}"{extras}/>'
+            )
+        if visuals:
+            spec = asm.module(link.instance)
+            for shape in spec.geometry.get(spec.links[link.module_link], ()):
+                if isinstance(shape, Cylinder):
+                    a = D_inv[k, :3, :3] @ np.asarray(shape.start) + D_inv[k, :3, 3]
+                    b = D_inv[k, :3, :3] @ np.asarray(shape.end) + D_inv[k, :3, 3]
+                    lines.append(
+                        f'{pad}  <geom type="capsule" fromto="{_vec(np.concatenate([a, b]))}" '
+                        f'size="{_f(shape.radius)}"/>'
+                    )
+                else:
+                    c = D_inv[k, :3, :3] @ shape.center + D_inv[k, :3, 3]
+                    lines.append(f'{pad}  <geom type="sphere" pos="{_vec(c)}" size="{_f(shape.radius)}"/>')
+        for e in sites.get(k, ()):
+            ee = model.end_effectors[e]
+            lines.append(f"{pad}  <site name={quoteattr(ee)}{_pose(D_inv[k] @ model.ee_X[e])}/>")
+        for child in children[k]:
+            body(child, depth + 1)
+        lines.append(f"{pad}</body>")
+
+    body(0, 2)
+    lines.append("  </worldbody>")
+    if actuators and n:
+        peak = _peak_torques(model)
+        lines.append("  <actuator>")
+        for j, info in enumerate(model.joints):
+            limit = f' ctrlrange="{_f(-peak[j])} {_f(peak[j])}"' if peak[j] > 0.0 else ""
+            named = f"name={quoteattr(info.name)} joint={quoteattr(info.name)}"
+            lines.append(f'    <motor {named} gear="1"{limit}/>')
+        lines.append("  </actuator>")
+    lines.append("</mujoco>")
+    return "\n".join(lines) + "\n"
+
+
+def write_mjcf(model: Model, path: str | Path, **kwargs: Any) -> Path:
+    """Write :func:`to_mjcf` to ``path`` and return it."""
+    p = Path(path)
+    p.write_text(to_mjcf(model, **kwargs), encoding="utf-8")
+    return p
+
+
+def compile_mjcf(model: Model, **kwargs: Any) -> mujoco.MjModel:
+    """The compiled ``mujoco.MjModel`` of :func:`to_mjcf` (keyword arguments as there)."""
+    import mujoco
+
+    return mujoco.MjModel.from_xml_string(to_mjcf(model, **kwargs))
+
+
+def joint_addresses(model: Model, mj_model: mujoco.MjModel) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Where each model joint lives in MuJoCo's arrays.
+
+    Returns:
+        ``(qpos_adr (n,), dof_adr (n,))``: ``data.qpos[qpos_adr]`` and ``data.qvel[dof_adr]`` are
+        the joint positions and velocities in model order.
+    """
+    import mujoco
+
+    qpos = np.empty(model.dof, dtype=np.int64)
+    dof = np.empty(model.dof, dtype=np.int64)
+    for k, name in enumerate(model.joint_names):
+        jid = mujoco.mj_name2id(mj_model, mujoco.mjtObj.mjOBJ_JOINT, name)
+        if jid < 0:
+            raise UnknownNameError(f"MuJoCo model has no joint {name!r} (not exported from this model)")
+        qpos[k] = mj_model.jnt_qposadr[jid]
+        dof[k] = mj_model.jnt_dofadr[jid]
+    return qpos, dof
