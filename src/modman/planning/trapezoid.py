@@ -1,0 +1,298 @@
+"""Trapezoidal joint-space moves: every joint starts and stops together, within its limits.
+
+Each joint ``i`` follows a symmetric trapezoidal velocity profile (a triangle when the move is too
+short to reach the cruise speed) from ``q_from[i]`` to ``q_to[i]``:
+
+- accelerate at ``a_i`` for ``t_acc[i]``, cruise at ``v_i``, decelerate at ``a_i`` for ``t_acc[i]``;
+- the duration ``T`` is the same for every joint: the time-optimal one, ``max_i T_i`` with
+  ``T_i = D_i / vmax_i + vmax_i / amax_i`` (or ``2 sqrt(D_i / amax_i)`` for a triangle);
+- joints that could finish earlier are slowed down to finish at ``T``. Among the profiles that do,
+  each joint takes the one whose acceleration time is closest to the slowest joint's, so the move
+  is a straight line in joint space whenever the limits allow it (``sync="time"``, the default,
+  like ruckig's phase synchronisation at infinite jerk). ``sync="phase"`` always gives the straight
+  line, at the cost of a longer move when the limiting joints for speed and acceleration differ.
+
+End points are exact: ``sample(0)`` is ``q_from`` and ``sample(T)`` is ``q_to`` bit for bit.
+
+Defaults from the model: the speed limit is the joint's ``limits.velocity`` (the rated speed of
+Table 2 at the link side) and the acceleration limit is the speed limit reached in
+:data:`DEFAULT_RAMP_TIME` seconds (8.85 rad/s^2 for the large joints, 21.7 for the small ones).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from modman.errors import ConfigurationError, UnknownNameError, one_of
+from modman.model import Model
+from modman.planning.errors import PlanningError
+
+__all__ = ["DEFAULT_RAMP_TIME", "JointTrajectory", "Sync", "joint_limits", "plan_joint_move"]
+
+Array = NDArray[np.float64]
+Sync = Literal["time", "phase"]
+
+DEFAULT_RAMP_TIME = 0.5
+"""s: default acceleration = rated speed / this. Half a second to full speed keeps the inertial
+torque of the paper's arms well inside the rated torque (the statics module checks the gravity
+part) and is typical of collaborative arms of this size."""
+
+
+@dataclass(frozen=True, eq=False)
+class JointTrajectory:
+    """A synchronised trapezoidal move. Build it with :func:`plan_joint_move`.
+
+    Attributes:
+        q_from: ``(n,)`` start configuration.
+        q_to: ``(n,)`` goal configuration.
+        duration: Duration ``T`` of the move (s), the same for every joint.
+        t_acc: ``(n,)`` acceleration (and deceleration) time of each joint (s); ``T / 2`` for a
+            triangular profile, 0 for a joint that does not move.
+        v_peak: ``(n,)`` signed cruise (peak) velocity of each joint.
+        a: ``(n,)`` signed acceleration of each joint during its first phase.
+        v_max: ``(n,)`` speed limits the move respects.
+        a_max: ``(n,)`` acceleration limits the move respects.
+        joint_names: Joint names when planned for a model, else ``None``.
+    """
+
+    q_from: Array
+    q_to: Array
+    duration: float
+    t_acc: Array
+    v_peak: Array
+    a: Array
+    v_max: Array
+    a_max: Array
+    joint_names: tuple[str, ...] | None = None
+
+    @property
+    def dof(self) -> int:
+        """Number of joints ``n``."""
+        return len(self.q_from)
+
+    @property
+    def is_straight(self) -> bool:
+        """True when every moving joint shares one profile shape: a straight line in joint space."""
+        moving = self.v_peak != 0.0
+        if not moving.any():
+            return True
+        ta = self.t_acc[moving]
+        return bool(np.allclose(ta, ta[0], rtol=1e-9, atol=1e-12))
+
+    def sample(self, t: ArrayLike) -> tuple[Array, Array, Array]:
+        """Positions, velocities and accelerations at times ``t``.
+
+        Args:
+            t: Scalar or ``(T,)`` times in seconds; times outside ``[0, duration]`` give the end
+                points at rest.
+
+        Returns:
+            ``(q, qd, qdd)``, each ``(n,)`` for a scalar ``t`` or ``(T, n)``.
+        """
+        tt = np.asarray(t, dtype=np.float64)
+        if tt.ndim > 1 or not np.all(np.isfinite(tt)):
+            raise ConfigurationError("sample times must be a finite scalar or a 1-D array")
+        ts = np.atleast_1d(tt)[:, None]
+        T = self.duration
+        ta, v, a = self.t_acc, self.v_peak, self.a
+        q0, q1 = self.q_from, self.q_to
+        tc = np.clip(ts, 0.0, T)
+        rest = T - tc
+        accel = tc < ta
+        decel = ~accel & (rest < ta)
+        q = np.where(
+            accel, q0 + 0.5 * a * tc**2, np.where(decel, q1 - 0.5 * a * rest**2, q0 + v * (tc - 0.5 * ta))
+        )
+        qd = np.where(accel, a * tc, np.where(decel, a * rest, v))
+        qdd = np.where(accel, a, np.where(decel, -a, 0.0))
+        before, after = ts < 0.0, ts >= T
+        q = np.where(before, q0, np.where(after, q1, q))
+        qd = np.where(before | after, 0.0, qd)
+        qdd = np.where(before | after, 0.0, qdd)
+        if tt.ndim == 0:
+            return q[0], qd[0], qdd[0]
+        return q, qd, qdd
+
+    def times(self, rate_hz: float = 1000.0) -> Array:
+        """``(T,)`` sample times ``k / rate_hz`` from 0 up to the first one at or after the end."""
+        if not (isinstance(rate_hz, int | float) and math.isfinite(rate_hz) and rate_hz > 0):
+            raise ConfigurationError(f"rate_hz must be a positive number, got {rate_hz!r}")
+        steps = math.ceil(self.duration * rate_hz - 1e-9)
+        return np.arange(steps + 1, dtype=np.float64) / rate_hz
+
+    def sampled(self, rate_hz: float = 1000.0) -> tuple[Array, Array, Array, Array]:
+        """The move sampled on a uniform grid at ``rate_hz`` (1 kHz, the joint control rate).
+
+        Returns:
+            ``(t (T,), q (T, n), qd (T, n), qdd (T, n))``; the last sample is the first grid time at
+            or after the end, where the robot rests exactly at ``q_to``.
+        """
+        t = self.times(rate_hz)
+        q, qd, qdd = self.sample(t)
+        return t, q, qd, qdd
+
+
+def joint_limits(model: Model) -> tuple[Array, Array]:
+    """Default ``(v_max, a_max)`` of a model's joints: rated speed, and rated speed / ramp time.
+
+    Raises:
+        PlanningError: A joint has no velocity limit in the catalog.
+    """
+    v = []
+    for j in model.joints:
+        if j.limits.velocity is None:
+            raise PlanningError(
+                f"joint {j.name} has no velocity limit in the catalog: pass v_max to the planner"
+            )
+        v.append(j.limits.velocity)
+    v_max = np.array(v, dtype=np.float64)
+    return v_max, v_max / DEFAULT_RAMP_TIME
+
+
+def _limit(value: ArrayLike, n: int, name: str) -> Array:
+    try:
+        arr = np.broadcast_to(np.asarray(value, dtype=np.float64), (n,)).copy()
+    except (TypeError, ValueError):
+        raise ConfigurationError(
+            f"{name} must be a positive number or {n} positive numbers, got {value!r:.60}"
+        ) from None
+    if not (np.all(np.isfinite(arr)) and np.all(arr > 0.0)):
+        raise ConfigurationError(f"{name} must be positive and finite, got {arr.tolist()}")
+    return arr
+
+
+def _configuration(q: ArrayLike, name: str, model: Model | None) -> Array:
+    if model is not None:
+        try:
+            return model.check_q(q)
+        except ConfigurationError as exc:
+            raise ConfigurationError(f"{name}: {exc}") from None
+    try:
+        arr = np.asarray(q, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ConfigurationError(f"{name} must be numeric, got {q!r:.60}") from None
+    if arr.ndim != 1 or not np.all(np.isfinite(arr)):
+        raise ConfigurationError(f"{name} must be a 1-D array of finite joint values, got shape {arr.shape}")
+    return arr
+
+
+def check_within_limits(model: Model, q: Array, what: str, tol: float = 1e-9) -> None:
+    """Raise :class:`PlanningError` naming the first joint of ``q (n,)`` outside its limits."""
+    for k, j in enumerate(model.joints):
+        if not (j.limits.lower - tol <= q[k] <= j.limits.upper + tol):
+            raise PlanningError(
+                f"{what}: joint {j.name} = {q[k]:.6g} is outside its limits "
+                f"[{j.limits.lower:.6g}, {j.limits.upper:.6g}]"
+            )
+
+
+def _min_time(D: Array, v: Array, a: Array) -> Array:
+    """Time-optimal duration of each joint's rest-to-rest move over distance ``D``."""
+    trapezoid = v * v / a <= D
+    return np.where(trapezoid, D / v + v / a, 2.0 * np.sqrt(D / a))
+
+
+def plan_joint_move(
+    q_from: ArrayLike,
+    q_to: ArrayLike,
+    *,
+    model: Model | None = None,
+    v_max: ArrayLike | None = None,
+    a_max: ArrayLike | None = None,
+    sync: Sync = "time",
+) -> JointTrajectory:
+    """Plan a synchronised trapezoidal move from rest at ``q_from`` to rest at ``q_to``.
+
+    Args:
+        q_from: ``(n,)`` start configuration.
+        q_to: ``(n,)`` goal configuration.
+        model: The robot: gives the default limits and checks both ends against the joint
+            position limits.
+        v_max: Speed limits, a scalar or ``(n,)`` (rad/s or m/s); default: the model's rated speeds.
+        a_max: Acceleration limits, a scalar or ``(n,)``; default: ``v_max / DEFAULT_RAMP_TIME``.
+        sync: ``"time"``: time-optimal, straight in joint space whenever the limits allow it;
+            ``"phase"``: always straight, possibly slower.
+
+    Returns:
+        The :class:`JointTrajectory`.
+
+    Raises:
+        ConfigurationError: Bad shapes or limits.
+        PlanningError: An end point outside the joint limits, or no limits to plan with.
+    """
+    if sync not in ("time", "phase"):
+        raise UnknownNameError(f"unknown synchronisation {sync!r}, {one_of(('time', 'phase'))}")
+    q0 = _configuration(q_from, "q_from", model)
+    q1 = _configuration(q_to, "q_to", model)
+    if q0.shape != q1.shape:
+        raise ConfigurationError(f"q_from and q_to differ in shape: {q0.shape} and {q1.shape}")
+    n = len(q0)
+    if model is not None:
+        check_within_limits(model, q0, "start configuration")
+        check_within_limits(model, q1, "goal configuration")
+    if v_max is None or a_max is None:
+        if model is None:
+            raise ConfigurationError("give v_max and a_max, or a model to take the joints' limits from")
+        v_default, _ = joint_limits(model)
+    v = _limit(v_default if v_max is None else v_max, n, "v_max")
+    a = _limit(v / DEFAULT_RAMP_TIME if a_max is None else a_max, n, "a_max")
+
+    delta = q1 - q0
+    D = np.abs(delta)
+    sign = np.sign(delta)
+    moving = D > 0.0
+    t_acc = np.zeros(n)
+    v_peak = np.zeros(n)
+    acc = np.zeros(n)
+    T = 0.0
+    if moving.any():
+        Dm, vm, am = D[moving], v[moving], a[moving]
+        if sync == "phase":
+            # One normalised profile s(t) in [0, 1], joint i moving D_i s(t), with the tightest
+            # normalised limits V = min v/D and A = min a/D, written with 1/V and 1/A (no overflow).
+            inv_V = float(np.max(Dm / vm))
+            inv_A = float(np.max(Dm / am))
+            if inv_A <= inv_V * inv_V:
+                ta_common = inv_A / inv_V
+                T = inv_V + ta_common
+            else:
+                T = 2.0 * math.sqrt(inv_A)
+                ta_common = T / 2.0
+            ta = np.full(len(Dm), ta_common)
+        else:
+            Ti = _min_time(Dm, vm, am)
+            k = int(np.argmax(Ti))
+            T = float(Ti[k])
+            # Profiles of duration T over D: ta in [ta_lo, ta_hi] keeps |a| <= amax and |v| <= vmax.
+            disc = np.maximum(T * T - 4.0 * Dm / am, 0.0)
+            ta_lo = (2.0 * Dm / am) / (T + np.sqrt(disc))  # the stable root of ta (T - ta) = D / a
+            ta_hi = np.minimum(T / 2.0, T - Dm / vm)
+            ta_hi = np.maximum(ta_hi, ta_lo)
+            # the slowest joint has a single feasible profile: the others copy its shape if they can
+            ta = np.clip(ta_lo[k], ta_lo, ta_hi)
+        vp = Dm / (T - ta)
+        t_acc[moving] = ta
+        v_peak[moving] = sign[moving] * vp
+        acc[moving] = sign[moving] * vp / ta
+    return JointTrajectory(
+        q_from=_frozen(q0),
+        q_to=_frozen(q1),
+        duration=T,
+        t_acc=_frozen(t_acc),
+        v_peak=_frozen(v_peak),
+        a=_frozen(acc),
+        v_max=_frozen(v),
+        a_max=_frozen(a),
+        joint_names=model.joint_names if model is not None else None,
+    )
+
+
+def _frozen(a: Array) -> Array:
+    out = np.array(a, dtype=np.float64)
+    out.setflags(write=False)
+    return out

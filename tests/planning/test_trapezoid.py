@@ -1,0 +1,189 @@
+"""Trapezoidal joint moves: limits never exceeded, exact end points, durations against ruckig."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from ruckig import InputParameter, Result, Ruckig, Synchronization, Trajectory
+
+from modman import PAPER_7DOF, build_model
+from modman.errors import ConfigurationError, UnknownNameError
+from modman.planning import DEFAULT_RAMP_TIME, PlanningError, plan_joint_move
+
+REL = 1e-9  # relative slack on the limits: floating-point rounding only
+
+
+def ruckig_duration(q0: np.ndarray, q1: np.ndarray, v: np.ndarray, a: np.ndarray, jerk: float) -> Trajectory:
+    """The time-synchronised ruckig trajectory (infinite jerk: the time-optimal trapezoid)."""
+    n = len(q0)
+    inp = InputParameter(n)
+    inp.current_position, inp.target_position = q0.tolist(), q1.tolist()
+    inp.current_velocity = inp.current_acceleration = [0.0] * n
+    inp.target_velocity = inp.target_acceleration = [0.0] * n
+    inp.max_velocity, inp.max_acceleration = v.tolist(), a.tolist()
+    inp.max_jerk = [jerk] * n
+    inp.synchronization = Synchronization.Time
+    traj = Trajectory(n)
+    assert Ruckig(n).calculate(inp, traj) in (Result.Working, Result.Finished)
+    return traj
+
+
+@st.composite
+def moves(draw: st.DrawFn) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    n = draw(st.integers(1, 8))
+    floats = st.floats(-3.0, 3.0, allow_nan=False)
+    q0 = np.array(draw(st.lists(floats, min_size=n, max_size=n)))
+    q1 = np.array(draw(st.lists(floats, min_size=n, max_size=n)))
+    # some joints do not move, some move a hair: the degenerate profiles
+    for i in range(n):
+        kind = draw(st.sampled_from(["move", "move", "still", "tiny"]))
+        if kind == "still":
+            q1[i] = q0[i]
+        elif kind == "tiny":
+            q1[i] = q0[i] + draw(st.floats(-1e-6, 1e-6))
+    v = np.array(draw(st.lists(st.floats(0.05, 20.0), min_size=n, max_size=n)))
+    a = np.array(draw(st.lists(st.floats(0.05, 200.0), min_size=n, max_size=n)))
+    return q0, q1, v, a
+
+
+@given(moves(), st.sampled_from(["time", "phase"]))
+def test_limits_never_exceeded_and_end_points_exact(
+    move: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray], sync: str
+) -> None:
+    q0, q1, v, a = move
+    traj = plan_joint_move(q0, q1, v_max=v, a_max=a, sync=sync)  # type: ignore[arg-type]
+    # Dense samples plus the phase boundaries, where the extremes are.
+    t = np.concatenate(
+        [np.linspace(0.0, traj.duration, 2001), traj.t_acc, traj.duration - traj.t_acc, [traj.duration]]
+    )
+    q, qd, qdd = traj.sample(t)
+    assert np.all(np.abs(qd) <= v * (1 + REL))
+    assert np.all(np.abs(qdd) <= a * (1 + REL))
+    # never outside the box spanned by the end points (no overshoot)
+    lo, hi = np.minimum(q0, q1), np.maximum(q0, q1)
+    assert np.all(q >= lo - 1e-12) and np.all(q <= hi + 1e-12)
+    start, end = traj.sample(0.0)[0], traj.sample(traj.duration)[0]
+    assert np.array_equal(start, q0) and np.array_equal(end, q1)
+    _, q_s, qd_s, _ = traj.sampled(1000.0)
+    assert np.array_equal(q_s[0], q0) and np.array_equal(q_s[-1], q1) and not qd_s[-1].any()
+
+
+@given(moves())
+def test_duration_is_the_time_optimal_one_of_ruckig(move: tuple[np.ndarray, ...]) -> None:
+    q0, q1, v, a = move
+    traj = plan_joint_move(q0, q1, v_max=v, a_max=a)
+    reference = ruckig_duration(q0, q1, v, a, float("inf")).duration
+    assert traj.duration == pytest.approx(reference, rel=1e-6, abs=1e-6)
+    # the forced straight line is never faster than the time-optimal move
+    assert plan_joint_move(q0, q1, v_max=v, a_max=a, sync="phase").duration >= traj.duration * (1 - 1e-12)
+
+
+def test_limiting_joint_matches_ruckig_and_a_jerk_limit_only_adds_time() -> None:
+    q0 = np.array([0.0, 0.3, -1.0])
+    q1 = np.array([2.0, -0.2, 1.5])
+    v = np.array([1.0, 2.0, 1.5])
+    a = np.array([3.0, 5.0, 2.0])
+    traj = plan_joint_move(q0, q1, v_max=v, a_max=a)
+    ref = ruckig_duration(q0, q1, v, a, float("inf"))
+    k = 2  # 2.5 rad at 1.5 rad/s and 2 rad/s^2: the slowest joint, whose profile is unique
+    for t in np.linspace(0.0, traj.duration, 57):
+        p, pd, _ = ref.at_time(t)
+        q, qd, _ = traj.sample(t)
+        assert q[k] == pytest.approx(p[k], abs=1e-9) and qd[k] == pytest.approx(pd[k], abs=1e-9)
+    jerk_limited = ruckig_duration(q0, q1, v, a, 50.0).duration
+    assert traj.duration < jerk_limited < traj.duration * 1.1
+
+
+def test_derivatives_are_consistent() -> None:
+    traj = plan_joint_move([0.0, 1.0, 0.5], [1.2, -0.4, 0.5], v_max=[1.0, 0.8, 1.0], a_max=[2.0, 4.0, 1.0])
+    t = np.linspace(0.0, traj.duration, 200_001)
+    q, qd, qdd = traj.sample(t)
+    dt = t[1] - t[0]
+    # integrate qd and qdd with the trapezoid rule and compare with q and qd
+    q_int = q[0] + np.concatenate([[0.0 * q[0]], np.cumsum((qd[1:] + qd[:-1]) / 2 * dt, axis=0)])
+    qd_int = np.concatenate([[0.0 * q[0]], np.cumsum((qdd[1:] + qdd[:-1]) / 2 * dt, axis=0)])
+    np.testing.assert_allclose(q_int, q, atol=1e-6)
+    np.testing.assert_allclose(qd_int, qd, atol=1e-4)
+
+
+def test_short_move_is_triangular_and_long_move_cruises_at_the_limit() -> None:
+    short = plan_joint_move([0.0], [0.1], v_max=1.0, a_max=2.0)
+    # peak speed sqrt(D a) = 0.447 < 1: triangle, duration 2 sqrt(D / a)
+    assert short.duration == pytest.approx(2 * np.sqrt(0.1 / 2.0))
+    assert short.t_acc[0] == pytest.approx(short.duration / 2)
+    assert short.v_peak[0] == pytest.approx(np.sqrt(0.1 * 2.0))
+    long = plan_joint_move([0.0], [-3.0], v_max=1.0, a_max=2.0)
+    assert long.duration == pytest.approx(3.0 / 1.0 + 1.0 / 2.0)
+    assert long.v_peak[0] == pytest.approx(-1.0) and long.a[0] == pytest.approx(-2.0)
+
+
+def test_straight_line_in_joint_space_when_the_limits_allow() -> None:
+    q0, q1 = np.array([0.0, 0.0, 0.0]), np.array([1.0, 0.5, -0.25])
+    traj = plan_joint_move(q0, q1, v_max=1.0, a_max=2.0)
+    assert traj.is_straight
+    q, _, _ = traj.sample(np.linspace(0, traj.duration, 101))
+    s = q[:, 0]  # joint 0 is the slowest: every joint is q0 + s (q1 - q0)
+    np.testing.assert_allclose(q, q0 + s[:, None] * (q1 - q0), atol=1e-12)
+    # joint 0 speed-limited, joint 1 acceleration-limited: time sync is faster and bends the line
+    v, a = np.array([1.0, 100.0]), np.array([100.0, 4.0])
+    bent = plan_joint_move([0.0, 0.0], [1.0, 1.0], v_max=v, a_max=a)
+    line = plan_joint_move([0.0, 0.0], [1.0, 1.0], v_max=v, a_max=a, sync="phase")
+    assert not bent.is_straight and line.is_straight
+    assert line.duration > 1.2 * bent.duration
+
+
+def test_sampling_grid_and_shapes() -> None:
+    traj = plan_joint_move([0.0, 0.0], [1.0, 2.0], v_max=2.0, a_max=4.0)
+    t, q, qd, qdd = traj.sampled(250.0)
+    assert np.allclose(np.diff(t), 1 / 250.0) and t[0] == 0.0
+    assert t[-1] >= traj.duration > t[-2]
+    assert q.shape == qd.shape == qdd.shape == (len(t), 2)
+    q1, qd1, qdd1 = traj.sample(0.3)
+    assert q1.shape == (2,) and qd1.shape == (2,) and qdd1.shape == (2,)
+    # outside [0, T]: at rest at the end points
+    qb, qdb, _ = traj.sample(np.array([-1.0, traj.duration + 5.0]))
+    assert np.array_equal(qb, [[0.0, 0.0], [1.0, 2.0]]) and not qdb.any()
+
+
+def test_no_motion() -> None:
+    traj = plan_joint_move([0.5, 0.5], [0.5, 0.5], v_max=1.0, a_max=1.0)
+    assert traj.duration == 0.0
+    t, q, _, _ = traj.sampled()
+    assert t.tolist() == [0.0] and q.tolist() == [[0.5, 0.5]]
+
+
+def test_model_defaults_are_rated_speed_and_ramp_time() -> None:
+    model = build_model(PAPER_7DOF)
+    q1 = np.full(7, 0.5)
+    traj = plan_joint_move(model.zero(), q1, model=model)
+    rated = np.array([j.limits.velocity for j in model.joints])
+    np.testing.assert_array_equal(traj.v_max, rated)
+    np.testing.assert_allclose(traj.a_max, rated / DEFAULT_RAMP_TIME)
+    assert traj.joint_names == model.joint_names
+    # 42.26 rpm (Table 2, large joints) in rad/s
+    assert traj.v_max[0] == pytest.approx(42.26 * 2 * np.pi / 60, rel=1e-4)
+
+
+def test_errors() -> None:
+    model = build_model(PAPER_7DOF)
+    with pytest.raises(PlanningError, match=r"goal configuration: joint m1_j2 = 3 is outside its limits"):
+        plan_joint_move(model.zero(), [0, 3.0, 0, 0, 0, 0, 0], model=model)
+    with pytest.raises(ConfigurationError, match="q_to"):
+        plan_joint_move(model.zero(), [0.0, 1.0], model=model)
+    with pytest.raises(ConfigurationError, match="give v_max and a_max"):
+        plan_joint_move([0.0], [1.0])
+    with pytest.raises(ConfigurationError, match="v_max must be positive"):
+        plan_joint_move([0.0], [1.0], v_max=0.0, a_max=1.0)
+    with pytest.raises(ConfigurationError, match="a_max"):
+        plan_joint_move([0.0, 0.0], [1.0, 1.0], v_max=1.0, a_max=[1.0, 2.0, 3.0])
+    with pytest.raises(ConfigurationError, match="differ in shape"):
+        plan_joint_move([0.0], [1.0, 2.0], v_max=1.0, a_max=1.0)
+    with pytest.raises(UnknownNameError, match="one of: time, phase"):
+        plan_joint_move([0.0], [1.0], v_max=1.0, a_max=1.0, sync="fast")  # type: ignore[arg-type]
+    with pytest.raises(ConfigurationError, match="finite"):
+        plan_joint_move([np.nan], [1.0], v_max=1.0, a_max=1.0)
+    traj = plan_joint_move([0.0], [1.0], v_max=1.0, a_max=1.0)
+    with pytest.raises(ConfigurationError, match="rate_hz"):
+        traj.sampled(0.0)
