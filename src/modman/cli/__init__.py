@@ -30,6 +30,8 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     # --- planning, control, simulation, bus (issue 4) ---
     "mjcf": ("modman.cli.sim", "mjcf_cmd", "Export the model as MuJoCo MJCF."),
     # --- stream and viewer (issue 5) ---
+    "stream-serve": ("modman.cli.stream", "stream_serve_cmd", "Serve a scripted robot on the TCP stream."),
+    "stream-check": ("modman.cli.stream", "stream_check_cmd", "Measure the stream timing and losses."),
     # --- assembly search (issue 6) ---
 }
 

@@ -1,0 +1,195 @@
+"""``modman stream-serve`` (a scripted robot on the stream) and ``modman stream-check`` (its timing)."""
+
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+from typing import Any
+
+import click
+
+from modman.cli._common import catalog_option, emit_json, get_assembly, get_catalog, json_option
+from modman.errors import ModmanError
+
+_HOST_HELP = "Address to bind (default 127.0.0.1, this machine only); e.g. 0.0.0.0 for every interface."
+
+
+def _stop_on_signals() -> threading.Event:
+    """An event set by SIGINT or SIGTERM, so the command can shut down cleanly."""
+    stop = threading.Event()
+
+    def handler(signum: int, frame: Any) -> None:
+        stop.set()
+
+    signal.signal(signal.SIGINT, handler)
+    signal.signal(signal.SIGTERM, handler)
+    return stop
+
+
+@click.command("stream-serve")
+@click.argument("codes", nargs=-1, required=True, metavar="CODES...")
+@click.option(
+    "--port", type=click.IntRange(0, 65535), default=None, help="TCP port (default 5800; 0: a free one)."
+)
+@click.option("--host", default="127.0.0.1", show_default=True, help=_HOST_HELP)
+@click.option(
+    "--rate", type=click.FloatRange(1.0, 1000.0), default=100.0, show_default=True, help="Frames per second."
+)
+@click.option(
+    "--switch-every",
+    type=click.FloatRange(0.1, None),
+    default=None,
+    help="Seconds between topology changes (cycles through CODES).",
+)
+@click.option(
+    "--lag",
+    type=click.FloatRange(0.0, 5.0),
+    default=0.0,
+    show_default=True,
+    help="Readings lag the commanded motion by S seconds; the frames then carry q_ref.",
+)
+@click.option(
+    "--duration",
+    type=click.FloatRange(0.0, None),
+    default=None,
+    help="Stop after S seconds (default: until Ctrl-C).",
+)
+@catalog_option
+def stream_serve_cmd(
+    codes: tuple[str, ...],
+    port: int | None,
+    host: str,
+    rate: float,
+    switch_every: float | None,
+    lag: float,
+    duration: float | None,
+    catalog_path: str | None,
+) -> None:
+    """Serve a scripted joint motion of CODES on the stream (what the master will publish).
+
+    Each CODES is connection codes or an assembly file; with several and --switch-every the
+    topology cycles through them. The first line printed names the address, e.g.
+    "modman stream: serving ... on 127.0.0.1:5800 at 100 Hz".
+    """
+    from modman.stream import DEFAULT_PORT, ScriptedSource, StreamServer
+
+    catalog = get_catalog(catalog_path)
+    strings = [get_assembly(c, catalog_path).codes() for c in codes]
+    source = ScriptedSource(strings, switch_every_s=switch_every, lag_s=lag, catalog=catalog)
+    stop = _stop_on_signals()
+    server = StreamServer(source, host=host, port=DEFAULT_PORT if port is None else port, rate_hz=rate)
+    with server:
+        where = f"{server.host}:{server.port}"
+        click.echo(f"modman stream: serving {strings[0]} on {where} at {rate:g} Hz (Ctrl-C stops)")
+        sys.stdout.flush()
+        stop.wait(duration)
+        s = server.stats
+    click.echo(
+        f"modman stream: stopped after {s.ticks} ticks, {s.frames_sent} frames sent, "
+        f"{s.frames_dropped} dropped, {s.skipped_ticks} ticks skipped, {s.clients_total} clients"
+    )
+
+
+def _fmt(x: float | None) -> str:
+    return "-" if x is None else f"{x:.3f}"
+
+
+@click.command("stream-check")
+@click.option(
+    "--duration",
+    type=click.FloatRange(0.5, None),
+    default=60.0,
+    show_default=True,
+    help="Seconds to measure.",
+)
+@click.option(
+    "--connect",
+    "address",
+    default=None,
+    metavar="HOST:PORT",
+    help="Measure a running server instead of starting one.",
+)
+@click.option(
+    "--codes", default=None, help="Codes the started server streams (default: the paper's 6-DOF arm)."
+)
+@click.option(
+    "--rate",
+    type=click.FloatRange(1.0, 1000.0),
+    default=100.0,
+    show_default=True,
+    help="Rate of the started server.",
+)
+@click.option(
+    "--strict",
+    is_flag=True,
+    help="Exit with status 1 when the p99 period misses the target or frames were lost.",
+)
+@catalog_option
+@json_option
+def stream_check_cmd(
+    duration: float,
+    address: str | None,
+    codes: str | None,
+    rate: float,
+    strict: bool,
+    catalog_path: str | None,
+    as_json: bool,
+) -> None:
+    """Measure the stream: received-frame period (p50, p99, max), latency, lost frames.
+
+    Without --connect it starts `modman stream-serve` as a separate process on a free local port
+    (as the master is a separate program) and follows it for --duration seconds after a 0.5 s
+    warm-up. The target at 100 Hz is a p99 period within 10 +/- 2 ms. A benchmark, not a test:
+    the numbers depend on the load of the machine.
+    """
+    from modman import PAPER_6DOF
+    from modman.stream.check import measure, spawn_server
+    from modman.stream.client import parse_address
+
+    proc = None
+    if address is None:
+        proc, address = spawn_server(codes or PAPER_6DOF, rate_hz=rate, catalog_path=catalog_path)
+    else:
+        parse_address(address, option="--connect")
+    try:
+        if not as_json:
+            click.echo(f"stream-check: following {address} for {duration:g} s ...", err=True)
+        report = measure(address, duration_s=duration, rate_hz=rate)
+    finally:
+        if proc is not None:
+            proc.terminate()
+            try:
+                proc.wait(timeout=5.0)
+            except Exception:
+                proc.kill()
+    report["server"] = "started (modman stream-serve)" if proc is not None else "external"
+    if as_json:
+        emit_json(report)
+    else:
+        from rich.console import Console
+        from rich.table import Table
+
+        table = Table(title=f"stream {address}: {report['frames']} frames in {duration:g} s")
+        for col in ("ms", "p50", "p99", "max", "min", "mean"):
+            table.add_column(col, justify="left" if col == "ms" else "right")
+        for label, key in (
+            ("received period", "period_ms"),
+            ("send period", "send_period_ms"),
+            ("latency", "latency_ms"),
+        ):
+            r = report[key]
+            table.add_row(label, *(_fmt(r[k]) for k in ("p50", "p99", "max", "min", "mean")))
+        console = Console(highlight=False)
+        console.print(table)
+        lo, hi = report["target_p99_period_ms"]
+        verdict = "within" if report["within_target"] else "MISSES"
+        console.print(
+            f"lost frames {report['lost_frames']}, skipped ticks {report['skipped_ticks']}, bad frames "
+            f"{report['dropped_bad_frames']}, reconnects {report['reconnects']}; p99 period {verdict} "
+            f"the target [{lo:g}, {hi:g}] ms"
+        )
+    if strict and (not report["within_target"] or report["lost_frames"] or report["skipped_ticks"]):
+        raise SystemExit(1)
+    if report["frames"] == 0:
+        raise ModmanError(f"stream-check: no frames received from {address}")

@@ -1,0 +1,346 @@
+"""The stream server: publishes a source's joint readings at a fixed rate, and its topology.
+
+One publisher thread runs a :class:`~modman.stream.ticker.Ticker` at ``rate_hz`` (100 Hz by
+default): each tick it takes one ``source.snapshot()``, sends a ``topology`` frame to every client
+that has not seen the current topology version (so on connect and on every change), then a
+``joints`` frame. It writes to non-blocking sockets itself: handing frames to a sender thread per
+client cost a thread wake-up per frame, which on a loaded 2-core machine put the p99 period at
+14 ms instead of 10. A client that does not keep up gets whole frames dropped once
+``max_pending_bytes`` are waiting for it (it sees a ``seq`` gap; they are counted here), and is
+disconnected when it has accepted nothing for ``send_timeout_s``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import socket
+import threading
+import time
+from dataclasses import dataclass
+from types import TracebackType
+
+import numpy as np
+
+from modman import __version__
+from modman.errors import ConfigurationError, ModmanError
+from modman.stream._ratelimit import RateLimitedLog
+from modman.stream.source import Snapshot, StreamSource
+from modman.stream.ticker import Ticker
+from modman.stream.wire import MAX_DOF, Hello, Joints, Message, Topology, WireError, encode
+
+__all__ = ["DEFAULT_PORT", "ServerStats", "StreamServer"]
+
+DEFAULT_PORT = 5800
+_log = logging.getLogger("modman.stream.server")
+
+
+@dataclass(frozen=True, slots=True)
+class ServerStats:
+    """Counters of a server since it started.
+
+    Attributes:
+        ticks: Publisher ticks run.
+        skipped_ticks: Ticks skipped because the publisher was more than a period late.
+        frames_sent: Frames handed to client sockets.
+        frames_dropped: Frames not sent because a client had ``max_pending_bytes`` waiting.
+        source_errors: Ticks without frames because ``snapshot()`` raised or returned bad values.
+        clients: Clients connected now.
+        clients_total: Clients accepted since start.
+    """
+
+    ticks: int
+    skipped_ticks: int
+    frames_sent: int
+    frames_dropped: int
+    source_errors: int
+    clients: int
+    clients_total: int
+
+
+class _Peer:
+    """One connected client: its non-blocking socket, unsent bytes and sequence counter."""
+
+    def __init__(self, sock: socket.socket, address: str) -> None:
+        self.sock = sock
+        self.address = address
+        self.pending = bytearray()  # whole frames the kernel has not taken yet
+        self.stalled_since: float | None = None
+        self.seq = 0
+        self.sent_topology: int | None = None
+        self.alive = True
+
+    def next_seq(self) -> int:
+        seq = self.seq
+        self.seq += 1
+        return seq
+
+
+class StreamServer:
+    """TCP server publishing a :class:`StreamSource`.
+
+    Args:
+        source: Object with ``snapshot() -> (topology, codes, t, q[, q_ref])``.
+        host: Address to bind; ``127.0.0.1`` unless another is asked for explicitly.
+        port: TCP port; 0 picks a free one (read it back from :attr:`port`).
+        rate_hz: Publication rate.
+        max_clients: Connections beyond this are closed at once.
+        max_pending_bytes: Unsent bytes per client beyond which its frames are dropped.
+        send_timeout_s: A client that accepts no data for this long is disconnected.
+
+    Example::
+
+        with StreamServer(source, port=0) as server:
+            print(server.address)
+    """
+
+    def __init__(
+        self,
+        source: StreamSource,
+        *,
+        host: str = "127.0.0.1",
+        port: int = DEFAULT_PORT,
+        rate_hz: float = 100.0,
+        max_clients: int = 16,
+        max_pending_bytes: int = 256 * 1024,
+        send_timeout_s: float = 2.0,
+    ) -> None:
+        if not callable(getattr(source, "snapshot", None)):
+            raise ConfigurationError(
+                f"a stream source needs a snapshot() method, got {type(source).__name__}"
+            )
+        if isinstance(port, bool) or not (isinstance(port, int) and 0 <= port <= 65535):
+            raise ConfigurationError(f"port must be 0..65535, got {port!r}")
+        self._source = source
+        self._host = host
+        self._requested_port = port
+        self._ticker = Ticker(rate_hz)
+        self._rate_hz = float(rate_hz)
+        self._max_clients = max_clients
+        self._max_pending = max_pending_bytes
+        self._send_timeout = send_timeout_s
+        self._listener: socket.socket | None = None
+        self._bound_port = port
+        self._stop = threading.Event()
+        self._threads: list[threading.Thread] = []
+        self._peers: list[_Peer] = []
+        self._new_peers: list[_Peer] = []
+        self._peers_lock = threading.Lock()
+        self._warn = RateLimitedLog(_log)
+        self._ticks = self._sent = self._dropped = self._source_errors = self._clients_total = 0
+
+    # --- lifecycle -------------------------------------------------------------------------
+
+    def start(self) -> StreamServer:
+        """Bind, listen and start publishing; returns ``self``.
+
+        Raises:
+            ModmanError: The address cannot be resolved or bound (in use, not local, ...).
+        """
+        if self._listener is not None:
+            return self
+        try:
+            infos = socket.getaddrinfo(self._host, self._requested_port, type=socket.SOCK_STREAM)
+            family, _, _, _, addr = infos[0]
+            listener = socket.socket(family, socket.SOCK_STREAM)
+        except (OSError, UnicodeError) as exc:
+            raise ModmanError(f"stream server: cannot resolve {self._host!r}: {exc}") from None
+        try:
+            # Without it a restarted server cannot bind while old connections sit in TIME_WAIT.
+            listener.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            listener.bind(addr)
+            listener.listen(8)
+            listener.settimeout(0.2)
+        except OSError as exc:
+            listener.close()
+            raise ModmanError(
+                f"stream server: cannot listen on {self._host}:{self._requested_port}: {exc.strerror or exc}"
+            ) from None
+        self._listener = listener
+        self._bound_port = int(listener.getsockname()[1])
+        self._stop.clear()
+        for target, name in ((self._accept_loop, "accept"), (self._publish_loop, "publish")):
+            thread = threading.Thread(target=target, name=f"modman-stream-{name}", daemon=True)
+            thread.start()
+            self._threads.append(thread)
+        _log.info("stream server listening on %s at %g Hz", self.address, self._rate_hz)
+        return self
+
+    def stop(self) -> None:
+        """Stop publishing, close every connection and join the threads."""
+        self._stop.set()
+        if self._listener is not None:
+            self._listener.close()
+        for thread in self._threads:
+            thread.join(timeout=2.0)
+        self._threads.clear()
+        with self._peers_lock:
+            peers = self._peers + self._new_peers
+            self._peers, self._new_peers = [], []
+        for peer in peers:
+            self._close(peer)
+        self._listener = None
+
+    def __enter__(self) -> StreamServer:
+        return self.start()
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self.stop()
+
+    # --- properties ------------------------------------------------------------------------
+
+    @property
+    def host(self) -> str:
+        """Bound address."""
+        return self._host
+
+    @property
+    def port(self) -> int:
+        """Bound port (the one the OS picked when asked for 0)."""
+        return self._bound_port
+
+    @property
+    def address(self) -> str:
+        """``host:port``, as ``modman view --connect`` takes it."""
+        return f"{self._host}:{self._bound_port}"
+
+    @property
+    def rate_hz(self) -> float:
+        """Publication rate."""
+        return self._rate_hz
+
+    @property
+    def running(self) -> bool:
+        """True between :meth:`start` and :meth:`stop`."""
+        return self._listener is not None and not self._stop.is_set()
+
+    @property
+    def stats(self) -> ServerStats:
+        """Counters since start."""
+        with self._peers_lock:
+            clients = sum(p.alive for p in self._peers) + len(self._new_peers)
+        return ServerStats(
+            self._ticks,
+            self._ticker.skipped,
+            self._sent,
+            self._dropped,
+            self._source_errors,
+            clients,
+            self._clients_total,
+        )
+
+    # --- threads ---------------------------------------------------------------------------
+
+    def _accept_loop(self) -> None:
+        assert self._listener is not None
+        listener = self._listener
+        while not self._stop.is_set():
+            try:
+                sock, addr = listener.accept()
+            except TimeoutError:
+                continue
+            except OSError:
+                break  # closed by stop()
+            where = f"{addr[0]}:{addr[1]}"
+            with self._peers_lock:
+                full = len(self._peers) + len(self._new_peers) >= self._max_clients
+            if full:
+                self._warn.warning("full", f"stream server: refusing {where}, {self._max_clients} clients")
+                sock.close()
+                continue
+            sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            # A modest kernel buffer: seconds of stale readings queued for a stalled client help no one.
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 64 * 1024)
+            sock.setblocking(False)
+            with self._peers_lock:
+                self._new_peers.append(_Peer(sock, where))
+                self._clients_total += 1
+            _log.info("stream client %s connected", where)
+
+    def _close(self, peer: _Peer) -> None:
+        peer.alive = False
+        with contextlib.suppress(OSError):
+            peer.sock.close()
+
+    def _flush(self, peer: _Peer, now: float) -> None:
+        """Hand the kernel as much of the peer's pending bytes as it takes without blocking."""
+        try:
+            n = peer.sock.send(peer.pending)
+        except (BlockingIOError, InterruptedError):
+            n = 0
+        except OSError as exc:  # reset or broken pipe: the client went away
+            _log.info("stream client %s gone: %s", peer.address, exc.strerror or exc)
+            self._close(peer)
+            return
+        del peer.pending[:n]
+        if not peer.pending or n:
+            peer.stalled_since = None if not peer.pending else now
+        elif peer.stalled_since is None:
+            peer.stalled_since = now
+        elif now - peer.stalled_since > self._send_timeout:
+            self._warn.warning("stalled", f"stream server: client {peer.address} stalled, disconnecting")
+            self._close(peer)
+
+    def _send(self, peer: _Peer, msg: Message) -> None:
+        try:
+            frame = encode(msg)
+        except WireError as exc:
+            self._warn.warning("encode", f"stream server: {exc}")
+            return
+        if len(peer.pending) + len(frame) > self._max_pending:
+            self._dropped += 1
+            self._warn.warning("slow", f"stream server: client {peer.address} is slow, dropping frames")
+            return
+        peer.pending += frame
+        self._sent += 1
+
+    def _snapshot(self) -> Snapshot | None:
+        try:
+            snap = Snapshot(*self._source.snapshot())
+            q = np.asarray(snap.q, dtype=np.float64)
+            q_ref = None if snap.q_ref is None else np.asarray(snap.q_ref, dtype=np.float64)
+            ok = (
+                isinstance(snap.topology, int | np.integer)
+                and snap.topology >= 0
+                and isinstance(snap.codes, str)
+                and q.ndim == 1
+                and q.shape[0] <= MAX_DOF
+                and bool(np.isfinite(q).all())
+                and (q_ref is None or (q_ref.shape == q.shape and bool(np.isfinite(q_ref).all())))
+            )
+            if not ok:
+                raise ValueError("expected (topology >= 0, codes str, t, finite q (n,), q_ref (n,) or None)")
+            return Snapshot(int(snap.topology), snap.codes, float(snap.t), q, q_ref)
+        except Exception as exc:  # the source is someone else's code: never let it kill the stream
+            self._source_errors += 1
+            self._warn.warning("source", f"stream server: bad snapshot, tick skipped: {exc!r:.200}")
+            return None
+
+    def _publish_loop(self) -> None:
+        ticker = self._ticker
+        hello = f"modman {__version__}"
+        while ticker.wait(self._stop):
+            snap = self._snapshot()
+            self._ticks += 1
+            with self._peers_lock:
+                new, self._new_peers = self._new_peers, []
+                self._peers = [p for p in self._peers if p.alive] + new
+                peers = list(self._peers)
+            stamp = time.time()
+            for peer in new:
+                self._send(peer, Hello(peer.next_seq(), stamp, hello, self._rate_hz))
+            if snap is not None:
+                q = tuple(snap.q.tolist())
+                q_ref = None if snap.q_ref is None else tuple(snap.q_ref.tolist())
+                for peer in peers:
+                    if peer.sent_topology != snap.topology:
+                        self._send(peer, Topology(peer.next_seq(), stamp, snap.topology, snap.codes, len(q)))
+                        peer.sent_topology = snap.topology
+                    frame = Joints(peer.next_seq(), stamp, snap.topology, ticker.tick, snap.t, q, q_ref)
+                    self._send(peer, frame)
+            now = time.monotonic()
+            for peer in peers:
+                if peer.pending:
+                    self._flush(peer, now)

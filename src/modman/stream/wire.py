@@ -1,0 +1,235 @@
+"""The stream's wire format, version 1: length-prefixed JSON frames.
+
+A frame is a 4-byte big-endian unsigned payload length ``L`` followed by ``L`` bytes of UTF-8
+JSON holding one object (``1 <= L <= MAX_FRAME_BYTES``). Every object carries::
+
+    v      protocol version (this module speaks PROTOCOL_VERSION = 1)
+    type   "hello" | "topology" | "joints"
+    seq    frame number on this connection, 0, 1, 2, ... (a gap is a frame the server dropped)
+    stamp  sender wall clock at send, seconds since the Unix epoch (end-to-end latency)
+
+and per type::
+
+    hello     server (str), rate_hz (float)                  first frame of every connection
+    topology  topology (int version), codes (str), dof (int)  on connect and on every change
+    joints    topology (int), tick (int), t (float, source time in s), q (dof floats),
+              optional q_ref (dof floats: the commanded positions, for tracking error)
+
+``tick`` is the publisher's schedule index (``t0 + tick * period``): a gap in ticks is a
+publication the server skipped because it fell more than a period behind, a gap in ``seq`` a frame
+it dropped for a slow client. JSON rather than msgpack: the standard library reads it, a frame is
+about 200 bytes, and at 100 Hz encoding costs well under a percent of a core.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import struct
+from dataclasses import dataclass
+from typing import Any
+
+from modman.errors import ModmanError
+
+__all__ = [
+    "MAX_FRAME_BYTES",
+    "PROTOCOL_VERSION",
+    "FrameReader",
+    "FrameTooLargeError",
+    "Hello",
+    "Joints",
+    "Message",
+    "Topology",
+    "UnsupportedVersionError",
+    "WireError",
+    "decode",
+    "encode",
+]
+
+PROTOCOL_VERSION = 1
+MAX_FRAME_BYTES = 64 * 1024
+"""Largest payload accepted; a 100-joint frame is under 4 KiB."""
+MAX_CODES_CHARS = 4096
+MAX_DOF = 256
+_HEADER = struct.Struct("!I")
+
+
+class WireError(ModmanError):
+    """A frame that is not a valid version-1 message (it is dropped)."""
+
+
+class UnsupportedVersionError(WireError):
+    """A well-formed frame of a protocol version this module does not speak."""
+
+
+class FrameTooLargeError(WireError):
+    """A length prefix beyond :data:`MAX_FRAME_BYTES` (or zero): the byte stream cannot be trusted."""
+
+
+@dataclass(frozen=True, slots=True)
+class Hello:
+    """First frame of a connection."""
+
+    seq: int
+    stamp: float
+    server: str
+    rate_hz: float
+
+
+@dataclass(frozen=True, slots=True)
+class Topology:
+    """The connection codes of the robot, with a version that increments on every change."""
+
+    seq: int
+    stamp: float
+    topology: int
+    codes: str
+    dof: int
+
+
+@dataclass(frozen=True, slots=True)
+class Joints:
+    """Joint readings ``q`` (and optionally the commanded ``q_ref``) at source time ``t``."""
+
+    seq: int
+    stamp: float
+    topology: int
+    tick: int
+    t: float
+    q: tuple[float, ...]
+    q_ref: tuple[float, ...] | None = None
+
+
+Message = Hello | Topology | Joints
+
+
+def encode(msg: Message) -> bytes:
+    """The frame (length prefix included) of a message."""
+    doc: dict[str, Any] = {"v": PROTOCOL_VERSION, "seq": msg.seq, "stamp": msg.stamp}
+    if isinstance(msg, Joints):
+        doc.update(type="joints", topology=msg.topology, tick=msg.tick, t=msg.t, q=list(msg.q))
+        if msg.q_ref is not None:
+            doc["q_ref"] = list(msg.q_ref)
+    elif isinstance(msg, Topology):
+        doc.update(type="topology", topology=msg.topology, codes=msg.codes, dof=msg.dof)
+    else:
+        doc.update(type="hello", server=msg.server, rate_hz=msg.rate_hz)
+    try:
+        payload = json.dumps(doc, separators=(",", ":"), allow_nan=False).encode()
+    except ValueError:
+        raise WireError(f"{doc['type']} frame {msg.seq}: values must be finite numbers") from None
+    if len(payload) > MAX_FRAME_BYTES:
+        raise WireError(f"{doc['type']} frame {msg.seq} is {len(payload)} bytes, over {MAX_FRAME_BYTES}")
+    return _HEADER.pack(len(payload)) + payload
+
+
+class FrameReader:
+    """Splits a TCP byte stream into frame payloads.
+
+    Raises :class:`FrameTooLargeError` on a zero or oversized length prefix; the reader is then
+    unusable, because the next frame boundary is unknown (close the connection).
+    """
+
+    __slots__ = ("_buffer",)
+
+    def __init__(self) -> None:
+        self._buffer = bytearray()
+
+    @property
+    def pending(self) -> int:
+        """Bytes received but not yet returned as a payload."""
+        return len(self._buffer)
+
+    def feed(self, data: bytes) -> list[bytes]:
+        """Append received bytes and return the payloads now complete, in order."""
+        self._buffer += data
+        out: list[bytes] = []
+        buf = self._buffer
+        start = 0
+        while len(buf) - start >= _HEADER.size:
+            (length,) = _HEADER.unpack_from(buf, start)
+            if length == 0 or length > MAX_FRAME_BYTES:
+                raise FrameTooLargeError(
+                    f"frame length prefix {length} is not within 1..{MAX_FRAME_BYTES} bytes"
+                )
+            end = start + _HEADER.size + length
+            if end > len(buf):
+                break
+            out.append(bytes(buf[start + _HEADER.size : end]))
+            start = end
+        del buf[:start]
+        return out
+
+
+def decode(payload: bytes) -> Message:
+    """The message of a frame payload.
+
+    Raises:
+        UnsupportedVersionError: A JSON object whose ``v`` is not :data:`PROTOCOL_VERSION`.
+        WireError: Anything else that is not a valid version-1 message.
+    """
+    try:
+        doc = json.loads(payload)
+    except (UnicodeDecodeError, ValueError, RecursionError):
+        raise WireError(f"frame of {len(payload)} bytes is not UTF-8 JSON") from None
+    if not isinstance(doc, dict):
+        raise WireError(f"frame holds a JSON {type(doc).__name__}, not an object")
+    version = doc.get("v")
+    if version != PROTOCOL_VERSION or isinstance(version, bool):
+        raise UnsupportedVersionError(f"protocol version {version!r:.40} is not {PROTOCOL_VERSION}")
+    kind = doc.get("type")
+    seq = _int(doc, "seq", 0)
+    stamp = _float(doc, "stamp")
+    if kind == "joints":
+        q = _floats(doc, "q")
+        q_ref = _floats(doc, "q_ref") if doc.get("q_ref") is not None else None
+        if q_ref is not None and len(q_ref) != len(q):
+            raise WireError(f"joints frame {seq}: q_ref has {len(q_ref)} values, q has {len(q)}")
+        return Joints(seq, stamp, _int(doc, "topology", 0), _int(doc, "tick", 0), _float(doc, "t"), q, q_ref)
+    if kind == "topology":
+        codes = doc.get("codes")
+        if not isinstance(codes, str) or not 0 < len(codes) <= MAX_CODES_CHARS:
+            raise WireError(f"topology frame {seq}: 'codes' must be a string of 1..{MAX_CODES_CHARS} chars")
+        dof = _int(doc, "dof", 0)
+        if dof > MAX_DOF:
+            raise WireError(f"topology frame {seq}: 'dof' {dof} is over {MAX_DOF}")
+        return Topology(seq, stamp, _int(doc, "topology", 0), codes, dof)
+    if kind == "hello":
+        server = doc.get("server")
+        if not isinstance(server, str) or len(server) > 200:
+            raise WireError(f"hello frame {seq}: 'server' must be a short string")
+        return Hello(seq, stamp, server, _float(doc, "rate_hz"))
+    raise WireError(f"unknown frame type {kind!r:.40}, one of: hello, topology, joints")
+
+
+def _int(doc: dict[str, Any], key: str, low: int) -> int:
+    v = doc.get(key)
+    if isinstance(v, bool) or not isinstance(v, int) or not low <= v < 2**63:
+        raise WireError(f"{doc.get('type')!s:.20} frame: {key!r} must be an integer >= {low}, got {v!r:.40}")
+    return v
+
+
+def _finite(x: object) -> bool:
+    if isinstance(x, bool) or not isinstance(x, int | float):
+        return False
+    try:
+        return math.isfinite(x)
+    except OverflowError:  # an integer too large for a float
+        return False
+
+
+def _float(doc: dict[str, Any], key: str) -> float:
+    v = doc.get(key)
+    if not _finite(v):
+        raise WireError(f"{doc.get('type')!s:.20} frame: {key!r} must be a finite number, got {v!r:.40}")
+    return float(v)  # type: ignore[arg-type]
+
+
+def _floats(doc: dict[str, Any], key: str) -> tuple[float, ...]:
+    v = doc.get(key)
+    if not isinstance(v, list) or len(v) > MAX_DOF:
+        raise WireError(f"joints frame: {key!r} must be a list of at most {MAX_DOF} numbers")
+    for x in v:
+        if not _finite(x):
+            raise WireError(f"joints frame: {key!r} holds {x!r:.40}, not a finite number")
+    return tuple(float(x) for x in v)
