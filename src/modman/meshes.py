@@ -74,8 +74,8 @@ def link_mesh(
             parts.append(ball)
     if not parts:
         return None
-    mesh = parts[0] if len(parts) == 1 else trimesh.util.concatenate(parts)
-    mesh.visual.face_colors = (*link_color(spec, index), 255)
+    mesh: trimesh.Trimesh = parts[0] if len(parts) == 1 else trimesh.util.concatenate(parts)  # type: ignore[assignment]
+    mesh.visual = trimesh.visual.ColorVisuals(mesh, face_colors=(*link_color(spec, index), 255))
     mesh.metadata["name"] = f"{spec.id}_{name}"
     return mesh
 
