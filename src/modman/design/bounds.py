@@ -1,0 +1,112 @@
+"""Cheap necessary conditions, from a skeleton alone (no model, no IK): reach and wrist torque.
+
+Both only reject assemblies that certainly fail the task, so they never change the result of the
+search, only its speed.
+
+- **Reach bound.** Let ``o_k`` be a point on joint ``k``'s axis. It is fixed in the bodies on both
+  sides of the joint, so ``|o_{k+1} - o_k|`` does not depend on ``q``, and the tool point stays
+  within ``R = sum_k |o_{k+1} - o_k| + |p_tool - o_n|`` of ``o_1``, which is fixed in the world
+  (a prismatic joint adds its stroke). A goal farther than ``R + tol`` from ``o_1`` is out of reach.
+- **Wrist torque.** At a full-pose goal the tool frame is known, so the last joint's axis and every
+  mass it carries (its body and the payload) are known in the world: the static torque it needs
+  there is exact, without IK, and must not exceed its rated torque.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from modman import se3
+from modman.design.skeleton import Skeleton
+from modman.design.task import Task
+
+__all__ = ["GRAVITY", "reach_bound", "reach_ok", "wrist_torque_ok", "wrist_torques"]
+
+GRAVITY = np.array([0.0, 0.0, -9.81])
+"""World gravity (m/s^2): z is up."""
+
+Array = NDArray[np.float64]
+
+
+def _axis_points(sk: Skeleton) -> tuple[Array, float]:
+    """Points ``o_k (n, 3)`` on the joint axes and the total prismatic stroke."""
+    n = sk.dof
+    pts = np.empty((n, 3))
+    prev = sk.conn_T[0][:3, 3] if len(sk.conn_T) else sk.M[:3, 3]
+    stroke = 0.0
+    for k in range(n):
+        w, v = sk.screws[k, :3], sk.screws[k, 3:]
+        if w @ w > 1e-24:
+            p0 = np.cross(w, v) / (w @ w)  # the axis point closest to the origin
+            u = w / np.linalg.norm(w)
+            prev = p0 + ((prev - p0) @ u) * u
+        else:
+            stroke += max(abs(sk.lower[k]), abs(sk.upper[k]))
+        pts[k] = prev
+    return pts, stroke
+
+
+def reach_bound(sk: Skeleton) -> tuple[Array, float]:
+    """Centre ``(3,)`` (a world-fixed point on the first joint axis) and radius of a ball that
+    contains the tool point in every configuration."""
+    if sk.dof == 0:
+        return sk.M[:3, 3].copy(), 0.0
+    pts, stroke = _axis_points(sk)
+    chain = np.concatenate([pts, sk.M[None, :3, 3]])
+    radius = float(np.linalg.norm(np.diff(chain, axis=0), axis=1).sum()) + stroke
+    return pts[0], radius
+
+
+def reach_ok(sk: Skeleton, task: Task) -> tuple[bool, str]:
+    """False (and which goal) when a goal lies beyond the reach bound."""
+    centre, radius = reach_bound(sk)
+    for g in task.goals:
+        dist = float(np.linalg.norm(g.position - centre))
+        if dist > radius + g.tol_position:
+            return (
+                False,
+                f"goal {g.name!r} is {dist:.3f} m from the first axis, reach is at most {radius:.3f} m",
+            )
+    return True, ""
+
+
+def wrist_torques(sk: Skeleton, task: Task) -> Array:
+    """``(n_goals,)`` static torque (Nm; force, N, if prismatic) of the last joint at each full-pose
+    goal, payload included; NaN for position-only goals (the tool frame is not known there)."""
+    out = np.full(len(task.goals), np.nan)
+    if sk.dof == 0:
+        return out
+    n = sk.dof - 1
+    M_inv = se3.inverse(sk.M)
+    S_tool = se3.adjoint(M_inv) @ sk.screws[n]  # the last axis in tool coordinates
+    carried = sk.node_seg == sk.dof
+    com_tool = sk.node_com[carried] @ M_inv[:3, :3].T + M_inv[:3, 3]
+    masses = np.append(sk.node_mass[carried], task.payload_kg)
+    com_tool = np.concatenate([com_tool, np.zeros((1, 3))])
+    for i, g in enumerate(task.goals):
+        if g.rotation is None:
+            continue
+        T = g.T
+        S = se3.adjoint(T) @ S_tool
+        w, v = S[:3], S[3:]
+        c = com_tool @ T[:3, :3].T + T[:3, 3]
+        forces = masses[:, None] * GRAVITY
+        if w @ w > 1e-24:
+            p = np.cross(w, v)  # a point on the axis (|w| = 1)
+            out[i] = float(w @ np.cross(c - p, forces).sum(axis=0))
+        else:
+            out[i] = float(v @ forces.sum(axis=0))
+    return out
+
+
+def wrist_torque_ok(sk: Skeleton, task: Task) -> tuple[bool, str]:
+    """False (and where) when the last joint cannot hold the payload at a full-pose goal."""
+    if sk.dof == 0:
+        return True, ""
+    tau = wrist_torques(sk, task)
+    rated = sk.effort[-1]
+    for g, t in zip(task.goals, tau, strict=True):
+        if np.isfinite(t) and abs(t) > rated:
+            return False, f"last joint needs {abs(t):.1f} Nm at goal {g.name!r}, rated {rated:g} Nm"
+    return True, ""

@@ -1,0 +1,246 @@
+"""Where the evaluations run: in process, on a local process pool, or on Dask.
+
+Every backend is a :class:`concurrent.futures.Executor` (Dask through ``Client.get_executor``),
+so the search submits the same batches to each and collects them by batch index, never by
+completion order: results are identical whichever backend ran them.
+
+A worker that dies takes its batch with it. On a process pool that breaks the pool: the pool is
+restarted and the batches that were in flight run again, one at a time, so a batch that kills
+its worker again is identified; after ``retries`` attempts it is reported as failed, never
+silently dropped. Dask reschedules tasks of a dead worker itself and raises ``KilledWorker`` when
+a task has killed too many; that is counted as one attempt the same way.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import logging
+import multiprocessing
+import os
+import re
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
+from typing import Any, Literal
+
+from modman.design.errors import DesignError, SchedulerError
+from modman.errors import ModmanError
+
+__all__ = ["BatchOutcome", "ExecutorSpec", "Pool", "open_pool", "run_batches"]
+
+Kind = Literal["serial", "local", "dask"]
+_ADDRESS = re.compile(r"^(tcp|tls|inproc|ucx)://[^\s]+$")
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class ExecutorSpec:
+    """Which backend runs the evaluations.
+
+    Attributes:
+        kind: ``serial`` (this process), ``local`` (a process pool), ``dask``.
+        workers: Processes of a local pool, or workers of a Dask LocalCluster.
+        scheduler: Address of a running Dask scheduler, e.g. ``tcp://10.0.0.5:8786``; ``None``
+            with ``kind="dask"`` starts a LocalCluster on 127.0.0.1 with ``workers`` workers.
+        timeout: Seconds to wait for a scheduler connection or a cluster start.
+        dashboard: Dask dashboard address of a LocalCluster (``None``: off).
+    """
+
+    kind: Kind = "local"
+    workers: int = 1
+    scheduler: str | None = None
+    timeout: float = 10.0
+    dashboard: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("serial", "local", "dask"):
+            raise DesignError(f"unknown executor kind {self.kind!r}")
+        if self.workers < 1:
+            raise DesignError(f"the number of workers must be positive, got {self.workers}")
+        if self.scheduler is not None and not _ADDRESS.match(self.scheduler):
+            raise SchedulerError(f"scheduler address {self.scheduler!r} is not of the form tcp://HOST:PORT")
+        if self.timeout <= 0:
+            raise DesignError(f"the scheduler timeout must be positive, got {self.timeout:g} s")
+
+
+class _SerialExecutor(cf.Executor):
+    """Runs every submission at once in the calling process (the reference backend)."""
+
+    def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> cf.Future[Any]:
+        future: cf.Future[Any] = cf.Future()
+        try:
+            future.set_result(fn(*args, **kwargs))
+        except BaseException as exc:  # handed to the caller through the future, as a pool would
+            future.set_exception(exc)
+        return future
+
+
+class Pool:
+    """A backend opened by :func:`open_pool`: an executor, its size, and how to restart it."""
+
+    def __init__(self, spec: ExecutorSpec) -> None:
+        self.spec = spec
+        self.executor: cf.Executor = self._start()
+        self.description = self._describe()
+
+    @property
+    def capacity(self) -> int:
+        """Batches that can run at once."""
+        return 1 if self.spec.kind == "serial" else self.spec.workers
+
+    def _start(self) -> cf.Executor:
+        if self.spec.kind == "serial":
+            return _SerialExecutor()
+        if self.spec.kind == "local":
+            # forkserver: workers fork from a clean server process, never from this one, whose
+            # threads (progress display, BLAS, numba) would be copied in an unknown state
+            ctx = multiprocessing.get_context("forkserver")
+            ctx.set_forkserver_preload(["modman.design.worker"])
+            return cf.ProcessPoolExecutor(max_workers=self.spec.workers, mp_context=ctx)
+        return self._start_dask()
+
+    def _start_dask(self) -> cf.Executor:
+        try:
+            from distributed import Client, LocalCluster
+        except ImportError:  # pragma: no cover - dask is in the 'design' extra
+            raise DesignError("Dask is not installed: pip install 'modman[design]'") from None
+        self._cluster: Any = None
+        try:
+            if self.spec.scheduler is None:
+                self._cluster = LocalCluster(
+                    n_workers=self.spec.workers,
+                    threads_per_worker=1,
+                    processes=True,
+                    host="127.0.0.1",
+                    dashboard_address=self.spec.dashboard,
+                    silence_logs=logging.ERROR,
+                )
+                self._client = Client(self._cluster, timeout=self.spec.timeout)
+            else:
+                self._client = Client(self.spec.scheduler, timeout=self.spec.timeout)
+        except (OSError, TimeoutError) as exc:
+            self.close()
+            where = self.spec.scheduler or "a local cluster"
+            first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            raise SchedulerError(f"cannot reach the Dask scheduler at {where}: {first}") from None
+        return self._client.get_executor(pure=False)
+
+    def _describe(self) -> str:
+        if self.spec.kind == "serial":
+            return "in process"
+        if self.spec.kind == "local":
+            return f"local process pool, {self.spec.workers} worker(s)"
+        n = len(self._client.scheduler_info().get("workers", {}))
+        where = self.spec.scheduler or "LocalCluster on 127.0.0.1"
+        return f"Dask {where}, {n} worker(s)"
+
+    def restart(self) -> None:
+        """Replace a broken process pool with a fresh one."""
+        if self.spec.kind == "local":
+            self.executor.shutdown(wait=False, cancel_futures=True)
+            self.executor = self._start()
+
+    def close(self) -> None:
+        """Shut the backend down (a LocalCluster too)."""
+        executor = getattr(self, "executor", None)
+        if executor is not None:
+            executor.shutdown(wait=True, cancel_futures=True)
+        for name in ("_client", "_cluster"):
+            obj = getattr(self, name, None)
+            if obj is not None:
+                try:
+                    obj.close()
+                except Exception:
+                    logging.getLogger(__name__).debug("closing %s failed", name, exc_info=True)
+
+
+@contextmanager
+def open_pool(spec: ExecutorSpec) -> Iterator[Pool]:
+    """Open a backend and always close it."""
+    pool = Pool(spec)
+    try:
+        yield pool
+    finally:
+        pool.close()
+
+
+def default_workers() -> int:
+    """Processes of the default local pool: the cores this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+@dataclass(frozen=True)
+class BatchOutcome:
+    """Results by batch index, and the batches that failed (index -> reason)."""
+
+    results: dict[int, Any]
+    failed: dict[int, str]
+
+
+def _is_worker_death(exc: BaseException) -> bool:
+    if isinstance(exc, cf.process.BrokenProcessPool):
+        return True
+    return type(exc).__name__ == "KilledWorker"
+
+
+def run_batches(
+    pool: Pool,
+    fn: Callable[..., Any],
+    batches: Sequence[Any],
+    *,
+    args: tuple[Any, ...] = (),
+    retries: int = 2,
+    on_done: Callable[[int, Any], None] | None = None,
+) -> BatchOutcome:
+    """Run ``fn(*args, batch)`` for every batch on ``pool``; see the module docstring.
+
+    ``on_done(index, result)`` is called as each batch finishes (for progress); the outcome is
+    keyed by batch index. A :class:`~modman.errors.ModmanError` raised in a worker is re-raised.
+    """
+    results: dict[int, Any] = {}
+    failed: dict[int, str] = {}
+    attempts = [0] * len(batches)
+    todo = list(range(len(batches)))
+    todo.reverse()  # pop() from the end keeps submission in index order
+    suspects: list[int] = []
+    running: dict[cf.Future[Any], int] = {}
+    prefetch = 2 * pool.capacity  # keep every worker busy while results travel back
+    while todo or suspects or running:
+        while suspects and not running:
+            i = suspects.pop()
+            running[pool.executor.submit(fn, *args, batches[i])] = i
+        while todo and not suspects and len(running) < prefetch:
+            i = todo.pop()
+            running[pool.executor.submit(fn, *args, batches[i])] = i
+        done, _ = cf.wait(list(running), return_when=cf.FIRST_COMPLETED)
+        broken = False
+        for fut in sorted(done, key=lambda f: running[f]):
+            i = running.pop(fut)
+            try:
+                result = fut.result()
+            except ModmanError:
+                raise
+            except BaseException as exc:
+                if not _is_worker_death(exc):
+                    raise
+                broken = True
+                attempts[i] += 1
+                if attempts[i] > retries:
+                    failed[i] = f"its worker died {attempts[i]} times ({type(exc).__name__})"
+                else:
+                    suspects.append(i)
+                continue
+            results[i] = result
+            if on_done is not None:
+                on_done(i, result)
+        if broken:
+            # every other batch in flight died with the pool: run them again, one at a time
+            for fut, i in sorted(running.items(), key=lambda kv: kv[1]):
+                fut.cancel()
+                suspects.append(i)
+            running.clear()
+            suspects.sort(reverse=True)
+            pool.restart()
+    return BatchOutcome(results=results, failed=failed)

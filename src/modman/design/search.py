@@ -1,0 +1,241 @@
+"""The assembly search: enumerate (or evolve) candidates, evaluate them on a backend, rank them.
+
+``search(task)`` picks the method from ``task.search.method``: ``exhaustive`` enumerates every
+distinct serial assembly (:mod:`modman.design.enumerate`); ``genetic`` runs the seeded genetic
+search (:mod:`modman.design.genetic`); ``auto`` enumerates unless the space holds more than
+``max_candidates`` distinct assemblies. The ranking (:mod:`modman.design.ranking`) depends only on
+the evaluations, which depend only on the candidate and the task (IK seeds come from the task's
+seed), so every backend gives the same result.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import Counter
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from modman.design.enumerate import Candidate, count_raw, enumerate_assemblies
+from modman.design.errors import DesignError
+from modman.design.evaluate import FILTERS, Evaluation
+from modman.design.executor import ExecutorSpec, Pool, default_workers, open_pool, run_batches
+from modman.design.ranking import rank
+from modman.design.task import Task
+from modman.design.worker import evaluate_batch, ref_of
+
+__all__ = ["SearchResult", "evaluate_candidates", "search"]
+
+PRUNING_HEADROOM = 64
+"""``auto`` goes straight to the genetic search when the raw count exceeds this many times
+``max_candidates`` (pruning seldom merges more than that many raw assemblies into one)."""
+
+
+@dataclass(frozen=True)
+class SearchResult:
+    """What a search found.
+
+    Attributes:
+        task: Task name.
+        method: ``exhaustive`` or ``genetic``.
+        raw_count: Serial assemblies of the inventory before pruning.
+        distinct: Distinct assemblies after symmetry pruning (exhaustive), ``None`` (genetic).
+        evaluated: Candidates evaluated.
+        ranked: Feasible evaluations as ``(front, evaluation)``, best first.
+        rejected: Filter name -> candidates it rejected.
+        failed: ``(codes, reason)`` of candidates whose evaluation could not run (dead workers).
+        seconds: Filter name -> total evaluation time spent in it (s, summed over workers).
+        elapsed: Wall-clock time of the evaluation (s).
+        backend: Where the evaluations ran.
+        evaluations: Every evaluation, sorted by code.
+    """
+
+    task: str
+    method: str
+    raw_count: int
+    distinct: int | None
+    evaluated: int
+    ranked: tuple[tuple[int, Evaluation], ...]
+    rejected: dict[str, int]
+    failed: tuple[tuple[str, str], ...]
+    seconds: dict[str, float]
+    elapsed: float
+    backend: str
+    evaluations: tuple[Evaluation, ...] = field(repr=False)
+
+    @property
+    def feasible(self) -> int:
+        """Number of feasible candidates."""
+        return len(self.ranked)
+
+    @property
+    def rate(self) -> float:
+        """Candidates evaluated per second of wall-clock time."""
+        return self.evaluated / self.elapsed if self.elapsed > 0 else math.inf
+
+    def best(self, k: int = 5) -> list[Evaluation]:
+        """The ``k`` best feasible assemblies."""
+        return [e for _, e in self.ranked[:k]]
+
+    def front(self) -> list[Evaluation]:
+        """The Pareto front (front 0)."""
+        return [e for f, e in self.ranked if f == 0]
+
+    def to_json(self, top: int = 5) -> dict[str, Any]:
+        """The ``modman design --json`` document."""
+        return {
+            "task": self.task,
+            "method": self.method,
+            "assemblies_before_pruning": self.raw_count,
+            "assemblies_after_pruning": self.distinct,
+            "evaluated": self.evaluated,
+            "feasible": self.feasible,
+            "pareto_front": len(self.front()),
+            "best": [dict(e.summary(), front=f) for f, e in self.ranked[:top]],
+            "rejected_by": self.rejected,
+            "failed": [{"code": c, "reason": r} for c, r in self.failed],
+            "seconds_by_filter": {k: round(v, 6) for k, v in self.seconds.items()},
+            "elapsed_s": round(self.elapsed, 3),
+            "assemblies_per_s": round(self.rate, 1),
+            "backend": self.backend,
+        }
+
+
+Progress = Callable[[int, int], None]
+"""``progress(done, total)``: called as candidates finish."""
+
+
+def _batches(candidates: Sequence[Candidate], capacity: int, batch_size: int | None) -> list[list[Candidate]]:
+    if batch_size is None:
+        # enough batches to balance the workers, big enough to amortise the round trips
+        batch_size = max(8, min(128, math.ceil(len(candidates) / (8 * capacity))))
+    return [list(candidates[i : i + batch_size]) for i in range(0, len(candidates), batch_size)]
+
+
+def evaluate_candidates(
+    task: Task,
+    candidates: Sequence[Candidate],
+    pool: Pool,
+    *,
+    cheap_only: bool = False,
+    batch_size: int | None = None,
+    retries: int = 2,
+    progress: Progress | None = None,
+) -> tuple[list[Evaluation], list[tuple[str, str]]]:
+    """Evaluate candidates on ``pool``; evaluations in candidate order, and the failed ones."""
+    ref = ref_of(task)
+    batches = _batches(candidates, pool.capacity, batch_size)
+    done = 0
+
+    def on_done(i: int, result: list[Evaluation]) -> None:
+        nonlocal done
+        done += len(result)
+        if progress is not None:
+            progress(done, len(candidates))
+
+    outcome = run_batches(
+        pool, evaluate_batch, batches, args=(ref, cheap_only), retries=retries, on_done=on_done
+    )
+    evaluations: list[Evaluation] = []
+    failed: list[tuple[str, str]] = []
+    for i, batch in enumerate(batches):
+        if i in outcome.results:
+            evaluations.extend(outcome.results[i])
+        else:
+            failed.extend((c.codes, outcome.failed[i]) for c in batch)
+    return evaluations, failed
+
+
+def search(
+    task: Task,
+    *,
+    executor: ExecutorSpec | None = None,
+    cheap_only: bool = False,
+    batch_size: int | None = None,
+    retries: int = 2,
+    progress: Progress | None = None,
+    on_method: Callable[[str, int, int | None], None] | None = None,
+) -> SearchResult:
+    """Search the task's inventory for the best assemblies (see the module docstring).
+
+    Args:
+        task: The task.
+        executor: Backend; a local process pool on every core by default.
+        cheap_only: Run only the model-free filters (for benchmarks).
+        batch_size: Candidates per submitted batch (default: from the count and the workers).
+        retries: Attempts after the first for a batch whose worker died.
+        progress: ``progress(done, total)`` as candidates finish.
+        on_method: ``on_method(method, raw_count, distinct)`` once the method is chosen.
+    """
+    executor = executor or ExecutorSpec(kind="local", workers=default_workers())
+    opts = task.search
+    raw = count_raw(task.inventory, task.catalog, max_modules=opts.max_modules)
+    if raw == 0:
+        raise DesignError(
+            f"{task.source}: the inventory allows no serial assembly of at most {opts.max_modules} modules"
+        )
+    method = opts.method
+    enumeration = None
+    if method in ("auto", "exhaustive"):
+        if method == "auto" and raw > PRUNING_HEADROOM * opts.max_candidates:
+            method = "genetic"
+        else:
+            limit = opts.max_candidates if method == "auto" else None
+            enumeration = enumerate_assemblies(
+                task.inventory,
+                task.catalog,
+                max_modules=opts.max_modules,
+                T_world_base=task.T_world_base,
+                position_only=task.position_only,
+                limit=limit,
+            )
+            method = "exhaustive" if enumeration.complete else "genetic"
+    if on_method is not None:
+        on_method(
+            method,
+            raw,
+            None if enumeration is None or method != "exhaustive" else len(enumeration.candidates),
+        )
+    start = time.perf_counter()
+    with open_pool(executor) as pool:
+        if method == "exhaustive":
+            assert enumeration is not None
+            evaluations, failed = evaluate_candidates(
+                task,
+                enumeration.candidates,
+                pool,
+                cheap_only=cheap_only,
+                batch_size=batch_size,
+                retries=retries,
+                progress=progress,
+            )
+            distinct: int | None = len(enumeration.candidates)
+        else:
+            from modman.design.genetic import genetic_search
+
+            evaluations, failed = genetic_search(
+                task, pool, batch_size=batch_size, retries=retries, progress=progress
+            )
+            distinct = None
+        backend = pool.description
+    elapsed = time.perf_counter() - start
+    evaluations.sort(key=lambda e: e.genes)
+    rejected = Counter(e.failed for e in evaluations if e.failed is not None)
+    seconds: Counter[str] = Counter()
+    for e in evaluations:
+        seconds.update(e.seconds)
+    return SearchResult(
+        task=task.name,
+        method=method,
+        raw_count=raw,
+        distinct=distinct,
+        evaluated=len(evaluations),
+        ranked=tuple(rank(evaluations)),
+        rejected={f: rejected[f] for f in FILTERS if rejected[f]},
+        failed=tuple(failed),
+        seconds=dict(seconds),
+        elapsed=elapsed,
+        backend=backend,
+        evaluations=tuple(evaluations),
+    )

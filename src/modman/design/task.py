@@ -1,0 +1,439 @@
+"""The task file of the assembly search: goals, payload, keep-out boxes, base pose, inventory.
+
+Format (``modman-design-task/1``, YAML; every key but ``inventory`` and ``goals`` is optional)::
+
+    schema: modman-design-task/1
+    name: table pick and place
+    base: {xyz: [0, 0, 0], rpy: [0, 0, 0]}      # base pose in the world (or quat_wxyz)
+    payload_kg: 1.0                             # held at the tool point at every goal
+    inventory: {"000": 1, "211": 1, "221": 1, "231": 1, "002": 1, "001": 1}
+    goals:                                      # world frame; z up, gravity along -z
+      - {name: pick, xyz: [0.45, 0.2, 0.1], quat_wxyz: [0, 1, 0, 0],
+         tol_position: 0.001, tol_orientation: 0.01}
+      - {name: over, xyz: [0.3, -0.3, 0.4]}     # no orientation: a position-only goal
+    keep_out:                                   # axis-aligned boxes no link element may enter
+      - {name: table, min: [0.2, -0.6, -0.05], max: [0.9, 0.6, 0.0]}
+    search: {max_modules: 7, method: auto, max_candidates: 20000, seed: 0,
+             population: 48, generations: 25}
+    ik: {restarts: 6, max_iterations: 150}
+
+Module IDs are quoted strings (YAML reads ``002`` as the integer 2). Orientations are
+``quat_wxyz`` (unit, ``w`` first) or ``rpy`` (URDF's ``Rz Ry Rx``, radians). Tolerances are in
+metres and radians, default 1 mm and 0.01 rad.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from modman import se3, so3
+from modman.catalog import Catalog, load_catalog
+from modman.catalog.loader import read_yaml
+from modman.design.errors import TaskError
+from modman.errors import CatalogError, one_of
+
+__all__ = [
+    "SCHEMA",
+    "Goal",
+    "IKOptions",
+    "KeepOutBox",
+    "SearchOptions",
+    "Task",
+    "load_task",
+    "task_from_dict",
+]
+
+SCHEMA = "modman-design-task/1"
+Method = Literal["auto", "exhaustive", "genetic"]
+METHODS: tuple[str, ...] = ("auto", "exhaustive", "genetic")
+MIN_TOLERANCE = 1e-9
+"""Smallest tolerance (m or rad) accepted: below it double-precision IK cannot certify a goal."""
+
+_TOP_KEYS = ("schema", "name", "base", "payload_kg", "inventory", "goals", "keep_out", "search", "ik")
+_GOAL_KEYS = ("name", "xyz", "quat_wxyz", "rpy", "tol_position", "tol_orientation")
+_BOX_KEYS = ("name", "min", "max")
+_SEARCH_KEYS = ("max_modules", "method", "max_candidates", "seed", "population", "generations")
+_IK_KEYS = ("restarts", "max_iterations")
+_ID = re.compile(r"^[0-9]{3}$")
+
+Array = NDArray[np.float64]
+
+
+def _ro(a: Any) -> Array:
+    out = np.array(a, dtype=np.float64)
+    out.setflags(write=False)
+    return out
+
+
+@dataclass(frozen=True)
+class Goal:
+    """A required end-effector pose, or a position when ``rotation`` is ``None``.
+
+    Attributes:
+        name: Label used in reports.
+        position: ``(3,)`` tool-point position in the world (m).
+        rotation: ``(3, 3)`` tool orientation in the world, or ``None`` (position-only goal).
+        tol_position: Allowed position error (m).
+        tol_orientation: Allowed orientation error (rad, angle of the rotation error).
+    """
+
+    name: str
+    position: Array
+    rotation: Array | None = None
+    tol_position: float = 1e-3
+    tol_orientation: float = 1e-2
+
+    @property
+    def position_only(self) -> bool:
+        """True when only the position is required."""
+        return self.rotation is None
+
+    @property
+    def T(self) -> Array:
+        """``(4, 4)`` goal pose (identity rotation for a position-only goal)."""
+        R = np.eye(3) if self.rotation is None else self.rotation
+        return se3.from_rotation_translation(R, self.position)
+
+
+@dataclass(frozen=True)
+class KeepOutBox:
+    """An axis-aligned box in the world that no link element may enter at a goal configuration."""
+
+    name: str
+    lower: Array
+    upper: Array
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class SearchOptions:
+    """How the search space is explored.
+
+    Attributes:
+        max_modules: Largest assembly, counting every module (base and end effector included).
+        method: ``exhaustive`` (enumerate with symmetry pruning), ``genetic`` (seeded GA), or
+            ``auto`` (exhaustive unless more than ``max_candidates`` distinct assemblies).
+        max_candidates: Size limit of the exhaustive search under ``auto``.
+        seed: Seed of every random choice (IK starts, the genetic search).
+        population: Genetic search population.
+        generations: Genetic search generations.
+    """
+
+    max_modules: int = 7
+    method: Method = "auto"
+    max_candidates: int = 20000
+    seed: int = 0
+    population: int = 48
+    generations: int = 25
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class IKOptions:
+    """Options of the batched IK that checks every goal."""
+
+    restarts: int = 6
+    max_iterations: int = 150
+
+
+@dataclass(frozen=True)
+class Task:
+    """A validated design task.
+
+    Attributes:
+        name: Label of the task.
+        goals: Required poses or positions, at least one.
+        T_world_base: ``(4, 4)`` base pose.
+        payload_kg: Mass held at the tool point (kg).
+        inventory: Module ID -> number of modules owned (all positive).
+        keep_out: Boxes no link element may enter (the base module excepted: it is mounted there).
+        search: Search options.
+        ik: IK options.
+        catalog: The catalog the module IDs refer to.
+        source: File name, for messages.
+        data: The parsed task file (plain data): workers rebuild the task from it.
+        catalog_path: The catalog file (``None``: the built-in catalog).
+    """
+
+    name: str
+    goals: tuple[Goal, ...]
+    T_world_base: Array
+    inventory: Mapping[str, int]
+    catalog: Catalog = field(repr=False, compare=False)
+    payload_kg: float = 0.0
+    keep_out: tuple[KeepOutBox, ...] = ()
+    search: SearchOptions = field(default_factory=SearchOptions)
+    ik: IKOptions = field(default_factory=IKOptions)
+    source: str = "<task>"
+    data: Mapping[str, Any] = field(default_factory=dict, repr=False, compare=False)
+    catalog_path: str | None = None
+
+    @property
+    def position_only(self) -> bool:
+        """True when every goal is position-only (the tool's orientation is then irrelevant)."""
+        return all(g.position_only for g in self.goals)
+
+    def targets(self) -> Array:
+        """``(n_goals, 4, 4)`` goal poses."""
+        return np.stack([g.T for g in self.goals])
+
+    def with_search(self, **changes: Any) -> Task:
+        """A copy with some search options replaced (``None`` values are ignored)."""
+        current = {k: getattr(self.search, k) for k in _SEARCH_KEYS}
+        current.update({k: v for k, v in changes.items() if v is not None})
+        data = dict(self.data)
+        data["search"] = current
+        return task_from_dict(data, catalog_path=self.catalog_path, source=self.source, catalog=self.catalog)
+
+
+def load_task(path: str | Path, *, catalog_path: str | Path | None = None) -> Task:
+    """Read and validate a task file (module IDs against ``catalog_path``, default built-in).
+
+    Raises:
+        TaskError: The file is unreadable or any entry is invalid; the message names the file,
+            the entry and the key.
+    """
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise TaskError(f"task file {str(p)!r} does not exist") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise TaskError(f"cannot read task file {str(p)!r}: {exc}") from None
+    try:
+        data = read_yaml(text, p.name)
+    except CatalogError as exc:
+        raise TaskError(str(exc)) from None
+    return task_from_dict(data, catalog_path=catalog_path, source=p.name)
+
+
+def task_from_dict(
+    data: Any,
+    *,
+    catalog_path: str | Path | None = None,
+    source: str = "<task>",
+    catalog: Catalog | None = None,
+) -> Task:
+    """Validate parsed task-file data (see the module docstring for the format).
+
+    ``catalog`` (already loaded from ``catalog_path``) saves loading it again.
+    """
+    catalog = catalog or load_catalog(catalog_path)
+    if not isinstance(data, Mapping):
+        raise TaskError(f"{source}: a task file is a mapping with keys 'inventory' and 'goals'")
+    _known_keys(data, _TOP_KEYS, source)
+    if data.get("schema", SCHEMA) != SCHEMA:
+        raise TaskError(f"{source}: unsupported 'schema' {data.get('schema')!r}, expected {SCHEMA!r}")
+    name = data.get("name", Path(source).stem)
+    if not isinstance(name, str):
+        raise TaskError(f"{source}: 'name' must be a string, got {name!r}")
+    base = np.eye(4)
+    if data.get("base") is not None:
+        base_data = data["base"]
+        if not isinstance(base_data, Mapping):
+            raise TaskError(f"{source}, base: must be a mapping with 'xyz' and 'rpy' or 'quat_wxyz'")
+        _known_keys(base_data, ("xyz", "rpy", "quat_wxyz"), f"{source}, base")
+        R = _rotation(base_data, f"{source}, base")
+        xyz = _vec3(base_data.get("xyz", [0.0, 0.0, 0.0]), f"{source}, base", "xyz")
+        base = se3.from_rotation_translation(np.eye(3) if R is None else R, xyz)
+    payload = _number(data.get("payload_kg", 0.0), f"{source}", "payload_kg")
+    if payload < 0.0:
+        raise TaskError(f"{source}: 'payload_kg' must be >= 0, got {payload:g}")
+    inventory = _inventory(data.get("inventory"), catalog, source)
+    goals = _goals(data.get("goals"), source)
+    boxes = _boxes(data.get("keep_out"), source)
+    search_data = data.get("search") or {}
+    if not isinstance(search_data, Mapping):
+        raise TaskError(f"{source}: 'search' must be a mapping, {one_of(_SEARCH_KEYS)}")
+    search = _search_options(search_data, source)
+    ik_data = data.get("ik") or {}
+    if not isinstance(ik_data, Mapping):
+        raise TaskError(f"{source}: 'ik' must be a mapping, {one_of(_IK_KEYS)}")
+    _known_keys(ik_data, _IK_KEYS, f"{source}, ik")
+    ik = IKOptions(
+        restarts=_count(ik_data.get("restarts", 6), f"{source}, ik", "restarts", minimum=0),
+        max_iterations=_count(ik_data.get("max_iterations", 150), f"{source}, ik", "max_iterations"),
+    )
+    return Task(
+        name=name,
+        goals=goals,
+        T_world_base=_ro(base),
+        inventory=MappingProxyType(inventory),
+        catalog=catalog,
+        payload_kg=payload,
+        keep_out=boxes,
+        search=search,
+        ik=ik,
+        source=source,
+        data=MappingProxyType(dict(data)),
+        catalog_path=None if catalog_path is None else str(catalog_path),
+    )
+
+
+# --- parts ------------------------------------------------------------------------------------
+
+
+def _known_keys(data: Mapping[Any, Any], allowed: tuple[str, ...], where: str) -> None:
+    for key in data:
+        if key not in allowed:
+            raise TaskError(f"{where}: unknown key {key!r}, {one_of(allowed)}")
+
+
+def _number(value: Any, where: str, key: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise TaskError(f"{where}: {key!r} must be a number, got {value!r}")
+    if not math.isfinite(value):
+        raise TaskError(f"{where}: {key!r} must be a finite number, got {value!r}")
+    return float(value)
+
+
+def _count(value: Any, where: str, key: str, *, minimum: int = 1) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise TaskError(f"{where}: {key!r} must be an integer, got {value!r}")
+    if value < minimum:
+        what = "positive" if minimum == 1 else f">= {minimum}"
+        raise TaskError(f"{where}: {key!r} must be {what}, got {value}")
+    return value
+
+
+def _vector(value: Any, n: int, where: str, key: str) -> Array:
+    if not isinstance(value, list | tuple) or len(value) != n:
+        raise TaskError(f"{where}: {key!r} must be a list of {n} numbers, got {value!r}")
+    return np.array([_number(v, where, key) for v in value])
+
+
+def _vec3(value: Any, where: str, key: str) -> Array:
+    return _vector(value, 3, where, key)
+
+
+def _rotation(entry: Mapping[str, Any], where: str) -> Array | None:
+    has_q, has_rpy = entry.get("quat_wxyz") is not None, entry.get("rpy") is not None
+    if has_q and has_rpy:
+        raise TaskError(f"{where}: give either 'quat_wxyz' or 'rpy', not both")
+    if has_rpy:
+        return so3.from_rpy(_vec3(entry["rpy"], where, "rpy"))
+    if has_q:
+        quat = _vector(entry["quat_wxyz"], 4, where, "quat_wxyz")
+        norm = float(np.linalg.norm(quat))
+        if abs(norm - 1.0) > 1e-6:
+            raise TaskError(
+                f"{where}: 'quat_wxyz' must be a unit quaternion (norm 1 within 1e-6), has norm {norm:.9g}"
+            )
+        return so3.from_quaternion(quat / norm)
+    return None
+
+
+def _inventory(data: Any, catalog: Catalog, source: str) -> dict[str, int]:
+    where = f"{source}, inventory"
+    if not isinstance(data, Mapping) or not data:
+        raise TaskError(f"{source}: 'inventory' must be a non-empty mapping module ID -> count")
+    out: dict[str, int] = {}
+    for key, count in data.items():
+        if not isinstance(key, str) or not _ID.match(key):
+            raise TaskError(
+                f'{where}: module ID {key!r} must be a quoted three-digit string such as "002" '
+                "(YAML reads 002 unquoted as the integer 2)"
+            )
+        if key not in set(catalog):
+            raise TaskError(
+                f"{where}: unknown module ID {key!r} (catalog {catalog.source}), {one_of(catalog)}"
+            )
+        out[key] = _count(count, where, f"count of {key}")
+    kinds = {catalog[k].kind for k in out}
+    for needed, why in (("base", "to start from"), ("end_effector", "to end the arm with")):
+        if needed not in kinds:
+            have = [k for k in catalog if catalog[k].kind == needed]
+            raise TaskError(f"{where}: holds no {needed.replace('_', ' ')} module {why}, add one of: {have}")
+    return out
+
+
+def _goals(data: Any, source: str) -> tuple[Goal, ...]:
+    if not isinstance(data, list) or not data:
+        raise TaskError(f"{source}: 'goals' must be a non-empty list of poses or positions")
+    goals = []
+    names: set[str] = set()
+    for i, entry in enumerate(data):
+        where = f"{source}, goals[{i}]"
+        if not isinstance(entry, Mapping):
+            raise TaskError(f"{where}: must be a mapping with 'xyz' (and optionally 'quat_wxyz' or 'rpy')")
+        name = entry.get("name", f"goal{i}")
+        where = f"{source}, goals[{i}] ({name!r})"
+        _known_keys(entry, _GOAL_KEYS, where)
+        if not isinstance(name, str) or name in names:
+            raise TaskError(f"{where}: 'name' must be a string, unique among the goals")
+        names.add(name)
+        if "xyz" not in entry:
+            raise TaskError(f"{where}: missing key 'xyz' (the tool-point position, m)")
+        rotation = _rotation(entry, where)
+        tol_p = _tolerance(entry.get("tol_position", 1e-3), where, "tol_position", math.inf)
+        tol_o = _tolerance(entry.get("tol_orientation", 1e-2), where, "tol_orientation", math.pi)
+        if rotation is None and "tol_orientation" in entry:
+            raise TaskError(f"{where}: 'tol_orientation' given for a position-only goal (no orientation)")
+        goals.append(
+            Goal(
+                name=name,
+                position=_ro(_vec3(entry["xyz"], where, "xyz")),
+                rotation=None if rotation is None else _ro(rotation),
+                tol_position=tol_p,
+                tol_orientation=tol_o,
+            )
+        )
+    return tuple(goals)
+
+
+def _tolerance(value: Any, where: str, key: str, largest: float) -> float:
+    tol = _number(value, where, key)
+    if not MIN_TOLERANCE <= tol <= largest:
+        unit = "m" if key == "tol_position" else "rad"
+        top = "" if math.isinf(largest) else f" and at most {largest:.6g} {unit}"
+        raise TaskError(
+            f"{where}: {key!r} is {tol:g}, an impossible tolerance: it must be at least "
+            f"{MIN_TOLERANCE:g} {unit}{top}"
+        )
+    return tol
+
+
+def _boxes(data: Any, source: str) -> tuple[KeepOutBox, ...]:
+    if data is None:
+        return ()
+    if not isinstance(data, list):
+        raise TaskError(f"{source}: 'keep_out' must be a list of boxes with 'min' and 'max'")
+    out = []
+    for i, entry in enumerate(data):
+        where = f"{source}, keep_out[{i}]"
+        if not isinstance(entry, Mapping) or "min" not in entry or "max" not in entry:
+            raise TaskError(f"{where}: a box is a mapping with 'min' and 'max' corners (m)")
+        _known_keys(entry, _BOX_KEYS, where)
+        lo, hi = _vec3(entry["min"], where, "min"), _vec3(entry["max"], where, "max")
+        if not np.all(lo < hi):
+            raise TaskError(
+                f"{where}: 'min' must be below 'max' on every axis, got {lo.tolist()} and {hi.tolist()}"
+            )
+        out.append(KeepOutBox(name=str(entry.get("name", f"box{i}")), lower=_ro(lo), upper=_ro(hi)))
+    return tuple(out)
+
+
+def _search_options(data: Mapping[str, Any], source: str) -> SearchOptions:
+    where = f"{source}, search"
+    _known_keys(data, _SEARCH_KEYS, where)
+    method = data.get("method", "auto")
+    if method not in METHODS:
+        raise TaskError(f"{where}: unknown method {method!r}, {one_of(METHODS)}")
+    seed = data.get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise TaskError(f"{where}: 'seed' must be a non-negative integer, got {seed!r}")
+    return SearchOptions(
+        max_modules=_count(data.get("max_modules", 7), where, "max_modules", minimum=2),
+        method=method,
+        max_candidates=_count(data.get("max_candidates", 20000), where, "max_candidates"),
+        seed=seed,
+        population=_count(data.get("population", 48), where, "population", minimum=2),
+        generations=_count(data.get("generations", 25), where, "generations"),
+    )
