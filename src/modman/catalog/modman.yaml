@@ -104,6 +104,9 @@ modules:
       - {name: distal, link: flange, xyz: [0.0, 0.0, 0.14], rpy: [0.0, 0.0, 0.0]}
     actuator: &large {size: large, motor: TBMS-7615A, gear_ratio: 100, rated_torque: 93.9, peak_torque: 157.0,
                       rated_speed_rpm: 42.26, encoder_bits: 19, resolution_deg: 0.002, supply_voltage: 48.0}
+    # PID gains per module size (modman.control): duty per rad, per rad s, duty s per rad; tuned in
+    # simulation for 60 rad/s bandwidth (our estimate, not in the paper).
+    pid: &pid_large {kp: 18.0, ki: 220.0, kd: 0.43, i_limit: 0.3, d_cutoff_hz: 50.0}
     geometry:
       housing: [{type: cylinder, from: [0.0, 0.0, 0.0], to: [0.0, 0.0, 0.1], radius: 0.065}]
       flange: [{type: cylinder, from: [0.0, 0.0, 0.1], to: [0.0, 0.0, 0.14], radius: 0.06}]
@@ -123,6 +126,7 @@ modules:
       - {name: proximal, link: l0, xyz: [0.0, 0.0, 0.0], rpy: [3.141592653589793, 0.0, 0.0]}
       - {name: distal, link: l2, xyz: [0.0, 0.0, 0.23], rpy: [0.0, 0.0, 0.0]}
     actuator: *large
+    pid: *pid_large
     geometry:
       l0: [{type: cylinder, from: [0.0, 0.0, 0.0], to: [0.0, 0.0, 0.07], radius: 0.065}]
       l1:
@@ -144,6 +148,7 @@ modules:
       - {name: proximal, link: l0, xyz: [0.0, 0.0, 0.0], rpy: [3.141592653589793, 0.0, 0.0]}
       - {name: distal, link: l2, xyz: [0.0, 0.0, 0.26], rpy: [0.0, 0.0, 0.0]}
     actuator: *large
+    pid: *pid_large
     geometry:
       l0:
         - {type: cylinder, from: [0.0, 0.0, 0.0], to: [0.0, 0.0, 0.09], radius: 0.065}
@@ -168,6 +173,7 @@ modules:
       - {name: distal, link: l2, xyz: [0.0, 0.0, 0.2], rpy: [0.0, 0.0, 0.0]}
     actuator: &medium {size: medium, motor: TBMS-6013A, gear_ratio: 100, rated_torque: 41.5, peak_torque: 82.0,
                        rated_speed_rpm: 54.2, encoder_bits: 19, resolution_deg: 0.002, supply_voltage: 48.0}
+    pid: &pid_medium {kp: 17.0, ki: 210.0, kd: 0.44, i_limit: 0.3, d_cutoff_hz: 50.0}
     geometry:
       l0: [{type: cylinder, from: [0.0, 0.0, 0.0], to: [0.0, 0.0, 0.06], radius: 0.055}]
       l1:
@@ -189,6 +195,7 @@ modules:
       - {name: proximal, link: l0, xyz: [0.0, 0.0, 0.0], rpy: [3.141592653589793, 0.0, 0.0]}
       - {name: distal, link: l2, xyz: [0.0, 0.0, 0.225], rpy: [0.0, 0.0, 0.0]}
     actuator: *medium
+    pid: *pid_medium
     geometry:
       l0:
         - {type: cylinder, from: [0.0, 0.0, 0.0], to: [0.0, 0.0, 0.08], radius: 0.055}
@@ -213,6 +220,7 @@ modules:
       - {name: distal, link: l2, xyz: [0.0, 0.0, 0.16], rpy: [0.0, 0.0, 0.0]}
     actuator: &small {size: small, motor: RBE-01211A, gear_ratio: 100, rated_torque: 22.3, peak_torque: 54.0,
                       rated_speed_rpm: 103.47, encoder_bits: 19, resolution_deg: 0.002, supply_voltage: 48.0}
+    pid: &pid_small {kp: 9.7, ki: 115.0, kd: 0.25, i_limit: 0.3, d_cutoff_hz: 50.0}
     geometry:
       l0: [{type: cylinder, from: [0.0, 0.0, 0.0], to: [0.0, 0.0, 0.05], radius: 0.045}]
       l1:
@@ -234,6 +242,7 @@ modules:
       - {name: proximal, link: l0, xyz: [0.0, 0.0, 0.0], rpy: [3.141592653589793, 0.0, 0.0]}
       - {name: distal, link: l2, xyz: [0.0, 0.0, 0.185], rpy: [0.0, 0.0, 0.0]}
     actuator: *small
+    pid: *pid_small
     geometry:
       l0:
         - {type: cylinder, from: [0.0, 0.0, 0.0], to: [0.0, 0.0, 0.065], radius: 0.045}

@@ -16,7 +16,7 @@ End points are exact: ``sample(0)`` is ``q_from`` and ``sample(T)`` is ``q_to`` 
 
 Defaults from the model: the speed limit is the joint's ``limits.velocity`` (the rated speed of
 Table 2 at the link side) and the acceleration limit is the speed limit reached in
-:data:`DEFAULT_RAMP_TIME` seconds (8.85 rad/s^2 for the large joints, 21.7 for the small ones).
+:data:`DEFAULT_RAMP_TIME` seconds (4.43 rad/s^2 for the large joints, 10.8 for the small ones).
 """
 
 from __future__ import annotations
@@ -37,10 +37,11 @@ __all__ = ["DEFAULT_RAMP_TIME", "JointTrajectory", "Sync", "joint_limits", "plan
 Array = NDArray[np.float64]
 Sync = Literal["time", "phase"]
 
-DEFAULT_RAMP_TIME = 0.5
-"""s: default acceleration = rated speed / this. Half a second to full speed keeps the inertial
-torque of the paper's arms well inside the rated torque (the statics module checks the gravity
-part) and is typical of collaborative arms of this size."""
+DEFAULT_RAMP_TIME = 1.0
+"""s: default acceleration = rated speed / this. In simulation of the paper's 7-DOF arm under its
+PID control, one second to full speed keeps the shoulder (up to 12 kg m^2 with the reflected rotor
+inertia, and up to 125 Nm of gravity) within its 157 Nm peak torque on typical moves; half a second
+saturated it on most of them."""
 
 
 @dataclass(frozen=True, eq=False)

@@ -1,0 +1,322 @@
+"""Joint actuator model: PWM duty -> link-side torque, from the Table 2 data of each module size.
+
+Each joint unit is a brushless motor driven by a PWM H-bridge on the 48 V bus, through a 1:100
+gear. Treated as a DC motor with its winding inductance neglected (the electrical time constant
+is below the 1 ms control period)::
+
+    V = pwm * V_supply                                   pwm in [-1, 1]
+    i = clip((V - k_t N qd) / R, -i_peak, i_peak)         back-EMF, driver current limit
+    tau = N k_t i - tau_c tanh(qd / v_s) - b qd           link side (friction optional)
+
+Table 2 gives rated and peak torque and the rated speed at the link side, the gear ratio and the
+supply; the motor constants are derived from them by rules that make a plausible motor (the
+paper gives no motor data; the catalog's ``actuator`` entry may override any of them):
+
+- torque constant ``k_t`` (= back-EMF constant in SI): the back-EMF at rated speed is 80 % of the
+  supply, ``k_t = 0.8 V / (N w_rated)``; the no-load speed at 48 V is then 1.25 x the rated speed;
+- resistance ``R``: the 48 V torque-speed line passes through (rated speed, rated torque),
+  ``R = 0.2 V / i_rated`` with ``i_rated = tau_rated / (N k_t)``;
+- driver current limit ``i_peak = tau_peak / (N k_t)``: the peak torque at stall;
+- friction (harmonic drive): Coulomb 3 % of the rated torque, viscous 2 % of the rated torque at
+  rated speed;
+- rotor (plus wave generator) inertia per size, reflected to the link as ``N^2 J_rotor``
+  (``armature``): 1.2e-4 / 0.5e-4 / 0.15e-4 kg m^2 for large / medium / small, our estimate.
+
+The rated torque is a thermal (continuous) limit; :meth:`ActuatorModel.torque` lets the peak
+current flow indefinitely (no thermal model); the statics checks compare against both.
+For the large joint: k_t = 0.0868 Nm/A, R = 0.89 ohm, i_peak = 18.1 A; the back-EMF alone damps
+the link with N^2 k_t^2 / R = 85 Nm s/rad under voltage (PWM) control.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from modman.errors import CatalogError, ConfigurationError
+from modman.model import Model
+
+__all__ = ["ROTOR_INERTIA", "ActuatorModel", "ActuatorParams"]
+
+Array = NDArray[np.float64]
+
+ROTOR_INERTIA = {"large": 1.2e-4, "medium": 0.5e-4, "small": 0.15e-4}
+"""kg m^2, motor side: rotor and wave generator, estimated per size (the paper gives none)."""
+
+_DEFAULT_SIZE_INERTIA = 0.5e-4
+_BACK_EMF_FRACTION = 0.8  # of the supply, at rated speed
+_COULOMB_FRACTION = 0.03  # of the rated torque
+_VISCOUS_FRACTION = 0.02  # of the rated torque, at rated speed
+FRICTION_SMOOTHING = 1e-2
+"""rad/s: width ``v_s`` of the tanh that smooths Coulomb friction through zero speed."""
+
+
+@dataclass(frozen=True, slots=True)
+class ActuatorParams:
+    """One joint actuator, SI units; torques and speeds at the link side unless named motor.
+
+    Attributes:
+        size: ``large``, ``medium``, ``small`` or ``generic``.
+        gear_ratio: ``N``.
+        supply_voltage: Bus voltage (V).
+        rated_torque: Continuous torque (Nm).
+        peak_torque: Peak torque (Nm), reached at stall with the driver's current limit.
+        rated_speed: Rated speed (rad/s).
+        torque_constant: Motor ``k_t`` (Nm/A), also the back-EMF constant (V s/rad).
+        resistance: Winding resistance (ohm).
+        rotor_inertia: Motor-side rotor inertia (kg m^2).
+        coulomb_friction: Link-side Coulomb friction (Nm).
+        viscous_friction: Link-side viscous friction (Nm s/rad).
+    """
+
+    size: str
+    gear_ratio: float
+    supply_voltage: float
+    rated_torque: float
+    peak_torque: float
+    rated_speed: float
+    torque_constant: float
+    resistance: float
+    rotor_inertia: float
+    coulomb_friction: float
+    viscous_friction: float
+
+    @property
+    def peak_current(self) -> float:
+        """Driver current limit (A)."""
+        return self.peak_torque / (self.gear_ratio * self.torque_constant)
+
+    @property
+    def rated_current(self) -> float:
+        """Current at rated torque (A)."""
+        return self.rated_torque / (self.gear_ratio * self.torque_constant)
+
+    @classmethod
+    def from_table(
+        cls,
+        *,
+        rated_torque: float,
+        peak_torque: float,
+        rated_speed: float,
+        gear_ratio: float = 100.0,
+        supply_voltage: float = 48.0,
+        size: str = "generic",
+        **overrides: float,
+    ) -> ActuatorParams:
+        """Derive the motor constants from datasheet figures (see the module docstring)."""
+        for name, value in (
+            ("rated_torque", rated_torque),
+            ("peak_torque", peak_torque),
+            ("rated_speed", rated_speed),
+            ("gear_ratio", gear_ratio),
+            ("supply_voltage", supply_voltage),
+        ):
+            if not (math.isfinite(value) and value > 0):
+                raise ConfigurationError(f"actuator {name} must be a positive number, got {value!r}")
+        N = gear_ratio
+        k_t = _BACK_EMF_FRACTION * supply_voltage / (N * rated_speed)
+        i_rated = rated_torque / (N * k_t)
+        values: dict[str, Any] = {
+            "size": size,
+            "gear_ratio": N,
+            "supply_voltage": supply_voltage,
+            "rated_torque": rated_torque,
+            "peak_torque": max(peak_torque, rated_torque),
+            "rated_speed": rated_speed,
+            "torque_constant": k_t,
+            "resistance": (1.0 - _BACK_EMF_FRACTION) * supply_voltage / i_rated,
+            "rotor_inertia": ROTOR_INERTIA.get(size, _DEFAULT_SIZE_INERTIA),
+            "coulomb_friction": _COULOMB_FRACTION * rated_torque,
+            "viscous_friction": _VISCOUS_FRACTION * rated_torque / rated_speed,
+        }
+        known = {f.name for f in fields(cls)}
+        for key, value in overrides.items():
+            if key not in known:
+                raise ConfigurationError(f"unknown actuator parameter {key!r}")
+            values[key] = float(value)
+        return cls(**values)
+
+
+def _from_catalog(entry: Mapping[str, Any], where: str) -> ActuatorParams:
+    """ActuatorParams of a catalog ``actuator`` entry (Table 2 keys, optional overrides)."""
+    try:
+        rpm = float(entry["rated_speed_rpm"])
+        overrides = {
+            k: float(entry[k])
+            for k in (
+                "torque_constant",
+                "resistance",
+                "rotor_inertia",
+                "coulomb_friction",
+                "viscous_friction",
+            )
+            if k in entry
+        }
+        return ActuatorParams.from_table(
+            rated_torque=float(entry["rated_torque"]),
+            peak_torque=float(entry.get("peak_torque", entry["rated_torque"])),
+            rated_speed=rpm * 2.0 * math.pi / 60.0,
+            gear_ratio=float(entry.get("gear_ratio", 100.0)),
+            supply_voltage=float(entry.get("supply_voltage", 48.0)),
+            size=str(entry.get("size", "generic")),
+            **overrides,
+        )
+    except KeyError as exc:
+        raise CatalogError(f"{where}: 'actuator' needs key {exc.args[0]!r}") from None
+    except (TypeError, ValueError) as exc:
+        raise CatalogError(f"{where}: 'actuator' has a bad value ({exc})") from None
+    except ConfigurationError as exc:
+        raise CatalogError(f"{where}: {exc}") from None
+
+
+def joint_actuators(model: Model) -> tuple[ActuatorParams, ...]:
+    """The actuator of every model joint, from its module's ``actuator`` catalog entry.
+
+    A module without one (e.g. the test catalog's) gets a generic actuator with the joint's
+    ``effort`` as rated torque, twice that as peak torque and its ``velocity`` as rated speed.
+
+    Raises:
+        CatalogError: A joint has neither actuator data nor effort and velocity limits.
+    """
+    out = []
+    for j in model.joints:
+        spec = model.assembly.module(j.instance)
+        entry = spec.extra.get("actuator")
+        where = f"module {spec.id!r} ({spec.name})"
+        if isinstance(entry, Mapping):
+            out.append(_from_catalog(entry, where))
+        elif j.limits.effort is not None and j.limits.velocity is not None:
+            out.append(
+                ActuatorParams.from_table(
+                    rated_torque=j.limits.effort,
+                    peak_torque=2.0 * j.limits.effort,
+                    rated_speed=j.limits.velocity,
+                )
+            )
+        else:
+            raise CatalogError(
+                f"{where}, joint {j.name}: no 'actuator' entry and no effort/velocity limits to derive one"
+            )
+    return tuple(out)
+
+
+@dataclass(frozen=True, eq=False)
+class ActuatorModel:
+    """The actuators of all joints, as ``(n,)`` arrays. Build it with :meth:`for_model`.
+
+    Attributes:
+        params: One :class:`ActuatorParams` per joint.
+    """
+
+    params: tuple[ActuatorParams, ...]
+
+    def __post_init__(self) -> None:
+        for name in (f.name for f in fields(ActuatorParams) if f.name != "size"):
+            arr = np.array([getattr(p, name) for p in self.params], dtype=np.float64)
+            arr.setflags(write=False)
+            object.__setattr__(self, "_" + name, arr)
+
+    @classmethod
+    def for_model(cls, model: Model) -> ActuatorModel:
+        """The actuators of a model's joints (see :func:`joint_actuators`)."""
+        return cls(joint_actuators(model))
+
+    def _a(self, name: str) -> Array:
+        out: Array = getattr(self, "_" + name)
+        return out
+
+    @property
+    def dof(self) -> int:
+        """Number of joints."""
+        return len(self.params)
+
+    @property
+    def gear_ratio(self) -> Array:
+        """``(n,)``."""
+        return self._a("gear_ratio")
+
+    @property
+    def rated_torque(self) -> Array:
+        """``(n,)`` continuous link torque (Nm)."""
+        return self._a("rated_torque")
+
+    @property
+    def peak_torque(self) -> Array:
+        """``(n,)`` peak link torque (Nm)."""
+        return self._a("peak_torque")
+
+    @property
+    def rated_speed(self) -> Array:
+        """``(n,)`` rated link speed (rad/s)."""
+        return self._a("rated_speed")
+
+    @property
+    def coulomb_friction(self) -> Array:
+        """``(n,)`` link-side Coulomb friction (Nm), e.g. MuJoCo's ``frictionloss``."""
+        return self._a("coulomb_friction")
+
+    @property
+    def viscous_friction(self) -> Array:
+        """``(n,)`` link-side viscous friction (Nm s/rad), e.g. MuJoCo's joint ``damping``."""
+        return self._a("viscous_friction")
+
+    @property
+    def armature(self) -> Array:
+        """``(n,)`` reflected rotor inertia ``N^2 J_rotor`` (kg m^2), e.g. MuJoCo's ``armature``."""
+        return self._a("rotor_inertia") * self.gear_ratio**2
+
+    @property
+    def back_emf_damping(self) -> Array:
+        """``(n,)`` link-side damping of the back-EMF under voltage control, ``N^2 k_t^2 / R``."""
+        return (self.gear_ratio * self._a("torque_constant")) ** 2 / self._a("resistance")
+
+    def _check(self, x: ArrayLike, name: str) -> Array:
+        try:
+            arr = np.asarray(x, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ConfigurationError(f"{name} must be numeric") from None
+        if arr.ndim == 0 or arr.shape[-1] != self.dof:
+            raise ConfigurationError(f"{name} must have shape (..., {self.dof}), got {arr.shape}")
+        return arr
+
+    def current(self, pwm: ArrayLike, qd: ArrayLike) -> Array:
+        """Motor current ``(..., n)`` (A) for duty ``pwm`` (clipped to [-1, 1]) at link speed ``qd``."""
+        u = np.clip(self._check(pwm, "pwm"), -1.0, 1.0)
+        w = self._check(qd, "qd")
+        N, k_t, R = self.gear_ratio, self._a("torque_constant"), self._a("resistance")
+        i_max = self._a("peak_torque") / (N * k_t)
+        i = (u * self._a("supply_voltage") - k_t * N * w) / R
+        return np.clip(i, -i_max, i_max)
+
+    def friction(self, qd: ArrayLike) -> Array:
+        """Link-side friction torque ``(..., n)`` opposing ``qd``: smoothed Coulomb plus viscous."""
+        w = self._check(qd, "qd")
+        return self.coulomb_friction * np.tanh(w / FRICTION_SMOOTHING) + self.viscous_friction * w
+
+    def torque(self, pwm: ArrayLike, qd: ArrayLike, *, friction: bool = True) -> Array:
+        """Link-side joint torque ``(..., n)`` for PWM duty ``pwm`` at link speed ``qd``.
+
+        Args:
+            pwm: Duty cycles, clipped to ``[-1, 1]``.
+            qd: Link-side joint speeds (rad/s).
+            friction: Subtract the joint friction; pass False when the simulator models it
+                (MuJoCo ``frictionloss`` and ``damping`` from :attr:`coulomb_friction` and
+                :attr:`viscous_friction`).
+        """
+        tau = self.gear_ratio * self._a("torque_constant") * self.current(pwm, qd)
+        return tau - self.friction(qd) if friction else tau
+
+    def pwm_for_torque(self, tau: ArrayLike, qd: ArrayLike | None = None) -> Array:
+        """Duty ``(..., n)`` that makes the motor torque ``tau`` at speed ``qd`` (the inverse model).
+
+        Friction is not compensated. The result may lie outside ``[-1, 1]`` (not reachable).
+        """
+        t = self._check(tau, "tau")
+        w = np.zeros_like(t) if qd is None else self._check(qd, "qd")
+        N, k_t, R = self.gear_ratio, self._a("torque_constant"), self._a("resistance")
+        return (R * t / (N * k_t) + k_t * N * w) / self._a("supply_voltage")  # type: ignore[no-any-return]

@@ -1,0 +1,301 @@
+"""The joint controller: PID plus the safety layer of a real module's firmware.
+
+:class:`JointController` runs every control period (1 ms) on the measured joint angles and the
+latest position command, and returns PWM duties. Around :class:`~modman.control.pid.JointPID` it
+enforces:
+
+- **position limits**: commands are clipped to the joint range; a measured angle beyond the range
+  by more than ``limit_margin`` is a fault;
+- **velocity limits**: the reference moves at most at the rated speed and at most
+  ``accel_factor`` times the planner's default acceleration (a planned move passes through
+  unchanged; a jump in the commands is turned into a braking-aware ramp, never a step); a measured
+  speed above ``overspeed`` times the rated speed is a fault;
+- **watchdog**: when no command arrives for ``watchdog_timeout`` seconds, the reference brakes to a
+  stop at the acceleration limit and the joints hold there (state ``"hold"``); the next command
+  resumes tracking from where the reference is, through the same ramp;
+- **e-stop**: :meth:`JointController.estop` brakes the reference to a stop and holds, ignoring
+  commands until :meth:`JointController.release` (a category-2 stop under servo control; cutting
+  motor power and closing the brakes is the drive hardware's part, not modelled here).
+
+Faults latch like the e-stop until :meth:`release`. Optional feed-forward: gravity compensation
+from the static torques at the reference (:func:`modman.statics.gravity_torques`) and back-EMF
+compensation of the reference speed, both through the inverse actuator model.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from modman.control.actuator import ActuatorModel
+from modman.control.pid import JointPID, PIDGains, joint_vector
+from modman.errors import ConfigurationError
+from modman.model import Model
+
+__all__ = ["ControllerState", "Feedforward", "JointController"]
+
+Array = NDArray[np.float64]
+ControllerState = Literal["idle", "tracking", "hold", "estop", "fault"]
+Feedforward = Callable[[Array, Array], Array]
+"""``(q_ref (n,), qd_ref (n,)) -> duty (n,)`` added to the PID output before saturation."""
+
+
+class JointController:
+    """PID position control of all joints with limits, watchdog and e-stop.
+
+    Args:
+        pid: The PID controllers (their ``dt`` is the control period).
+        lower: ``(n,)`` lower joint limits.
+        upper: ``(n,)`` upper joint limits.
+        v_max: ``(n,)`` reference speed limits.
+        a_max: ``(n,)`` reference acceleration limits.
+        watchdog_timeout: Seconds without a command before the joints brake and hold.
+        overspeed: Measured speed / ``v_max`` above which the controller faults.
+        limit_margin: How far (rad or m) a measured angle may pass a limit before a fault.
+        feedforward: Optional duty feed-forward ``f(q_ref, qd_ref)``.
+        joint_names: Names used in fault messages (default ``joint 0``, ``joint 1``, ...).
+    """
+
+    def __init__(
+        self,
+        pid: JointPID,
+        *,
+        lower: ArrayLike,
+        upper: ArrayLike,
+        v_max: ArrayLike,
+        a_max: ArrayLike,
+        watchdog_timeout: float = 0.05,
+        overspeed: float = 1.5,
+        limit_margin: float = 0.02,
+        feedforward: Feedforward | None = None,
+        joint_names: Sequence[str] | None = None,
+    ) -> None:
+        n = pid.dof
+        self.joint_names = (
+            tuple(joint_names) if joint_names is not None else tuple(f"joint {k}" for k in range(n))
+        )
+        if len(self.joint_names) != n:
+            raise ConfigurationError(f"joint_names has {len(self.joint_names)} names for {n} joints")
+        self.pid = pid
+        self.dt = pid.dt
+
+        def vec(x: ArrayLike, name: str, positive: bool = False) -> Array:
+            arr = np.broadcast_to(np.asarray(x, dtype=np.float64), (n,)).copy()
+            if not np.all(np.isfinite(arr)) or (positive and np.any(arr <= 0)):
+                raise ConfigurationError(f"{name} must be {'positive ' if positive else ''}finite numbers")
+            return arr
+
+        self.lower, self.upper = vec(lower, "lower"), vec(upper, "upper")
+        if np.any(self.lower > self.upper):
+            raise ConfigurationError("lower joint limits must not exceed the upper ones")
+        self.v_max = vec(v_max, "v_max", positive=True)
+        self.a_max = vec(a_max, "a_max", positive=True)
+        for name, value in (
+            ("watchdog_timeout", watchdog_timeout),
+            ("overspeed", overspeed),
+            ("limit_margin", limit_margin),
+        ):
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise ConfigurationError(f"{name} must be a positive number, got {value!r}")
+        self.watchdog_timeout = float(watchdog_timeout)
+        self.overspeed = float(overspeed)
+        self.limit_margin = float(limit_margin)
+        self.feedforward = feedforward
+        self._state: ControllerState = "idle"
+        self._fault: str | None = None
+        self._estop_requested = False
+        self._started = False
+        self._target = np.zeros(n)
+        self._prev_target = np.zeros(n)
+        self._ref = np.zeros(n)
+        self._ref_v = np.zeros(n)
+        self._last_command = -math.inf
+
+    @classmethod
+    def for_model(
+        cls,
+        model: Model,
+        *,
+        dt: float = 1e-3,
+        gains: PIDGains | None = None,
+        gravity_compensation: bool = False,
+        velocity_feedforward: bool = False,
+        payload_kg: float = 0.0,
+        watchdog_timeout: float = 0.05,
+        accel_factor: float = 2.0,
+    ) -> JointController:
+        """The controller of a model's joints with the catalog's gains and the rated speeds.
+
+        Args:
+            model: The robot.
+            dt: Control period (s).
+            gains: PID gains, default :meth:`PIDGains.for_model`.
+            gravity_compensation: Feed forward the static joint torques of the reference pose
+                (with ``payload_kg`` at every end effector).
+            velocity_feedforward: Feed forward the back-EMF of the reference speed.
+            payload_kg: Payload assumed by the gravity compensation.
+            watchdog_timeout: Seconds without a command before holding.
+            accel_factor: Reference acceleration limit as a multiple of the planner's default
+                acceleration (rated speed / :data:`~modman.planning.trapezoid.DEFAULT_RAMP_TIME`).
+        """
+        from modman.planning.trapezoid import joint_limits
+
+        v_max, a_default = joint_limits(model)
+        pid = JointPID(gains if gains is not None else PIDGains.for_model(model), dt=dt)
+        if pid.dof != model.dof:
+            raise ConfigurationError(f"gains are for {pid.dof} joints, the model has {model.dof}")
+        feedforward: Feedforward | None = None
+        if gravity_compensation or velocity_feedforward:
+            act = ActuatorModel.for_model(model)
+
+            def feedforward(q_ref: Array, qd_ref: Array) -> Array:
+                tau = np.zeros(model.dof)
+                if gravity_compensation:
+                    from modman.statics import gravity_torques
+
+                    tau = gravity_torques(model, q_ref, payload_kg=payload_kg)
+                return act.pwm_for_torque(tau, qd_ref if velocity_feedforward else None)
+
+        return cls(
+            pid,
+            lower=model.lower,
+            upper=model.upper,
+            v_max=v_max,
+            a_max=accel_factor * a_default,
+            watchdog_timeout=watchdog_timeout,
+            feedforward=feedforward,
+            joint_names=model.joint_names,
+        )
+
+    # --- state -----------------------------------------------------------------------------
+
+    @property
+    def dof(self) -> int:
+        """Number of joints."""
+        return self.pid.dof
+
+    @property
+    def state(self) -> ControllerState:
+        """``idle`` (holding, no command yet), ``tracking``, ``hold`` (watchdog), ``estop``, ``fault``."""
+        return self._state
+
+    @property
+    def fault(self) -> str | None:
+        """Why the controller faulted (joint and limit), or ``None``."""
+        return self._fault
+
+    @property
+    def reference(self) -> Array:
+        """``(n,)`` the limited reference the PID tracks."""
+        return self._ref.copy()
+
+    @property
+    def reference_velocity(self) -> Array:
+        """``(n,)`` speed of the limited reference."""
+        return self._ref_v.copy()
+
+    def estop(self) -> None:
+        """Emergency stop: brake the reference to a stop and hold; commands are ignored."""
+        self._estop_requested = True
+        if self._state != "fault":
+            self._state = "estop"
+
+    def release(self) -> None:
+        """Clear an e-stop or a fault: hold where the reference is and accept commands again."""
+        self._estop_requested = False
+        self._fault = None
+        if self._state in ("estop", "fault"):
+            self._state = "idle"
+        self._target = self._ref.copy()
+
+    # --- the control period ----------------------------------------------------------------
+
+    def step(self, t: float, q_meas: ArrayLike, q_ref: ArrayLike | None = None) -> Array:
+        """One control period at time ``t``: PWM duties ``(n,)`` in ``[-1, 1]``.
+
+        Args:
+            t: Current time (s), used by the watchdog.
+            q_meas: ``(n,)`` measured joint angles.
+            q_ref: ``(n,)`` position command of this period, or ``None`` when none arrived.
+        """
+        y = joint_vector(q_meas, self.dof, "q_meas")
+        if not self._started:
+            self.pid.reset(y)
+            self._ref = np.clip(y, self.lower, self.upper)
+            self._target = self._ref.copy()
+            self._prev_target = self._ref.copy()
+            self._started = True
+            self._last_command = t
+        if q_ref is not None:
+            cmd = joint_vector(q_ref, self.dof, "q_ref")
+            if self._state in ("idle", "tracking", "hold"):
+                self._target = np.clip(cmd, self.lower, self.upper)
+                self._state = "tracking"
+                self._last_command = t
+        if self._state == "tracking" and t - self._last_command > self.watchdog_timeout:
+            self._state = "hold"
+        self._check_measurement(y)
+        if self._state == "tracking":
+            self._follow()
+        else:
+            self._brake()
+        self._prev_target = self._target.copy()
+        ff = None if self.feedforward is None else self.feedforward(self._ref.copy(), self._ref_v.copy())
+        return self.pid.step(self._ref, y, u_ff=ff)
+
+    def _check_measurement(self, y: Array) -> None:
+        if self._state == "fault":
+            return
+        reason = None
+        below = y < self.lower - self.limit_margin
+        above = y > self.upper + self.limit_margin
+        fast = np.abs(self.pid.velocity) > self.overspeed * self.v_max
+        if below.any() or above.any():
+            k = int(np.flatnonzero(below | above)[0])
+            reason = (
+                f"{self.joint_names[k]} at {y[k]:.6g} is beyond its limits "
+                f"[{self.lower[k]:.6g}, {self.upper[k]:.6g}]"
+            )
+        elif fast.any():
+            k = int(np.flatnonzero(fast)[0])
+            reason = (
+                f"{self.joint_names[k]} moves at {self.pid.velocity[k]:.4g}, over {self.overspeed:g} x "
+                f"its speed limit {self.v_max[k]:.4g}"
+            )
+        if reason is not None:
+            self._fault = reason
+            self._state = "fault"
+
+    def _follow(self) -> None:
+        """Move the reference towards the target within the speed and acceleration limits.
+
+        The reference velocity is the target's own (its change per period, capped at the speed
+        limit) plus a braking-aware correction towards it, then limited in acceleration. A
+        feasible command stream (a planned move) is reproduced exactly; a jump becomes a ramp
+        that stops at the target.
+        """
+        dt = self.dt
+        v_target = np.clip((self._target - self._prev_target) / dt, -self.v_max, self.v_max)
+        e = self._target - v_target * dt - self._ref  # the lag not explained by the target's motion
+        # The fastest approach from which the reference still stops at the target braking by
+        # a dt per period: v^2 / (2 a) + v dt / 2 <= |e|; and never past it within one period.
+        h = 0.5 * self.a_max * dt
+        v_stop = np.sqrt(h * h + 2.0 * self.a_max * np.abs(e)) - h
+        v_fb = np.sign(e) * np.minimum(v_stop, np.abs(e) / dt)
+        v_des = np.clip(v_target + v_fb, -self.v_max, self.v_max)
+        self._ref_v = np.clip(v_des, self._ref_v - self.a_max * dt, self._ref_v + self.a_max * dt)
+        ref = np.clip(self._ref + self._ref_v * dt, self.lower, self.upper)
+        # rounding aside, a feasible stream lands on its commands: keep them bit for bit
+        self._ref = np.where(np.abs(ref - self._target) <= 1e-12 * (1.0 + np.abs(ref)), self._target, ref)
+
+    def _brake(self) -> None:
+        """Decelerate the reference to rest at the acceleration limit, then hold it."""
+        dt = self.dt
+        dv = np.clip(-self._ref_v, -self.a_max * dt, self.a_max * dt)
+        self._ref_v = self._ref_v + dv
+        self._ref = np.clip(self._ref + self._ref_v * dt, self.lower, self.upper)
+        self._target = self._ref.copy()

@@ -1,0 +1,107 @@
+"""Link-side joint encoder model: quantisation at the stated resolution, optional Gaussian noise.
+
+Table 2 lists 19-bit absolute encoders and a resolution of 0.002 deg. A 19-bit count over one
+turn is 360 / 2^19 = 0.00069 deg, three times finer than the stated figure; we model the stated
+**0.002 deg** (3.49e-5 rad) as the quantisation step of the link-side reading by default (the
+figure the controller sees after the coupling, and the conservative one), and 19-bit counts with
+``resolution="bits"``. Prismatic joints (not in the ModMan family) read in 1 um steps.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from modman.errors import ConfigurationError, UnknownNameError, one_of
+from modman.model import Model
+
+__all__ = ["DEFAULT_RESOLUTION_DEG", "PRISMATIC_RESOLUTION", "Encoder"]
+
+Array = NDArray[np.float64]
+DEFAULT_RESOLUTION_DEG = 0.002
+"""Table 2's stated resolution, used for revolute joints without actuator data too."""
+PRISMATIC_RESOLUTION = 1e-6
+"""m per count for prismatic joints."""
+
+
+@dataclass(frozen=True, eq=False)
+class Encoder:
+    """Quantising joint encoders.
+
+    Attributes:
+        resolution: ``(n,)`` quantisation step per joint (rad or m).
+        noise_std: ``(n,)`` standard deviation of Gaussian noise added before quantisation.
+        rng: Random generator for the noise (``numpy.random.default_rng()`` when not given).
+    """
+
+    resolution: Array
+    noise_std: Array
+    rng: np.random.Generator = field(default_factory=np.random.default_rng)
+
+    def __post_init__(self) -> None:
+        res = np.array(self.resolution, dtype=np.float64)
+        noise = np.broadcast_to(np.asarray(self.noise_std, dtype=np.float64), res.shape).copy()
+        if res.ndim != 1 or not (np.all(np.isfinite(res)) and np.all(res > 0)):
+            raise ConfigurationError("encoder resolution must be a 1-D array of positive numbers")
+        if not (np.all(np.isfinite(noise)) and np.all(noise >= 0)):
+            raise ConfigurationError("encoder noise_std must be non-negative")
+        res.setflags(write=False)
+        noise.setflags(write=False)
+        object.__setattr__(self, "resolution", res)
+        object.__setattr__(self, "noise_std", noise)
+
+    @classmethod
+    def for_model(
+        cls,
+        model: Model,
+        *,
+        rng: np.random.Generator | None = None,
+        noise_std: ArrayLike = 0.0,
+        resolution: Literal["stated", "bits"] = "stated",
+    ) -> Encoder:
+        """Encoders for a model's joints from the catalog's ``actuator`` data.
+
+        Args:
+            model: The robot.
+            rng: Random generator for the noise; pass a seeded one for reproducible runs.
+            noise_std: Noise standard deviation (rad or m), scalar or ``(n,)``; 0 = noiseless.
+            resolution: ``"stated"``: the catalog's ``resolution_deg`` (0.002 deg);
+                ``"bits"``: one count of ``encoder_bits`` (19) per turn.
+        """
+        if resolution not in ("stated", "bits"):
+            raise UnknownNameError(f"unknown encoder resolution {resolution!r}, {one_of(('stated', 'bits'))}")
+        steps = []
+        for j in model.joints:
+            entry = model.assembly.module(j.instance).extra.get("actuator")
+            act = entry if isinstance(entry, Mapping) else {}
+            if j.type == "prismatic":
+                steps.append(PRISMATIC_RESOLUTION)
+            elif resolution == "bits":
+                steps.append(2.0 * math.pi / 2 ** int(act.get("encoder_bits", 19)))
+            else:
+                steps.append(math.radians(float(act.get("resolution_deg", DEFAULT_RESOLUTION_DEG))))
+        return cls(
+            resolution=np.array(steps),
+            noise_std=np.broadcast_to(np.asarray(noise_std, dtype=np.float64), (model.dof,)),
+            rng=rng if rng is not None else np.random.default_rng(),
+        )
+
+    def counts(self, q_true: ArrayLike) -> NDArray[np.int64]:
+        """Integer encoder counts ``(..., n)`` of the true joint positions (noise included)."""
+        q = np.asarray(q_true, dtype=np.float64)
+        if q.ndim == 0 or q.shape[-1] != len(self.resolution):
+            raise ConfigurationError(
+                f"encoder input must have shape (..., {len(self.resolution)}), got {q.shape}"
+            )
+        if np.any(self.noise_std > 0):
+            q = q + self.rng.standard_normal(q.shape) * self.noise_std
+        return np.rint(q / self.resolution).astype(np.int64)
+
+    def read(self, q_true: ArrayLike) -> Array:
+        """Measured positions ``(..., n)``: the true ones plus noise, rounded to the resolution."""
+        return self.counts(q_true) * self.resolution  # type: ignore[no-any-return]

@@ -1,0 +1,233 @@
+"""Discrete PID position control per joint (paper section IV-A), output PWM duty in [-1, 1].
+
+Per joint, every sample period ``dt`` (1 ms)::
+
+    e     = q_ref - q_meas                                   link-side angle error
+    v     = v + beta ((q_meas - q_meas_prev) / dt - v)        EWMA low-pass of the measured speed
+    I     = clip(I + ki e dt, -i_limit, i_limit)             clamped integral (anti-windup)
+    u     = clip(kp e + I - kd v + u_ff, -1, 1)
+
+The derivative acts on the measurement (no kick when the reference steps) through a first-order
+low-pass, the exponentially weighted moving average of the paper, ``beta = dt / (dt + 1 / (2 pi
+f_c))``. Anti-windup has two parts: the integral is clamped to ``i_limit`` (the paper's
+saturation in the integral term), and it is frozen while the output is saturated in the direction
+the error pushes (conditional integration), so a long saturating move leaves no wound-up integral.
+
+Gains are in PWM duty per radian (and per rad/s, per rad s). They come per module size from the
+catalog's ``pid`` entry of each joint module (:meth:`PIDGains.for_model`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from modman.control.actuator import ActuatorModel, ActuatorParams
+from modman.errors import CatalogError, ConfigurationError
+from modman.model import Model
+
+__all__ = ["JointPID", "PIDGains", "design_gains", "joint_vector"]
+
+Array = NDArray[np.float64]
+_KEYS = ("kp", "ki", "kd", "i_limit", "d_cutoff_hz")
+
+
+@dataclass(frozen=True, eq=False)
+class PIDGains:
+    """Per-joint PID gains, each ``(n,)``.
+
+    Attributes:
+        kp: Proportional gain (duty / rad).
+        ki: Integral gain (duty / (rad s)).
+        kd: Derivative gain on the measured speed (duty s / rad).
+        i_limit: Clamp of the integral term (duty), in ``[0, 1]``.
+        d_cutoff_hz: Cut-off frequency of the low-pass on the measured speed (Hz).
+    """
+
+    kp: Array
+    ki: Array
+    kd: Array
+    i_limit: Array
+    d_cutoff_hz: Array
+
+    def __post_init__(self) -> None:
+        n = None
+        for f in fields(self):
+            arr = np.array(getattr(self, f.name), dtype=np.float64)
+            if arr.ndim == 0:
+                arr = arr[None]
+            if arr.ndim != 1 or not np.all(np.isfinite(arr)) or np.any(arr < 0):
+                raise ConfigurationError(f"PID gain {f.name} must be non-negative finite numbers, got {arr}")
+            n = len(arr) if n is None else n
+            if len(arr) != n:
+                raise ConfigurationError(f"PID gain {f.name} has {len(arr)} values, expected {n}")
+            arr.setflags(write=False)
+            object.__setattr__(self, f.name, arr)
+        if np.any(self.i_limit > 1.0):
+            raise ConfigurationError("PID i_limit is a duty cycle: it must be within [0, 1]")
+        if np.any(self.d_cutoff_hz <= 0):
+            raise ConfigurationError("PID d_cutoff_hz must be positive")
+
+    @property
+    def dof(self) -> int:
+        """Number of joints."""
+        return len(self.kp)
+
+    @classmethod
+    def for_model(cls, model: Model) -> PIDGains:
+        """Gains of a model's joints: each module's catalog ``pid`` entry (per module size).
+
+        A joint module without one gets :func:`design_gains` for its actuator.
+
+        Raises:
+            CatalogError: A malformed ``pid`` entry.
+        """
+        rows: list[dict[str, float]] = []
+        actuators: tuple[ActuatorParams, ...] | None = None
+        for k, j in enumerate(model.joints):
+            spec = model.assembly.module(j.instance)
+            entry = spec.extra.get("pid")
+            if entry is None:
+                if actuators is None:
+                    actuators = ActuatorModel.for_model(model).params
+                rows.append(design_gains(actuators[k]))
+                continue
+            where = f"module {spec.id!r} ({spec.name}), 'pid'"
+            if not isinstance(entry, Mapping):
+                raise CatalogError(f"{where}: must be a mapping with keys {', '.join(_KEYS)}")
+            unknown = set(entry) - set(_KEYS)
+            if unknown:
+                raise CatalogError(f"{where}: unknown key {sorted(unknown)[0]!r}, one of: {', '.join(_KEYS)}")
+            missing = [key for key in _KEYS if key not in entry]
+            if missing:
+                raise CatalogError(f"{where}: missing key {missing[0]!r}")
+            try:
+                rows.append({key: float(entry[key]) for key in _KEYS})
+            except (TypeError, ValueError):
+                raise CatalogError(f"{where}: values must be numbers") from None
+        try:
+            return cls(**{key: np.array([r[key] for r in rows]) for key in _KEYS})
+        except ConfigurationError as exc:
+            raise CatalogError(f"{model.codes}: {exc}") from None
+
+
+def design_gains(
+    act: ActuatorParams, *, inertia: float | None = None, bandwidth: float = 60.0
+) -> dict[str, float]:
+    """Default gains for an actuator without catalog gains, by pole placement.
+
+    Under PWM (voltage) control the motor is close to a velocity source: ``qd = K_v u`` with
+    ``K_v = V / (N k_t)``, lagged by ``tau = J R / (N k_t)^2``. A PD on it places both poles at
+    ``-bandwidth`` rad/s; the integral is a fifth of the bandwidth, clamped at 0.3 duty.
+
+    Args:
+        act: The actuator.
+        inertia: Link-side inertia seen by the joint (kg m^2); default twice the armature.
+        bandwidth: Closed-loop bandwidth (rad/s).
+    """
+    N, k_t = act.gear_ratio, act.torque_constant
+    J = inertia if inertia is not None else 2.0 * N * N * act.rotor_inertia
+    K_v = act.supply_voltage / (N * k_t)
+    tau = J * act.resistance / (N * k_t) ** 2
+    kp = bandwidth**2 * tau / K_v
+    kd = max((2.0 * bandwidth * tau - 1.0) / K_v, 0.0)
+    return {"kp": kp, "ki": kp * bandwidth / 5.0, "kd": kd, "i_limit": 0.3, "d_cutoff_hz": 50.0}
+
+
+def joint_vector(x: ArrayLike, n: int, name: str) -> Array:
+    """``x`` as a finite float ``(n,)`` array, or a :class:`ConfigurationError` naming it."""
+    try:
+        arr = np.asarray(x, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ConfigurationError(f"{name} must be numeric") from None
+    if arr.shape != (n,):
+        raise ConfigurationError(f"{name} must have shape ({n},), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ConfigurationError(f"{name} must be finite (no NaN or inf)")
+    return arr
+
+
+class JointPID:
+    """Discrete PID controllers for ``n`` joints, stepped at ``dt``.
+
+    Args:
+        gains: Per-joint :class:`PIDGains`.
+        dt: Sample period (s), 1 ms by default (the paper's 1 kHz).
+    """
+
+    def __init__(self, gains: PIDGains, dt: float = 1e-3) -> None:
+        if not (isinstance(dt, int | float) and math.isfinite(dt) and dt > 0):
+            raise ConfigurationError(f"dt must be a positive number of seconds, got {dt!r}")
+        self.gains = gains
+        self.dt = float(dt)
+        tau = 1.0 / (2.0 * math.pi * gains.d_cutoff_hz)
+        self._beta = self.dt / (self.dt + tau)
+        n = gains.dof
+        self._q_prev = np.zeros(n)
+        self._v = np.zeros(n)
+        self._I = np.zeros(n)
+        self._u = np.zeros(n)
+        self._started = False
+
+    @property
+    def dof(self) -> int:
+        """Number of joints."""
+        return self.gains.dof
+
+    @property
+    def integral(self) -> Array:
+        """``(n,)`` current integral term (duty)."""
+        return self._I.copy()
+
+    @property
+    def velocity(self) -> Array:
+        """``(n,)`` low-pass filtered measured speed (rad/s), the derivative term's input."""
+        return self._v.copy()
+
+    @property
+    def output(self) -> Array:
+        """``(n,)`` last output duty."""
+        return self._u.copy()
+
+    def reset(self, q_meas: ArrayLike) -> None:
+        """Start from rest at the measured position: zero integral and speed estimate."""
+        self._q_prev = self._vector(q_meas, "q_meas").copy()
+        self._v[:] = 0.0
+        self._I[:] = 0.0
+        self._u[:] = 0.0
+        self._started = True
+
+    def _vector(self, x: ArrayLike, name: str) -> Array:
+        return joint_vector(x, self.dof, name)
+
+    def step(self, q_ref: ArrayLike, q_meas: ArrayLike, *, u_ff: ArrayLike | None = None) -> Array:
+        """One control period: the PWM duty ``(n,)`` in ``[-1, 1]``.
+
+        Args:
+            q_ref: ``(n,)`` reference link angles.
+            q_meas: ``(n,)`` measured (encoder) link angles.
+            u_ff: Optional ``(n,)`` feed-forward duty added before saturation (gravity
+                compensation, back-EMF compensation of the reference speed).
+        """
+        r = self._vector(q_ref, "q_ref")
+        y = self._vector(q_meas, "q_meas")
+        ff = 0.0 if u_ff is None else self._vector(u_ff, "u_ff")
+        if not self._started:
+            self.reset(y)
+        g = self.gains
+        self._v += self._beta * ((y - self._q_prev) / self.dt - self._v)
+        self._q_prev = y.copy()
+        e = r - y
+        pd = g.kp * e - g.kd * self._v + ff
+        I_new = np.clip(self._I + g.ki * e * self.dt, -g.i_limit, g.i_limit)
+        u_try = pd + I_new
+        # conditional integration: keep the old integral where the output saturates and the
+        # integral would push it further into saturation
+        winding = ((u_try > 1.0) & (I_new > self._I)) | ((u_try < -1.0) & (I_new < self._I))
+        self._I = np.where(winding, self._I, I_new)
+        self._u = np.clip(pd + self._I, -1.0, 1.0)
+        return self._u.copy()

@@ -1,0 +1,438 @@
+"""Statics: joint torques and connector loads that hold an assembly still under gravity and payload.
+
+All functions are batch-first over configurations ``q (..., n)``, and vectorised (the link poses
+come from the compiled kernel, the rest is a few ``einsum``):
+
+- :func:`gravity_torques`: ``tau (..., n)``, the generalized gravity ``g(q)`` of ``M qdd + C qd +
+  g = tau`` (pinocchio's ``computeGeneralizedGravity``), i.e. the joint torques that hold the pose.
+- :func:`connector_loads`: the wrench each module connection carries, in the connector frame.
+- :func:`check_loads`: both, compared with the rated and peak torques of Table 2 and with the
+  connector loads the paper's FEM analysis validated.
+
+Masses and centres of mass per link element are the estimates of :mod:`modman.inertia` (module
+mass split by geometry volume); the payload is a point mass at each end effector's tool frame
+(or at an offset in it). Motion (inertial and Coriolis) loads are not included: these are static.
+
+Connector frame: the child module's port frame at the connection, z the outward normal of the
+child's connector face (pointing into the parent), x the offset reference line. The wrench is the
+one the parent exerts on everything beyond the connection, at the port origin: ``F_z > 0`` is
+tension (the parent pulls the child towards itself), ``F_xy`` shear, ``M_xy`` bending (the
+paper's "torsion about the radial direction"), ``M_z`` torsion about the axis.
+"""
+
+from __future__ import annotations
+
+import math
+import weakref
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from modman.errors import ConfigurationError
+from modman.inertia import link_mass_properties
+from modman.kinematics import link_poses
+from modman.model import Model
+
+__all__ = [
+    "CONNECTOR_BENDING_FOS",
+    "CONNECTOR_BENDING_NM",
+    "CONNECTOR_TENSILE_FOS",
+    "CONNECTOR_TENSILE_N",
+    "CONNECTOR_TORSION_FOS",
+    "CONNECTOR_TORSION_NM",
+    "GRAVITY",
+    "ConnectorLoads",
+    "LoadCheck",
+    "check_loads",
+    "connector_loads",
+    "gravity_torques",
+    "torque_ratings",
+]
+
+Array = NDArray[np.float64]
+
+GRAVITY = (0.0, 0.0, -9.81)
+"""m/s^2 in the world frame (pinocchio's and MuJoCo's default magnitude)."""
+
+CONNECTOR_TENSILE_N = 1000.0
+"""N: tensile force of the paper's FEM analysis of one fixing wing (Fig. 2a)."""
+CONNECTOR_TENSILE_FOS = 8.46
+CONNECTOR_BENDING_NM = 160.0
+"""Nm: torsion about the radial direction (a bending moment) of the FEM analysis (Fig. 2b)."""
+CONNECTOR_BENDING_FOS = 7.09
+CONNECTOR_TORSION_NM = 160.0
+"""Nm: torsion about the axial direction of the FEM analysis (Fig. 2c), the large joint's peak."""
+CONNECTOR_TORSION_FOS = 4.97
+
+
+@dataclass(frozen=True, eq=False)
+class _Mass:
+    """Per-model constants: link masses and centres, and which joints / connections carry what."""
+
+    mass: Array  # (L,)
+    com: Array  # (L, 3) in the link frame
+    joint_carries: Array  # (n, L) 1 where joint j carries link k
+    joint_node: NDArray[np.int64]  # (n,)
+    connections: tuple[tuple[int, int], ...]  # (parent instance, child instance)
+    connection_node: NDArray[np.int64]  # (C,) child's root node
+    connection_port: Array  # (C, 4, 4) root node frame -> child's port frame
+    connection_carries: Array  # (C, L)
+    ee_on_connection: Array  # (C, n_ee) 1 where the connection carries end effector e
+
+
+_CACHE: weakref.WeakKeyDictionary[Model, _Mass] = weakref.WeakKeyDictionary()
+
+
+def _mass(model: Model) -> _Mass:
+    cached = _CACHE.get(model)
+    if cached is not None:
+        return cached
+    asm = model.assembly
+    props = {i: link_mass_properties(asm.module(i)) for i in range(len(asm.instances))}
+    L, n = len(model.links), model.dof
+    mass = np.array([props[lk.instance][lk.module_link].mass for lk in model.links])
+    com = np.array([props[lk.instance][lk.module_link].com for lk in model.links]).reshape(L, 3)
+    ancestors: list[list[int]] = []  # node k and every node above it
+    for k in range(L):
+        chain, a = [], k
+        while a >= 0:
+            chain.append(a)
+            a = int(model.node_parent[a])
+        ancestors.append(chain)
+    carries = np.zeros((n, L))
+    joint_node = np.zeros(n, dtype=np.int64)
+    for k in range(L):
+        j = int(model.node_joint[k])
+        if j >= 0:
+            joint_node[j] = k
+        for a in ancestors[k]:
+            if model.node_joint[a] >= 0:
+                carries[model.node_joint[a], k] = 1.0
+    roots = {lk.instance: k for k, lk in enumerate(model.links) if lk.via_joint < 0}
+    connections, nodes, ports = [], [], []
+    for i, inst in enumerate(asm.instances):
+        if inst.parent is None:
+            continue
+        assert inst.port is not None
+        connections.append((inst.parent, i))
+        nodes.append(roots[i])
+        ports.append(asm.module(i).ports[inst.port].T)
+    C = len(connections)
+    conn_carries = np.zeros((C, L))
+    ee_on = np.zeros((C, len(model.end_effectors)))
+    for c, root in enumerate(nodes):
+        for k in range(L):
+            if root in ancestors[k]:
+                conn_carries[c, k] = 1.0
+        for e, node in enumerate(model.ee_node):
+            if root in ancestors[int(node)]:
+                ee_on[c, e] = 1.0
+    out = _Mass(
+        mass=mass,
+        com=com,
+        joint_carries=carries,
+        joint_node=joint_node,
+        connections=tuple(connections),
+        connection_node=np.array(nodes, dtype=np.int64),
+        connection_port=np.array(ports).reshape(C, 4, 4),
+        connection_carries=conn_carries,
+        ee_on_connection=ee_on,
+    )
+    _CACHE[model] = out
+    return out
+
+
+def _payload(model: Model, payload_kg: ArrayLike, payload_com: ArrayLike | None) -> tuple[Array, Array]:
+    """``(m (n_ee,), offset (n_ee, 3))`` of the payload at each end effector."""
+    E = len(model.end_effectors)
+    try:
+        m = np.broadcast_to(np.asarray(payload_kg, dtype=np.float64), (E,)).copy()
+    except ValueError:
+        raise ConfigurationError(
+            f"payload_kg must be one mass or one per end effector ({E}), got {payload_kg!r}"
+        ) from None
+    if not (np.all(np.isfinite(m)) and np.all(m >= 0)):
+        raise ConfigurationError(f"payload_kg must be non-negative, got {m.tolist()}")
+    if payload_com is None:
+        off = np.zeros((E, 3))
+    else:
+        try:
+            off = np.broadcast_to(np.asarray(payload_com, dtype=np.float64), (E, 3)).copy()
+        except ValueError:
+            raise ConfigurationError(
+                f"payload_com must have shape (3,) or ({E}, 3), got {np.shape(payload_com)}"
+            ) from None
+        if not np.all(np.isfinite(off)):
+            raise ConfigurationError("payload_com must be finite")
+    return m, off
+
+
+def _gravity(gravity: ArrayLike) -> Array:
+    g = np.asarray(gravity, dtype=np.float64)
+    if g.shape != (3,) or not np.all(np.isfinite(g)):
+        raise ConfigurationError(f"gravity must be a vector of 3 finite numbers, got {gravity!r}")
+    return g
+
+
+def _mass_points(
+    model: Model, q: Array, payload_kg: ArrayLike, payload_com: ArrayLike | None
+) -> tuple[Array, Array, Array, Array, _Mass]:
+    """Link poses ``(B, L, 4, 4)``, link mass centres ``(B, L, 3)`` and payload points ``(B, E, 3)``."""
+    mp = _mass(model)
+    m_pay, off = _payload(model, payload_kg, payload_com)
+    T = link_poses(model, q)  # (B, L, 4, 4)
+    p_link = np.einsum("blij,lj->bli", T[..., :3, :3], mp.com) + T[..., :3, 3]
+    T_ee = T[:, model.ee_node] @ model.ee_X  # (B, E, 4, 4)
+    p_pay = np.einsum("beij,ej->bei", T_ee[..., :3, :3], off) + T_ee[..., :3, 3]
+    return T, p_link, p_pay, m_pay, mp
+
+
+def gravity_torques(
+    model: Model,
+    q: ArrayLike,
+    *,
+    payload_kg: ArrayLike = 0.0,
+    payload_com: ArrayLike | None = None,
+    gravity: ArrayLike = GRAVITY,
+) -> Array:
+    """Joint torques that hold configurations still against gravity: ``q (..., n) -> (..., n)``.
+
+    ``tau_j = -sum_k m_k g . dp_k/dq_j`` over the link elements (and payloads) joint ``j`` carries;
+    for a revolute joint with world axis ``w`` through ``o`` that is ``-w . sum_k (p_k - o) x m_k g``.
+
+    Args:
+        model: The robot.
+        q: ``(..., n)`` configurations.
+        payload_kg: Payload mass at each end effector (kg): one value, or ``(n_ee,)``.
+        payload_com: Payload centre in the end-effector (tool) frame, ``(3,)`` or ``(n_ee, 3)``;
+            default the tool frame origin.
+        gravity: Gravity acceleration in the world frame (m/s^2).
+
+    Returns:
+        ``(..., n)`` torques (Nm; N for prismatic joints), physical sign convention of the model
+        joints: the torque the actuator must apply.
+    """
+    arr = model.check_q(q)
+    lead = arr.shape[:-1]
+    q2 = arr.reshape(math.prod(lead), model.dof)
+    g = _gravity(gravity)
+    T, p_link, p_pay, m_pay, mp = _mass_points(model, q2, payload_kg, payload_com)
+    n = model.dof
+    if n == 0:
+        return np.zeros((*lead, 0))
+    mask = model.ee_mask.astype(np.float64)  # (E, n): the joints that carry each payload
+    M_j = mp.joint_carries @ mp.mass + m_pay @ mask  # (n,)
+    C_j = np.einsum("jl,l,bli->bji", mp.joint_carries, mp.mass, p_link) + np.einsum(
+        "ej,e,bei->bji", mask, m_pay, p_pay
+    )  # (B, n, 3): sum of m_k p_k
+    Tj = T[:, mp.joint_node]  # (B, n, 4, 4) frame of the node each joint moves
+    S = model.node_screw[mp.joint_node]  # (n, 6) in that frame
+    w_loc, v_loc = S[:, :3], S[:, 3:]
+    R, t = Tj[..., :3, :3], Tj[..., :3, 3]
+    w = np.einsum("bjik,jk->bji", R, w_loc)
+    revolute = np.einsum("ij,ij->i", w_loc, w_loc) > 0.5
+    o_loc = np.cross(w_loc, v_loc)  # the axis point closest to the frame origin (|w| = 1)
+    o = np.einsum("bjik,jk->bji", R, o_loc) + t
+    moment = np.cross(C_j - M_j[None, :, None] * o, g)  # (B, n, 3) sum (p_k - o) x m_k g
+    tau_rev = -np.einsum("bji,bji->bj", w, moment)
+    axis = np.einsum("bjik,jk->bji", R, v_loc)
+    tau_pri = -M_j[None, :] * (axis @ g)
+    tau = np.where(revolute[None, :], tau_rev, tau_pri)
+    return tau.reshape(*lead, n)
+
+
+@dataclass(frozen=True, eq=False)
+class ConnectorLoads:
+    """Static wrench at every module connection, in the connector frame (see the module docstring).
+
+    Attributes:
+        connections: ``(parent instance, child instance)`` per connection, in instance order.
+        force: ``(..., C, 3)`` force the parent exerts on the child side (N).
+        moment: ``(..., C, 3)`` moment about the port origin (Nm).
+    """
+
+    connections: tuple[tuple[int, int], ...]
+    force: Array
+    moment: Array
+
+    @property
+    def tension(self) -> Array:
+        """``(..., C)`` axial force pulling the connector apart (N), 0 in compression."""
+        return np.maximum(self.force[..., 2], 0.0)
+
+    @property
+    def axial(self) -> Array:
+        """``(..., C)`` signed axial force (N), positive in tension."""
+        return self.force[..., 2]
+
+    @property
+    def shear(self) -> Array:
+        """``(..., C)`` radial (shear) force magnitude (N)."""
+        return np.hypot(self.force[..., 0], self.force[..., 1])
+
+    @property
+    def bending(self) -> Array:
+        """``(..., C)`` moment about radial directions (N m), the paper's radial torsion."""
+        return np.hypot(self.moment[..., 0], self.moment[..., 1])
+
+    @property
+    def torsion(self) -> Array:
+        """``(..., C)`` moment about the connector axis magnitude (N m)."""
+        return np.abs(self.moment[..., 2])
+
+    @property
+    def force_magnitude(self) -> Array:
+        """``(..., C)`` total force (N)."""
+        return np.linalg.norm(self.force, axis=-1)  # type: ignore[no-any-return]
+
+
+def connector_loads(
+    model: Model,
+    q: ArrayLike,
+    *,
+    payload_kg: ArrayLike = 0.0,
+    payload_com: ArrayLike | None = None,
+    gravity: ArrayLike = GRAVITY,
+) -> ConnectorLoads:
+    """Static force and moment at each module connection: ``q (..., n)`` -> arrays ``(..., C, 3)``.
+
+    The connection carries the weight of every link element beyond it and the payloads of the end
+    effectors beyond it. Arguments as in :func:`gravity_torques`.
+    """
+    arr = model.check_q(q)
+    lead = arr.shape[:-1]
+    q2 = arr.reshape(math.prod(lead), model.dof)
+    g = _gravity(gravity)
+    T, p_link, p_pay, m_pay, mp = _mass_points(model, q2, payload_kg, payload_com)
+    C = len(mp.connections)
+    if C == 0:
+        z = np.zeros((*lead, 0, 3))
+        return ConnectorLoads(connections=(), force=z, moment=z.copy())
+    M_c = mp.connection_carries @ mp.mass + mp.ee_on_connection @ m_pay  # (C,)
+    S_c = np.einsum("cl,l,bli->bci", mp.connection_carries, mp.mass, p_link) + np.einsum(
+        "ce,e,bei->bci", mp.ee_on_connection, m_pay, p_pay
+    )
+    T_port = T[:, mp.connection_node] @ mp.connection_port  # (B, C, 4, 4)
+    R, o = T_port[..., :3, :3], T_port[..., :3, 3]
+    F_world = -M_c[None, :, None] * g  # the support force balances the weight
+    M_world = -np.cross(S_c - M_c[None, :, None] * o, g)
+    F = np.einsum("bcji,bcj->bci", R, np.broadcast_to(F_world, M_world.shape))
+    M = np.einsum("bcji,bcj->bci", R, M_world)
+    return ConnectorLoads(
+        connections=mp.connections, force=F.reshape(*lead, C, 3), moment=M.reshape(*lead, C, 3)
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class LoadCheck:
+    """Static loads over a set of configurations, against the ratings.
+
+    Attributes:
+        tau: ``(B, n)`` holding torques.
+        rated_torque: ``(n,)``.
+        peak_torque: ``(n,)``.
+        loads: Connector loads over the batch, arrays ``(B, C, 3)``.
+    """
+
+    tau: Array
+    rated_torque: Array
+    peak_torque: Array
+    loads: ConnectorLoads
+
+    @property
+    def torque_ratio(self) -> Array:
+        """``(B, n)`` ``|tau| / rated``."""
+        return np.abs(self.tau) / self.rated_torque  # type: ignore[no-any-return]
+
+    @property
+    def within_rated(self) -> NDArray[np.bool_]:
+        """``(B,)`` every joint at or below its rated (continuous) torque."""
+        return np.all(np.abs(self.tau) <= self.rated_torque, axis=-1)  # type: ignore[no-any-return]
+
+    @property
+    def within_peak(self) -> NDArray[np.bool_]:
+        """``(B,)`` every joint at or below its peak torque."""
+        return np.all(np.abs(self.tau) <= self.peak_torque, axis=-1)  # type: ignore[no-any-return]
+
+    def connector_ratios(self) -> dict[str, Array]:
+        """``(B, C)`` load / validated load: ``force`` (total force vs 1000 N), bending, torsion."""
+        return {
+            "force": self.loads.force_magnitude / CONNECTOR_TENSILE_N,
+            "bending": self.loads.bending / CONNECTOR_BENDING_NM,
+            "torsion": self.loads.torsion / CONNECTOR_TORSION_NM,
+        }
+
+    @property
+    def connectors_within(self) -> NDArray[np.bool_]:
+        """``(B,)`` every connection within the FEM-validated loads."""
+        r = self.connector_ratios()
+        ok = np.all((r["force"] <= 1.0) & (r["bending"] <= 1.0) & (r["torsion"] <= 1.0), axis=-1)
+        return ok  # type: ignore[no-any-return]
+
+    def connector_safety_factor(self) -> Array:
+        """``(B, C)`` estimated safety factor of one fixing wing, ``min_k FoS_k load_k / load``.
+
+        Linear-elastic scaling of the paper's FEM results (the assembled connector has two wings:
+        the paper expects at least twice this).
+        """
+        r = self.connector_ratios()
+        with np.errstate(divide="ignore"):
+            fos = np.minimum.reduce(
+                [
+                    CONNECTOR_TENSILE_FOS / r["force"],
+                    CONNECTOR_BENDING_FOS / r["bending"],
+                    CONNECTOR_TORSION_FOS / r["torsion"],
+                ]
+            )
+        return fos  # type: ignore[no-any-return]
+
+
+def torque_ratings(model: Model) -> tuple[Array, Array]:
+    """``(rated (n,), peak (n,))`` joint torques: the module's ``actuator`` entry (Table 2).
+
+    A joint of a module without actuator data is rated at its ``effort`` limit with twice that as
+    peak (the convention of :mod:`modman.control.actuator`), and at infinity without one.
+    """
+    rated, peak = [], []
+    for j in model.joints:
+        entry = model.assembly.module(j.instance).extra.get("actuator")
+        if isinstance(entry, Mapping) and "rated_torque" in entry:
+            r = float(entry["rated_torque"])
+            rated.append(r)
+            peak.append(max(float(entry.get("peak_torque", r)), r))
+        elif j.limits.effort is not None:
+            rated.append(j.limits.effort)
+            peak.append(2.0 * j.limits.effort)
+        else:
+            rated.append(math.inf)
+            peak.append(math.inf)
+    return np.array(rated), np.array(peak)
+
+
+def check_loads(
+    model: Model,
+    q: ArrayLike,
+    *,
+    payload_kg: ArrayLike = 0.0,
+    payload_com: ArrayLike | None = None,
+    gravity: ArrayLike = GRAVITY,
+) -> LoadCheck:
+    """Holding torques and connector loads of configurations ``q (B, n)`` (or ``(n,)``) vs ratings.
+
+    Rated and peak torques are :func:`torque_ratings`; the connector ratings are the paper's FEM
+    loads.
+    """
+    q2 = np.atleast_2d(model.check_q(q))
+    if q2.ndim != 2:
+        raise ConfigurationError(f"q must have shape (n,) or (B, n), got {np.shape(q)}")
+    kwargs: dict[str, Any] = {"payload_kg": payload_kg, "payload_com": payload_com, "gravity": gravity}
+    rated, peak = torque_ratings(model)
+    return LoadCheck(
+        tau=gravity_torques(model, q2, **kwargs),
+        rated_torque=rated,
+        peak_torque=peak,
+        loads=connector_loads(model, q2, **kwargs),
+    )

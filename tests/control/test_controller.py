@@ -1,0 +1,191 @@
+"""The joint controller's safety layer, and closed-loop runs against pinocchio's arm dynamics."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from modman import PAPER_7DOF, build_model
+from modman.control import ActuatorModel, Encoder, JointController
+from modman.errors import ConfigurationError
+from modman.planning import DEFAULT_RAMP_TIME, joint_limits, plan_joint_move
+from modman.statics import gravity_torques
+from tests.control.plants import PinocchioArm
+
+DT = 1e-3
+MODEL = build_model(PAPER_7DOF)
+# a pose and a move that stay within the drives' peak torques (the shoulder carries up to 125 Nm of
+# gravity on its own in this arm)
+Q_HOME = np.array([0.0, 0.4, 0.0, 0.9, 0.0, 0.5, 0.0])
+Q_GOAL = np.array([0.8, 0.1, -0.4, 1.4, 0.5, -0.3, 0.6])
+
+
+def test_a_planned_move_passes_through_unchanged() -> None:
+    ctrl = JointController.for_model(MODEL)
+    traj = plan_joint_move(Q_HOME, Q_GOAL, model=MODEL)
+    t, q, _, _ = traj.sampled(1000.0)
+    for k in range(len(t)):
+        ctrl.step(t[k], q[k], q[k])
+        assert np.array_equal(ctrl.reference, q[k])
+    assert ctrl.state == "tracking"
+
+
+def test_a_jump_in_the_commands_becomes_a_ramp_within_the_limits() -> None:
+    ctrl = JointController.for_model(MODEL)
+    v_max, a_default = joint_limits(MODEL)
+    a_max = 2.0 * a_default
+    ctrl.step(0.0, Q_HOME)
+    refs, vels = [Q_HOME.copy()], [np.zeros(7)]
+    for k in range(1, 3000):
+        ctrl.step(k * DT, refs[-1], Q_GOAL)  # the joints follow the reference exactly
+        refs.append(ctrl.reference)
+        vels.append(ctrl.reference_velocity)
+    r = np.array(refs)
+    v = np.diff(r, axis=0) / DT
+    assert np.all(np.abs(v) <= v_max * (1 + 1e-9))
+    assert np.all(np.abs(np.diff(v, axis=0)) <= a_max * DT * (1 + 1e-6))
+    np.testing.assert_array_equal(r[-1], Q_GOAL)
+    # no overshoot past the target on any joint, beyond a fraction of an encoder count (the
+    # discrete braking lands within a_max dt^2 of it)
+    lo, hi = np.minimum(Q_HOME, Q_GOAL), np.maximum(Q_HOME, Q_GOAL)
+    slack = a_max * DT**2
+    assert np.all(r >= lo - slack) and np.all(r <= hi + slack)
+
+
+def test_commands_beyond_the_limits_are_clipped() -> None:
+    ctrl = JointController.for_model(MODEL)
+    ctrl.step(0.0, MODEL.zero())
+    cmd = MODEL.zero()
+    cmd[1] = 3.0  # m1_j2's range is +-2.0944
+    for k in range(1, 2000):
+        ctrl.step(k * DT, ctrl.reference, cmd)
+        assert ctrl.reference[1] <= MODEL.upper[1]
+    assert ctrl.reference[1] == MODEL.upper[1]
+
+
+def test_watchdog_brakes_and_holds_when_commands_stop() -> None:
+    ctrl = JointController.for_model(MODEL, watchdog_timeout=0.05)
+    traj = plan_joint_move(Q_HOME, Q_GOAL, model=MODEL)
+    a_max = 2.0 * joint_limits(MODEL)[1]
+    ctrl.step(0.0, Q_HOME)
+    stop = 0.3  # commands stop arriving mid-move
+    states, refs = [], []
+    for k in range(1, 1500):
+        t = k * DT
+        cmd = traj.sample(t)[0] if t < stop else None
+        ctrl.step(t, ctrl.reference, cmd)
+        states.append(ctrl.state)
+        refs.append(ctrl.reference)
+    assert states[int((stop + 0.04) / DT)] == "tracking" and states[int((stop + 0.06) / DT)] == "hold"
+    r = np.array(refs)
+    acc = np.diff(r, 2, axis=0) / DT**2
+    assert np.all(np.abs(acc) <= a_max * (1 + 1e-6))
+    assert np.array_equal(r[-1], r[-200])  # at rest, holding
+    assert not np.allclose(r[-1], Q_GOAL, atol=0.05)  # stopped short of the goal, not jumped there
+
+
+def test_estop_ignores_commands_until_release() -> None:
+    ctrl = JointController.for_model(MODEL)
+    ctrl.step(0.0, Q_HOME)
+    ctrl.estop()
+    for k in range(1, 100):
+        ctrl.step(k * DT, Q_HOME, Q_GOAL)
+    assert ctrl.state == "estop"
+    np.testing.assert_array_equal(ctrl.reference, Q_HOME)
+    ctrl.release()
+    assert ctrl.state == "idle"
+    for k in range(100, 3000):
+        ctrl.step(k * DT, ctrl.reference, Q_GOAL)
+    assert ctrl.state == "tracking"
+    np.testing.assert_array_equal(ctrl.reference, Q_GOAL)
+
+
+def test_faults_on_a_measured_limit_or_overspeed() -> None:
+    ctrl = JointController.for_model(MODEL)
+    ctrl.step(0.0, MODEL.zero())
+    beyond = MODEL.zero()
+    beyond[3] = MODEL.upper[3] + 0.05
+    ctrl.step(DT, beyond, MODEL.zero())
+    assert ctrl.state == "fault" and ctrl.fault is not None
+    assert ctrl.fault.startswith("m4_j1 at 2.1444 is beyond its limits")
+    ctrl.step(2 * DT, MODEL.zero(), Q_GOAL)  # latched: commands are ignored
+    assert ctrl.state == "fault"
+    ctrl.release()
+    assert ctrl.state == "idle" and ctrl.fault is None
+
+    fast = JointController.for_model(MODEL)
+    fast.step(0.0, MODEL.zero())
+    for k in range(1, 50):  # the measurement runs away at 20 rad/s (limit 10.8)
+        q = MODEL.zero()
+        q[6] = 20.0 * k * DT
+        fast.step(k * DT, q, MODEL.zero())
+    assert fast.state == "fault" and fast.fault is not None and "m6_j2 moves at" in fast.fault
+
+
+def run_arm(ctrl: JointController, traj: object, duration: float) -> dict[str, np.ndarray]:
+    """Closed loop at 1 kHz: encoder -> controller -> actuator -> pinocchio dynamics."""
+    act = ActuatorModel.for_model(MODEL)
+    arm = PinocchioArm(MODEL, act)
+    enc = Encoder.for_model(MODEL)
+    arm.q = traj.q_from.copy()  # type: ignore[attr-defined]
+    out: dict[str, list[np.ndarray]] = {"q": [], "ref": [], "pwm": [], "integral": []}
+    for k in range(int(duration / DT)):
+        t = k * DT
+        pwm = ctrl.step(t, enc.read(arm.q), traj.sample(t)[0])  # type: ignore[attr-defined]
+        arm.advance(pwm, DT)
+        out["q"].append(arm.q.copy())
+        out["ref"].append(traj.sample(t + DT)[0])  # type: ignore[attr-defined]
+        out["pwm"].append(pwm)
+        out["integral"].append(ctrl.pid.integral)
+    return {k: np.array(v) for k, v in out.items()}
+
+
+def test_tracks_a_trapezoidal_move_on_the_rigid_arm() -> None:
+    traj = plan_joint_move(Q_HOME, Q_GOAL, model=MODEL)  # 1.1 rad on the first joint at rated speed
+    errors = {}
+    for feedforward in (False, True):
+        ctrl = JointController.for_model(
+            MODEL, gravity_compensation=feedforward, velocity_feedforward=feedforward
+        )
+        run = run_arm(ctrl, traj, traj.duration + 0.6)
+        errors[feedforward] = np.abs(run["ref"] - run["q"]).max()
+        # 0.6 s after the end, within 0.01 deg of the goal
+        assert np.abs(run["q"][-1] - Q_GOAL).max() < math.radians(0.01)
+        assert np.abs(run["pwm"]).max() < 1.0  # this move stays within the drives
+    # Stated tracking errors: the paper's PID alone lags by up to 0.05 rad (the base joint, 11 kg m^2
+    # with the arm stretched, at its rated speed); gravity and back-EMF feed-forward cut that to
+    # below 0.03 rad (what remains is the uncompensated inertia).
+    assert errors[False] < 0.05
+    assert errors[True] < 0.03 and errors[True] < 0.7 * errors[False]
+
+
+def test_gravity_compensation_takes_the_load_off_the_integral() -> None:
+    traj = plan_joint_move(Q_HOME, Q_HOME, model=MODEL)
+    hold = JointController.for_model(MODEL)
+    plain = run_arm(hold, traj, 1.0)
+    comp = run_arm(JointController.for_model(MODEL, gravity_compensation=True), traj, 1.0)
+    act = ActuatorModel.for_model(MODEL)
+    # pinocchio's gravity, through the inverse actuator model, is what the integral must supply
+    tau_g = PinocchioArm(MODEL, act).gravity(Q_HOME)
+    np.testing.assert_allclose(gravity_torques(MODEL, Q_HOME), tau_g, atol=1e-9)
+    duty_g = act.pwm_for_torque(tau_g)
+    assert np.abs(duty_g).max() > 0.05
+    np.testing.assert_allclose(plain["integral"][-1], duty_g, atol=0.01)
+    assert np.abs(comp["integral"][-1]).max() < 0.01
+    # and the arm sags much less when the controller starts
+    sag_plain = np.abs(plain["q"] - Q_HOME).max()
+    sag_comp = np.abs(comp["q"] - Q_HOME).max()
+    assert sag_comp < 0.2 * sag_plain
+
+
+def test_errors() -> None:
+    ctrl = JointController.for_model(MODEL)
+    with pytest.raises(ConfigurationError, match=r"q_meas must have shape \(7,\)"):
+        ctrl.step(0.0, np.zeros(6))
+    with pytest.raises(ConfigurationError, match="finite"):
+        ctrl.step(0.0, MODEL.zero(), np.full(7, np.nan))
+    with pytest.raises(ConfigurationError, match="watchdog_timeout"):
+        JointController.for_model(MODEL, watchdog_timeout=0.0)
+    assert DEFAULT_RAMP_TIME > 0
