@@ -1,0 +1,292 @@
+"""MuJoCo physics of a model and its drivetrains.
+
+The body tree is :func:`modman.export.mjcf.to_mjcf`'s. With a compliant :class:`Drivetrain` each
+model joint ``m{i}_{j}`` also gets a rotor: a body ``m{i}_{j}_rotor`` hanging from the joint's parent
+body on the same axis, whose joint carries the reflected rotor inertia (armature) and the gear
+friction (MuJoCo ``frictionloss`` and ``damping``), and a fixed tendon ``m{i}_{j}_gear`` (rotor
+angle minus link angle) with the transmission's stiffness, damping and dead band (backlash). The
+motor actuator ``m{i}_{j}`` drives the rotor. With a rigid drivetrain the armature and friction
+sit on the joint itself and the motor drives it directly.
+
+The brake of a joint locks its rotor (the joint itself when rigid) where it was engaged: a MuJoCo
+joint equality, switched on and off at run time. It holds any torque (the holding torque of a
+real brake is not modelled: dry friction in MuJoCo creeps under a steady load).
+
+Everything is in model joint order and link-side units; MuJoCo's own order is mapped once.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from modman.errors import ConfigurationError
+from modman.export.mjcf import GRAVITY, to_mjcf
+from modman.model import Model
+from modman.sim.drivetrain import Drivetrain
+
+__all__ = ["JointState", "Physics"]
+
+Array = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+_ROTOR_MASS = 1e-6  # kg: the rotor's inertia is its armature; the body only needs to exist
+
+
+@dataclass(frozen=True, slots=True)
+class JointState:
+    """Joint state in model order: link positions and velocities, and the rotors' (link-side units).
+
+    For a rigid drivetrain the rotor state equals the link state.
+    """
+
+    q: Array
+    qd: Array
+    rotor_q: Array
+    rotor_qd: Array
+
+
+class Physics:
+    """MuJoCo model and data of a :class:`~modman.model.Model` with its drivetrains.
+
+    Args:
+        model: The robot.
+        drivetrain: Per-joint drivetrain (default: :meth:`Drivetrain.for_model`).
+        timestep: Physics step (s).
+        gravity: ``(3,)`` gravity in the world frame.
+
+    Attributes:
+        model: The robot.
+        drivetrain: Its drivetrain.
+        mj_model: The compiled ``mujoco.MjModel``.
+        mj_data: Its ``mujoco.MjData``.
+    """
+
+    def __init__(
+        self,
+        model: Model,
+        drivetrain: Drivetrain | None = None,
+        *,
+        timestep: float = 5e-4,
+        gravity: Sequence[float] = GRAVITY,
+    ) -> None:
+        import mujoco
+
+        dt = drivetrain if drivetrain is not None else Drivetrain.for_model(model)
+        if dt.dof != model.dof:
+            raise ConfigurationError(f"drivetrain has {dt.dof} joints, the model {model.dof}")
+        self.model = model
+        self.drivetrain = dt
+        rigid = not dt.compliant
+        xml = to_mjcf(
+            model,
+            timestep=timestep,
+            gravity=gravity,
+            armature=dt.armature if rigid else 0.0,
+            damping=dt.viscous if rigid else 0.0,
+            frictionloss=dt.coulomb if rigid else 0.0,
+            actuators=False,
+        )
+        spec = mujoco.MjSpec.from_string(xml)
+        spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)  # geoms are visual only
+        for k in np.flatnonzero(model.node_joint >= 0):
+            j = int(model.node_joint[k])
+            name = model.joint_names[j]
+            target = name
+            if not rigid:
+                link_body = spec.body(model.links[k].name)
+                link_joint = spec.joint(name)
+                rotor = link_body.parent.add_body(
+                    name=f"{name}_rotor",
+                    pos=link_body.pos,
+                    quat=link_body.quat,
+                    mass=_ROTOR_MASS,
+                    inertia=[_ROTOR_MASS * 1e-4] * 3,
+                    explicitinertial=True,
+                )
+                rotor.add_joint(
+                    name=f"{name}_rotor",
+                    type=link_joint.type,
+                    axis=link_joint.axis,
+                    armature=dt.armature[j],
+                    damping=dt.viscous[j],
+                    frictionloss=dt.coulomb[j],
+                )
+                half = 0.5 * float(dt.backlash[j])
+                tendon = spec.add_tendon(
+                    name=f"{name}_gear",
+                    stiffness=float(dt.stiffness[j]),
+                    damping=float(dt.damping[j]),
+                    springlength=[-half, half],
+                )
+                tendon.wrap_joint(f"{name}_rotor", 1.0)
+                tendon.wrap_joint(name, -1.0)
+                target = f"{name}_rotor"
+            actuator = spec.add_actuator(name=name, target=target, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+            actuator.set_to_motor()
+            spec.add_equality(
+                name=f"{name}_brake",
+                type=mujoco.mjtEq.mjEQ_JOINT,
+                name1=target,
+                active=False,
+                solref=[max(0.005, 2.0 * timestep), 1.0],
+            )
+        self.mj_model: Any = spec.compile()
+        self.mj_data: Any = mujoco.MjData(self.mj_model)
+        self._mujoco = mujoco
+        m = self.mj_model
+
+        def addresses(suffix: str, kind: Any) -> tuple[IntArray, IntArray]:
+            ids = [mujoco.mj_name2id(m, kind, f"{n}{suffix}") for n in model.joint_names]
+            return (
+                np.array([m.jnt_qposadr[i] for i in ids], dtype=np.int64),
+                np.array([m.jnt_dofadr[i] for i in ids], dtype=np.int64),
+            )
+
+        self._qadr, self._vadr = addresses("", mujoco.mjtObj.mjOBJ_JOINT)
+        if rigid:
+            self._rqadr, self._rvadr = self._qadr, self._vadr
+        else:
+            self._rqadr, self._rvadr = addresses("_rotor", mujoco.mjtObj.mjOBJ_JOINT)
+        self._act = np.array(
+            [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, n) for n in model.joint_names], dtype=np.int64
+        )
+        self._act_identity = bool(np.array_equal(self._act, np.arange(model.dof)))
+        self._sites = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, e) for e in model.end_effectors]
+        self._eq = np.array(
+            [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_EQUALITY, f"{n}_brake") for n in model.joint_names],
+            dtype=np.int64,
+        )
+        mujoco.mj_forward(m, self.mj_data)
+
+    # --- state ---------------------------------------------------------------------------------
+
+    @property
+    def time(self) -> float:
+        """Physics time (s)."""
+        return float(self.mj_data.time)
+
+    @property
+    def timestep(self) -> float:
+        """Physics step (s)."""
+        return float(self.mj_model.opt.timestep)
+
+    @property
+    def q(self) -> Array:
+        """``(n,)`` true link-side joint positions."""
+        out: Array = self.mj_data.qpos[self._qadr]
+        return out
+
+    @property
+    def qd(self) -> Array:
+        """``(n,)`` true link-side joint velocities."""
+        out: Array = self.mj_data.qvel[self._vadr]
+        return out
+
+    @property
+    def rotor_qd(self) -> Array:
+        """``(n,)`` rotor velocities (link-side units): what the motor's back-EMF sees."""
+        out: Array = self.mj_data.qvel[self._rvadr]
+        return out
+
+    def state(self) -> JointState:
+        """The joint state (copies)."""
+        d = self.mj_data
+        return JointState(
+            q=d.qpos[self._qadr].copy(),
+            qd=d.qvel[self._vadr].copy(),
+            rotor_q=d.qpos[self._rqadr].copy(),
+            rotor_qd=d.qvel[self._rvadr].copy(),
+        )
+
+    def set_state(
+        self,
+        q: ArrayLike,
+        qd: ArrayLike | None = None,
+        *,
+        rotor_q: ArrayLike | None = None,
+        rotor_qd: ArrayLike | None = None,
+    ) -> None:
+        """Set the joint state (rotors default to the links', i.e. an unloaded spring)."""
+        n = self.model.dof
+        q_arr = self.model.check_q(q)
+        qd_arr = np.zeros(n) if qd is None else self.model.check_q(qd)
+        d = self.mj_data
+        d.qpos[self._rqadr] = q_arr if rotor_q is None else self.model.check_q(rotor_q)
+        d.qvel[self._rvadr] = qd_arr if rotor_qd is None else self.model.check_q(rotor_qd)
+        d.qpos[self._qadr] = q_arr
+        d.qvel[self._vadr] = qd_arr
+        d.qacc_warmstart[:] = 0.0
+        engaged = d.eq_active[self._eq].astype(bool)
+        self.mj_model.eq_data[self._eq[engaged], 0] = d.qpos[self._rqadr[engaged]]  # brakes move along
+        self._mujoco.mj_forward(self.mj_model, d)
+
+    def settle_springs(self) -> None:
+        """Preload each transmission so the rotors hold the links against gravity at rest.
+
+        Sets rotor = link + (gravity torque) / stiffness (plus half the lost motion on the loaded
+        side), so a simulation started from rest does not begin with the springs unloaded.
+        """
+        if not self.drivetrain.compliant:
+            return
+        d = self.mj_data
+        d.qvel[:] = 0.0
+        self._mujoco.mj_forward(self.mj_model, d)
+        g = d.qfrc_bias[self._vadr]  # the torque each link needs to be held at rest
+        dt = self.drivetrain
+        d.qpos[self._rqadr] = d.qpos[self._qadr] + g / dt.stiffness + np.sign(g) * 0.5 * dt.backlash
+        engaged = d.eq_active[self._eq].astype(bool)
+        self.mj_model.eq_data[self._eq[engaged], 0] = d.qpos[self._rqadr[engaged]]
+        self._mujoco.mj_forward(self.mj_model, d)
+
+    # --- stepping ------------------------------------------------------------------------------
+
+    def step(self, tau: ArrayLike, nstep: int = 1) -> None:
+        """Apply motor torques ``tau (n,)`` (link side, model order) for ``nstep`` physics steps."""
+        ctrl = self.mj_data.ctrl
+        if self._act_identity:
+            ctrl[:] = tau
+        else:
+            ctrl[self._act] = tau
+        self._mujoco.mj_step(self.mj_model, self.mj_data, nstep)
+
+    def set_brakes(self, engaged: ArrayLike) -> None:
+        """Engage (True) or release (False) each joint's brake, ``(n,)`` bool or a scalar."""
+        mask = np.broadcast_to(np.asarray(engaged, dtype=bool), (self.model.dof,))
+        d = self.mj_data
+        was = d.eq_active[self._eq].astype(bool)
+        newly = mask & ~was
+        # lock each newly engaged rotor where it is now
+        self.mj_model.eq_data[self._eq[newly], 0] = d.qpos[self._rqadr[newly]]
+        d.eq_active[self._eq] = mask
+
+    @property
+    def brakes(self) -> NDArray[np.bool_]:
+        """``(n,)`` True where a brake is engaged."""
+        out: NDArray[np.bool_] = self.mj_data.eq_active[self._eq].astype(bool)
+        return out
+
+    def ee_poses(self) -> Array:
+        """``(n_ee, 4, 4)`` end-effector poses of the current true state."""
+        d = self.mj_data
+        self._mujoco.mj_kinematics(self.mj_model, d)  # mj_step leaves them one step behind
+        T = np.tile(np.eye(4), (len(self._sites), 1, 1))
+        for e, s in enumerate(self._sites):
+            T[e, :3, :3] = d.site_xmat[s].reshape(3, 3)
+            T[e, :3, 3] = d.site_xpos[s]
+        return T
+
+    def gravity_torques(self) -> Array:
+        """``(n,)`` MuJoCo's bias force at the current positions with zero velocity (gravity)."""
+        d = self.mj_data
+        qvel = d.qvel.copy()
+        d.qvel[:] = 0.0
+        self._mujoco.mj_forward(self.mj_model, d)
+        g: Array = d.qfrc_bias[self._vadr].copy()
+        d.qvel[:] = qvel
+        self._mujoco.mj_forward(self.mj_model, d)
+        return g

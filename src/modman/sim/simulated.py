@@ -1,0 +1,212 @@
+"""Simulated ModMan hardware: MuJoCo physics behind the :class:`~modman.sim.hardware.Hardware` boundary.
+
+Each control period (1 ms) :meth:`SimulatedHardware.wait` holds the last PWM duty, turns it into
+motor torque with the actuator model (48 V, back-EMF at the rotor speed, driver current limit),
+and steps the physics ``substeps`` times (0.5 ms steps by default: the transmission springs need
+them). :meth:`SimulatedHardware.read_encoders` returns the true link angles plus Gaussian noise,
+rounded to the encoder resolution.
+
+Modelled: rigid-body dynamics of the estimated link inertias under gravity, rotor inertia, gear
+Coulomb and viscous friction, transmission stiffness with lost motion (backlash) and structural
+damping, back-EMF and current limit, PWM zero-order hold, encoder quantisation and noise, joint
+position limits (MuJoCo limit constraints), brakes. Not modelled: motor inductance and thermal
+limits, cogging, torque ripple, friction that varies with load or temperature, kinematic errors of
+the real modules (the model is exact by construction), bus latency and jitter, contacts.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from modman.control.actuator import ActuatorModel
+from modman.control.encoder import Encoder
+from modman.errors import ConfigurationError
+from modman.export.mjcf import GRAVITY
+from modman.model import Model
+from modman.sim.drivetrain import Drivetrain
+from modman.sim.physics import JointState, Physics
+
+__all__ = ["DEFAULT_ENCODER_NOISE", "SimConfig", "SimulatedHardware"]
+
+Array = NDArray[np.float64]
+
+DEFAULT_ENCODER_NOISE = 1.0e-5
+"""rad: standard deviation of the encoder noise, about 0.3 of the 0.002 deg step (our estimate:
+the last count flickers, as on a real absolute encoder)."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class SimConfig:
+    """Options of :class:`SimulatedHardware`.
+
+    Attributes:
+        period: Control period (s).
+        substeps: Physics steps per control period.
+        compliance: Model the transmission springs (a rotor per joint); else rigid joints.
+        backlash: Model the transmission lost motion (with ``compliance``).
+        friction: Model the gear friction.
+        encoder_noise: Encoder noise standard deviation (rad), scalar or per joint.
+        encoder_resolution: ``"stated"`` (0.002 deg, Table 2) or ``"bits"`` (19-bit counts).
+        gravity: ``(3,)`` gravity in the world frame (m/s^2).
+    """
+
+    period: float = 1e-3
+    substeps: int = 2
+    compliance: bool = True
+    backlash: bool = True
+    friction: bool = True
+    encoder_noise: float | Sequence[float] = DEFAULT_ENCODER_NOISE
+    encoder_resolution: Literal["stated", "bits"] = "stated"
+    gravity: Sequence[float] = GRAVITY
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.period, int | float) and math.isfinite(self.period) and self.period > 0):
+            raise ConfigurationError(f"period must be a positive number of seconds, got {self.period!r}")
+        if isinstance(self.substeps, bool) or not isinstance(self.substeps, int) or self.substeps < 1:
+            raise ConfigurationError(f"substeps must be a positive integer, got {self.substeps!r}")
+
+    @property
+    def timestep(self) -> float:
+        """Physics step (s)."""
+        return self.period / self.substeps
+
+
+class SimulatedHardware:
+    """A simulated robot behind the :class:`~modman.sim.hardware.Hardware` boundary.
+
+    Args:
+        model: The robot.
+        config: Simulation options.
+        q0: ``(n,)`` initial joint positions (at rest, the transmissions preloaded against
+            gravity); zeros by default.
+        seed: Seed of the encoder noise (reproducible runs).
+        actuator: Actuator model (default :meth:`ActuatorModel.for_model`).
+        drivetrain: Drivetrain (default :meth:`Drivetrain.for_model` with the config's options).
+        encoder: Encoders (default :meth:`Encoder.for_model` with the config's noise).
+    """
+
+    def __init__(
+        self,
+        model: Model,
+        *,
+        config: SimConfig | None = None,
+        q0: ArrayLike | None = None,
+        seed: int | None = None,
+        actuator: ActuatorModel | None = None,
+        drivetrain: Drivetrain | None = None,
+        encoder: Encoder | None = None,
+    ) -> None:
+        cfg = config if config is not None else SimConfig()
+        self.config = cfg
+        self.actuator = actuator if actuator is not None else ActuatorModel.for_model(model)
+        self.drivetrain = (
+            drivetrain
+            if drivetrain is not None
+            else Drivetrain.for_model(
+                model,
+                actuator=self.actuator,
+                compliance=cfg.compliance,
+                backlash=cfg.backlash,
+                friction=cfg.friction,
+            )
+        )
+        self.encoder = (
+            encoder
+            if encoder is not None
+            else Encoder.for_model(
+                model,
+                rng=np.random.default_rng(seed),
+                noise_std=cfg.encoder_noise,
+                resolution=cfg.encoder_resolution,
+            )
+        )
+        self.physics = Physics(model, self.drivetrain, timestep=cfg.timestep, gravity=cfg.gravity)
+        self._period = float(cfg.period)
+        self._substeps = cfg.substeps
+        self._ticks = 0
+        self._pwm = np.zeros(model.dof)
+        self._tau = np.zeros(model.dof)
+        self.reset(model.zero() if q0 is None else q0)
+
+    # --- the Hardware boundary -----------------------------------------------------------------
+
+    @property
+    def model(self) -> Model:
+        """The simulated robot."""
+        return self.physics.model
+
+    @property
+    def period(self) -> float:
+        """Control period (s)."""
+        return self._period
+
+    def time(self) -> float:
+        """Simulated time (s): control periods elapsed times the period."""
+        return self._ticks * self._period
+
+    def read_encoders(self) -> Array:
+        """``(n,)`` encoder readings of the true link angles (noise, then quantisation)."""
+        return self.encoder.read(self.physics.q)
+
+    def write_pwm(self, duty: ArrayLike) -> None:
+        """Set the PWM duty ``(n,)`` (clipped to ``[-1, 1]`` like the driver) until the next write."""
+        u = np.asarray(duty, dtype=np.float64)
+        if u.shape != self._pwm.shape or not np.all(np.isfinite(u)):
+            raise ConfigurationError(f"PWM duty must be {self.model.dof} finite values, got shape {u.shape}")
+        np.clip(u, -1.0, 1.0, out=self._pwm)
+
+    def wait(self) -> None:
+        """Advance the physics by one control period with the held PWM duty."""
+        self._tau = self.actuator.torque(self._pwm, self.physics.rotor_qd, friction=False)
+        self.physics.step(self._tau, self._substeps)
+        self._ticks += 1
+
+    # --- beyond the boundary (simulation only) -------------------------------------------------
+
+    @property
+    def q_true(self) -> Array:
+        """``(n,)`` true link positions."""
+        return self.physics.q
+
+    @property
+    def qd_true(self) -> Array:
+        """``(n,)`` true link velocities."""
+        return self.physics.qd
+
+    @property
+    def tau(self) -> Array:
+        """``(n,)`` motor torque applied over the last period (link side, Nm)."""
+        return self._tau.copy()
+
+    @property
+    def pwm(self) -> Array:
+        """``(n,)`` the held PWM duty."""
+        return self._pwm.copy()
+
+    def state(self) -> JointState:
+        """The full joint state (links and rotors)."""
+        return self.physics.state()
+
+    def reset(self, q: ArrayLike, *, state: JointState | None = None) -> None:
+        """Put the robot at rest at ``q (n,)`` with preloaded transmissions (or restore ``state``)."""
+        if state is not None:
+            self.physics.set_state(state.q, state.qd, rotor_q=state.rotor_q, rotor_qd=state.rotor_qd)
+        else:
+            self.physics.set_state(q)
+            self.physics.settle_springs()
+        self._pwm[:] = 0.0
+        self._tau[:] = 0.0
+
+    def set_brakes(self, engaged: ArrayLike) -> None:
+        """Engage or release the joint brakes, ``(n,)`` bool or a scalar."""
+        self.physics.set_brakes(engaged)
+
+    def ee_poses(self) -> Array:
+        """``(n_ee, 4, 4)`` true end-effector poses (MuJoCo sites)."""
+        return self.physics.ee_poses()
