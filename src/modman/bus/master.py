@@ -1,0 +1,403 @@
+"""The bus master: automatic modeling from the slaves' codes, joint control, safety, streaming.
+
+Every cycle (1 ms) :meth:`Master.cycle` checks the bus topology, reads the process image, runs the
+joint controller (:class:`modman.control.JointController`) on the model's joints, writes the PWM
+duties, and publishes a :meth:`~Master.snapshot` for the live stream. The paper's data flow
+(section IV-A): the slaves send their codes, the master builds the kinematics with the algorithm
+of section III, and joint readings go to the viewer.
+
+Topology changes (hot plug): when the bus generation changes the master rescans, joins the codes in
+topology order and rebuilds the model (:func:`modman.bus.topology.collect`) and the controller,
+which holds the joints where they are; :attr:`Master.topology_version` increments. A change while
+a motion runs is unexpected: the motion is aborted and the master faults. A slave that misses
+``lost_after`` cycles in a row is lost: the master faults. A fault stops motion the safe way, a
+category-2 stop: the controller's e-stop brakes the reference to rest at its acceleration limit
+and holds there under servo control (no step in the commands), while the lost slaves brake on
+their own. Bad codes are rejected: the master keeps the last good model, disables every slave (the
+brakes hold the arm) and faults with the reason. Faults latch until :meth:`Master.reset`.
+
+Everything that happens is an :class:`BusEvent` in :attr:`Master.events`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from modman.bus.errors import BusError
+from modman.bus.interface import Bus
+from modman.bus.topology import Topology, collect
+from modman.catalog import Catalog, builtin_catalog
+from modman.control import JointController
+from modman.errors import ConfigurationError
+from modman.model import Model
+from modman.sim.runner import Trajectory
+
+__all__ = ["BusEvent", "EventKind", "Master", "Motion"]
+
+Array = NDArray[np.float64]
+EventKind = Literal["scan", "attached", "detached", "lost", "rejected", "aborted", "reset"]
+
+
+@dataclass(frozen=True, slots=True)
+class BusEvent:
+    """Something the master noticed.
+
+    Attributes:
+        t: Bus time (s).
+        kind: ``scan`` (model built), ``attached`` / ``detached`` (hot plug, model rebuilt),
+            ``lost`` (a slave stopped answering), ``rejected`` (bad codes), ``aborted`` (a motion
+            stopped by a fault), ``reset`` (fault cleared).
+        message: One line for a human.
+        codes: The model's connection codes after the event.
+        topology_version: The topology version after the event.
+    """
+
+    t: float
+    kind: EventKind
+    message: str
+    codes: str
+    topology_version: int
+
+
+@dataclass(frozen=True, slots=True)
+class Motion:
+    """How a motion ended.
+
+    Attributes:
+        completed: True when the trajectory ran to its end without a fault.
+        reason: Why it stopped early, or ``None``.
+        t_start: Bus time at its start (s).
+        t_end: Bus time when it ended (after the settle time) (s).
+        final_error: Largest ``|q_goal - q_meas|`` at the end (rad), ``nan`` if aborted.
+    """
+
+    completed: bool
+    reason: str | None
+    t_start: float
+    t_end: float
+    final_error: float
+
+
+ControllerFactory = Callable[[Model, float], JointController]
+
+
+def _default_controller(model: Model, dt: float) -> JointController:
+    return JointController.for_model(model, dt=dt)
+
+
+class Master:
+    """The master of a ModMan bus.
+
+    Args:
+        bus: The bus (:class:`~modman.bus.simulated.SimulatedBus` or a real one).
+        catalog: The catalog the codes refer to (built-in by default).
+        lost_after: Cycles without an answer after which a slave is lost.
+        controller: ``f(model, dt) -> JointController`` (default: the catalog gains, no
+            feed-forward).
+        on_event: Called with every :class:`BusEvent` (from the master's thread).
+
+    Raises:
+        BusError: The first scan is rejected (bad codes, no base).
+    """
+
+    def __init__(
+        self,
+        bus: Bus,
+        *,
+        catalog: Catalog | None = None,
+        lost_after: int = 3,
+        controller: ControllerFactory | None = None,
+        on_event: Callable[[BusEvent], None] | None = None,
+    ) -> None:
+        if isinstance(lost_after, bool) or not isinstance(lost_after, int) or lost_after < 1:
+            raise ConfigurationError(f"lost_after must be a positive number of cycles, got {lost_after!r}")
+        self.bus = bus
+        self.catalog = catalog or builtin_catalog()
+        self.lost_after = lost_after
+        self.events: list[BusEvent] = []
+        self._on_event = on_event
+        self._factory = controller or _default_controller
+        self._version = 0
+        self._fault: str | None = None
+        self._rejected: tuple[int, int] | None = None  # (image size, slaves) of an unmodelled layout
+        self._moving = False
+        self._generation = bus.generation
+        self._misses = np.zeros(0, dtype=np.int64)
+        self._pwm_image = np.zeros(0)
+        self._enable = np.zeros(0, dtype=bool)
+        self._topology = collect(bus.scan(), self.catalog)
+        self._install(self._topology)
+        self._q = self._read_q()
+        self._publish()
+        self._event(
+            "scan", f"{len(self._topology.reports)} slaves, model {self.codes} ({self.model.dof} DOF)"
+        )
+
+    # --- state ---------------------------------------------------------------------------------
+
+    @property
+    def model(self) -> Model:
+        """The kinematic model of the current topology."""
+        return self._topology.model
+
+    @property
+    def topology(self) -> Topology:
+        """The current topology (slaves, codes, model, joint map)."""
+        return self._topology
+
+    @property
+    def codes(self) -> str:
+        """Connection codes of the current topology."""
+        return self._topology.codes
+
+    @property
+    def topology_version(self) -> int:
+        """Increments on every topology change the master has modelled."""
+        return self._version
+
+    @property
+    def controller(self) -> JointController:
+        """The joint controller of the current model."""
+        return self._controller
+
+    @property
+    def fault(self) -> str | None:
+        """Why the master stopped (latched until :meth:`reset`), or ``None``."""
+        return self._fault
+
+    @property
+    def q(self) -> Array:
+        """``(n,)`` the latest joint readings, model order."""
+        return self._q.copy()
+
+    def time(self) -> float:
+        """Bus time (s)."""
+        return self.bus.time()
+
+    def snapshot(self) -> tuple[int, str, float, Array]:
+        """``(topology_version, codes, t_s, q)``: the latest state, for the live stream.
+
+        Thread-safe and cheap: the tuple is replaced whole once per cycle.
+        """
+        return self._snapshot
+
+    # --- the cycle -----------------------------------------------------------------------------
+
+    def cycle(self, command: ArrayLike | None = None) -> Array:
+        """One bus cycle: topology check, read, control, write, wait.
+
+        Args:
+            command: ``(n,)`` joint position command, or ``None`` (the controller holds). Ignored
+                while faulted.
+
+        Returns:
+            ``(n,)`` the joint readings of this cycle.
+        """
+        if self.bus.generation != self._generation:
+            self._topology_changed()
+        inputs = self.bus.read()
+        if self._rejected is not None:  # nothing to control: every slave brakes, joints frozen
+            t = self.bus.time()
+            size, slaves = self._rejected
+            self.bus.write(np.zeros(size), np.zeros(slaves, dtype=bool))
+            self._snapshot = (self._version, self._topology.codes, t, self._q.copy())
+            self.bus.wait()
+            return self._q.copy()
+        q = inputs.encoders[self._topology.image_index]
+        answered = inputs.answered
+        self._misses = np.where(answered, 0, self._misses + 1)
+        if self._fault is None and self._misses.max(initial=0) >= self.lost_after:
+            lost = [self._topology.serials[k] for k in np.flatnonzero(self._misses >= self.lost_after)]
+            self._fail("lost", f"slave{'s' if len(lost) > 1 else ''} {', '.join(lost)} stopped answering")
+        t = self.bus.time()
+        cmd = None if self._fault is not None or command is None else command
+        u = self._controller.step(t, q, cmd)
+        pwm = self._pwm_image
+        pwm[self._topology.image_index] = u
+        self.bus.write(pwm, self._enable)
+        self._q = q
+        self._snapshot = (self._version, self._topology.codes, t, q.copy())
+        self.bus.wait()
+        return q
+
+    def hold(self, duration: float, *, realtime: bool = False) -> None:
+        """Hold the joints for ``duration`` seconds (hot plug is welcome meanwhile)."""
+        steps = self._steps(duration)
+        pacer = _Pacer(self, realtime)
+        for _ in range(steps):
+            self.cycle(None)
+            pacer.tick()
+
+    def follow(self, trajectory: Trajectory, *, settle: float = 0.3, realtime: bool = False) -> Motion:
+        """Run a joint trajectory from now, then command its end point for ``settle`` seconds.
+
+        A fault (lost slave, topology change) aborts it: the robot stops and holds.
+
+        Raises:
+            BusError: The master is faulted (call :meth:`reset`), or the trajectory does not fit
+                the model.
+        """
+        if self._fault is not None:
+            raise BusError(f"the master is stopped ({self._fault}): call reset() first")
+        steps = self._steps(float(trajectory.duration) + settle)
+        t_rel = np.arange(steps) * self.bus.period
+        q_ref, _, _ = trajectory.sample(t_rel)
+        q_ref = np.asarray(q_ref, dtype=np.float64)
+        if q_ref.shape != (steps, self.model.dof):
+            raise BusError(
+                f"the trajectory has {q_ref.shape[-1]} joints, the model {self.codes} has {self.model.dof}"
+            )
+        t_start = self.bus.time()
+        version = self._version
+        pacer = _Pacer(self, realtime)
+        self._moving = True
+        try:
+            for k in range(steps):
+                self.cycle(q_ref[k])
+                pacer.tick()
+                if self._fault is not None or self._version != version:
+                    break
+        finally:
+            self._moving = False
+        if self._fault is not None:
+            return Motion(False, self._fault, t_start, self.bus.time(), math.nan)
+        return Motion(True, None, t_start, self.bus.time(), float(np.abs(q_ref[-1] - self._q).max()))
+
+    def move_to(
+        self,
+        q_goal: ArrayLike,
+        *,
+        v_max: ArrayLike | None = None,
+        a_max: ArrayLike | None = None,
+        settle: float = 0.3,
+        realtime: bool = False,
+    ) -> Motion:
+        """Plan a trapezoidal move from the current reference to ``q_goal`` and follow it."""
+        from modman.planning.trapezoid import plan_joint_move
+
+        if self._fault is not None:
+            raise BusError(f"the master is stopped ({self._fault}): call reset() first")
+        start = self._controller.reference if self._controller.state != "idle" else self._q
+        start = np.clip(start, self.model.lower, self.model.upper)
+        traj = plan_joint_move(start, q_goal, model=self.model, v_max=v_max, a_max=a_max)
+        return self.follow(traj, settle=settle, realtime=realtime)
+
+    def reset(self) -> None:
+        """Clear a fault: rescan, rebuild the model and hold where the joints are.
+
+        Raises:
+            BusError: The scan is still rejected (the fault stays).
+        """
+        try:
+            topology = collect(self.bus.scan(), self.catalog)
+        except BusError as exc:
+            self._event("rejected", str(exc))
+            raise
+        self._generation = self.bus.generation
+        changed = topology.codes != self._topology.codes or topology.serials != self._topology.serials
+        self._install(topology)
+        if changed:
+            self._version += 1
+        self._fault = None
+        self._rejected = None
+        self._event("reset", f"fault cleared, model {self.codes} ({self.model.dof} DOF)")
+
+    # --- internals -----------------------------------------------------------------------------
+
+    def _steps(self, duration: float) -> int:
+        if not (isinstance(duration, int | float) and math.isfinite(duration) and duration >= 0):
+            raise ConfigurationError(f"duration must be a non-negative number of seconds, got {duration!r}")
+        return max(1, round(duration / self.bus.period))
+
+    def _install(self, topology: Topology) -> None:
+        self._topology = topology
+        self._controller = self._factory(topology.model, self.bus.period)
+        self._misses = np.zeros(len(topology.reports), dtype=np.int64)
+        self._pwm_image = np.zeros(topology.image_size)
+        self._enable = np.ones(len(topology.reports), dtype=bool)
+        if self._fault is not None:
+            self._controller.estop()  # a latched fault keeps the new controller holding too
+
+    def _read_q(self) -> Array:
+        q: Array = self.bus.read().encoders[self._topology.image_index]
+        return q
+
+    def _publish(self) -> None:
+        self._snapshot = (self._version, self._topology.codes, self.bus.time(), self._q.copy())
+
+    def _event(self, kind: EventKind, message: str) -> None:
+        event = BusEvent(self.bus.time(), kind, message, self._topology.codes, self._version)
+        self.events.append(event)
+        if self._on_event is not None:
+            self._on_event(event)
+
+    def _fail(self, kind: EventKind, reason: str) -> None:
+        moving = self._moving
+        self._fault = reason
+        self._controller.estop()
+        self._event(kind, f"{reason}: motion stopped, holding" if moving else f"{reason}: holding")
+        if moving:
+            self._event("aborted", f"motion aborted: {reason}")
+
+    def _topology_changed(self) -> None:
+        self._generation = self.bus.generation
+        old = self._topology
+        try:
+            topology = collect(self.bus.scan(), self.catalog)
+        except BusError as exc:
+            # no model for what is connected: every slave brakes, the last good model is kept
+            reports = self.bus.scan()
+            self._rejected = (sum(r.joints for r in reports), len(reports))
+            self._fault = f"topology rejected: {exc}"
+            self._event("rejected", str(exc))
+            if self._moving:
+                self._event("aborted", f"motion aborted: {self._fault}")
+            return
+        self._rejected = None
+        before, after = set(old.serials), set(topology.serials)
+        added = [s for s in topology.serials if s not in before]
+        removed = [s for s in old.serials if s not in after]
+        moving = self._moving
+        self._install(topology)
+        self._version += 1
+        modules = {r.serial: code for r in topology.reports for _, code in r.codes[:1]}
+        if added:
+            names = ", ".join(f"{s} ({modules[s][:3]})" for s in added)
+            self._event("attached", f"attached {names}: model {self.codes} ({self.model.dof} DOF)")
+        if removed or not added:
+            self._event(
+                "detached",
+                f"detached {', '.join(removed) or 'nothing'}: model {self.codes} ({self.model.dof} DOF)",
+            )
+        if moving and self._fault is None:
+            self._fault = "the topology changed during a motion"
+            self._controller.estop()
+            self._event("aborted", f"motion aborted: {self._fault}, holding")
+
+
+class _Pacer:
+    """Keeps a loop at the bus clock's pace against the wall clock (when asked to)."""
+
+    def __init__(self, master: Master, realtime: bool) -> None:
+        self._master = master
+        self._on = realtime
+        self._count = 0
+        self._wall0 = time.perf_counter()
+        self._t0 = master.time()
+
+    def tick(self) -> None:
+        if not self._on:
+            return
+        self._count += 1
+        if self._count % 10:
+            return
+        ahead = (self._master.time() - self._t0) - (time.perf_counter() - self._wall0)
+        if ahead > 1e-3:
+            time.sleep(ahead)

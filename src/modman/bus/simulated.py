@@ -1,0 +1,476 @@
+"""A simulated ModMan bus: physical modules with their slaves, connectors, and MuJoCo physics.
+
+The bus owns the physical world: which module is mated to which port at which offset, each
+module's joint angles, and the physics (:class:`~modman.sim.simulated.SimulatedHardware`) of the
+robot the connected modules form. Plugging or unplugging a connector (:meth:`SimulatedBus.attach`,
+:meth:`SimulatedBus.detach`) rebuilds the physics at once, carrying the joint state (links, rotors,
+velocities) of the modules that stay; unplugged modules keep their joint angles and bring them back
+when plugged in again. The master finds out on its next cycle, as a real one would: the topology
+:attr:`~SimulatedBus.generation` changed.
+
+Faults for tests and demos: :meth:`SimulatedBus.fail` silences a slave (it and everything behind
+it stop answering, as on an EtherCAT line, and their brakes engage); :meth:`SimulatedBus.corrupt`
+makes a slave report a given code string.
+
+Slave-side safety: a slave that is disabled, unreachable, or gets no command in a cycle engages its
+brake and drives no current; a newly plugged module starts braked until the master enables it.
+Joints off every branch in use are locked at zero (as the model draws them).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from modman.assembly import Assembly, Instance, assemble
+from modman.bus.errors import BusError
+from modman.bus.interface import BusInputs
+from modman.bus.slave import OFFSET_DEGREES, Slave
+from modman.bus.topology import SlaveReport
+from modman.catalog import Catalog, builtin_catalog
+from modman.errors import ConfigurationError, ModmanError, UnknownNameError, one_of
+from modman.model import Model, build_model
+from modman.sim.physics import JointState
+from modman.sim.simulated import SimConfig, SimulatedHardware
+
+__all__ = ["Mating", "SimulatedBus"]
+
+Array = NDArray[np.float64]
+Key = tuple[str, int]  # (serial, module joint)
+
+
+@dataclass(frozen=True, slots=True)
+class Mating:
+    """A mated connector: the child module's port on its parent's port."""
+
+    parent: str
+    parent_port: int
+    port: int
+    offset_deg: int
+
+
+class SimulatedBus:
+    """The simulated modules, their connections and the physics of the robot they form.
+
+    Build one with :meth:`from_codes` (or from a base alone, then :meth:`plug` modules).
+
+    Args:
+        base: Module ID of the base (the module fixed to the world).
+        catalog: The modules that physically exist (built-in catalog by default).
+        config: Simulation options.
+        seed: Seed of the encoder noise.
+        base_serial: Serial of the base's slave.
+    """
+
+    def __init__(
+        self,
+        base: str = "000",
+        *,
+        catalog: Catalog | None = None,
+        config: SimConfig | None = None,
+        seed: int | None = None,
+        base_serial: str = "S0",
+    ) -> None:
+        self.catalog = catalog or builtin_catalog()
+        spec = self.catalog[base]
+        if spec.kind != "base":
+            raise BusError(f"module {base} ({spec.name}) is not a base")
+        self.config = config or SimConfig()
+        self._rng = np.random.default_rng(seed)
+        self._base = base_serial
+        self._slaves: dict[str, Slave] = {base_serial: Slave(base_serial, spec)}
+        self._mating: dict[str, Mating] = {}
+        self._angles: dict[Key, float] = {}  # joint angles of modules outside the physics
+        self._failed: set[str] = set()
+        self._serial_count = 1
+        self._generation = 0
+        self._time_offset = 0.0
+        self._layout: tuple[str, ...] = ()
+        self._offsets: dict[str, int] = {}
+        self._image_enc = np.zeros(0)
+        self._brakes_applied: NDArray[np.bool_] | None = None
+        self._written = False
+        self._keys: tuple[Key, ...] = ()
+        self._answered = np.zeros(0, dtype=bool)
+        self._io_joints = self._io_slots = self._io_slave_pos = np.zeros(0, dtype=np.int64)
+        self.hardware: SimulatedHardware
+        self._rebuild(initial=True)
+
+    @classmethod
+    def from_codes(
+        cls,
+        codes: str | Assembly,
+        *,
+        catalog: Catalog | None = None,
+        config: SimConfig | None = None,
+        seed: int | None = None,
+        q0: ArrayLike | None = None,
+    ) -> SimulatedBus:
+        """The modules of an assembly, plugged together; serials ``S0, S1, ...`` in instance order.
+
+        Args:
+            codes: Connection codes or an assembly.
+            catalog: Catalog of the codes and of the physical modules.
+            config: Simulation options.
+            seed: Seed of the encoder noise.
+            q0: ``(n,)`` initial joint positions in the assembly's model order (zeros by default).
+        """
+        asm = assemble(codes, catalog) if isinstance(codes, str) else codes
+        bus = cls(asm.instances[0].module_id, catalog=asm.catalog, config=config, seed=seed)
+        serials = [bus._base]
+        for inst in asm.instances[1:]:
+            assert inst.parent is not None and inst.parent_port is not None and inst.port is not None
+            serial = bus.new_module(inst.module_id)
+            bus._mate(
+                serial, serials[inst.parent], inst.parent_port, inst.port, OFFSET_DEGREES[inst.offset - 1]
+            )
+            serials.append(serial)
+        if q0 is not None:
+            model = build_model(asm)
+            q = model.check_q(q0)
+            for k, j in enumerate(model.joints):
+                bus._angles[(serials[j.instance], j.module_joint)] = float(q[k])
+        bus._rebuild(initial=True)
+        return bus
+
+    # --- the physical world ----------------------------------------------------------------------
+
+    @property
+    def model(self) -> Model:
+        """The model of the robot the connected modules physically form (the simulator's truth)."""
+        return self.hardware.model
+
+    @property
+    def serials(self) -> tuple[str, ...]:
+        """Serials of every module, connected or loose."""
+        return tuple(self._slaves)
+
+    def slave(self, serial: str) -> Slave:
+        """The slave of a module."""
+        try:
+            return self._slaves[serial]
+        except KeyError:
+            raise UnknownNameError(f"no module with serial {serial!r}, {one_of(self._slaves)}") from None
+
+    def connected(self) -> tuple[str, ...]:
+        """Serials of the modules connected to the base, in topology order (the base first)."""
+        return tuple(s for s, _ in self._walk())
+
+    def new_module(self, module_id: str, *, serial: str | None = None) -> str:
+        """Take a new module out of the box (loose, not connected); returns its serial."""
+        spec = self.catalog[module_id]
+        if spec.kind == "base":
+            raise BusError(
+                f"module {module_id} ({spec.name}) is a base: a bus has one base, fixed to the world"
+            )
+        if serial is None:
+            while f"S{self._serial_count}" in self._slaves:
+                self._serial_count += 1
+            serial = f"S{self._serial_count}"
+        if serial in self._slaves:
+            raise BusError(f"serial {serial!r} is already used")
+        self._slaves[serial] = Slave(serial, spec)
+        return serial
+
+    def attach(self, serial: str, *, parent: str, parent_port: int, port: int = 0, offset: int = 0) -> None:
+        """Plug loose module ``serial`` (with whatever hangs from it) into a free port of ``parent``.
+
+        Args:
+            serial: The module to plug in (loose: never attached, or detached).
+            parent: Serial of the module it is plugged into.
+            parent_port: The parent's port.
+            port: The module's own port that mates.
+            offset: Offset angle in degrees (0, 90, 180, 270).
+
+        Raises:
+            BusError: The module is not loose, the port is taken or is the parent's own parent
+                port, or the parent is not connected to the base through this bus.
+        """
+        self._mate(serial, parent, parent_port, port, offset)
+        self._topology_changed()
+
+    def plug(self, module_id: str, *, parent: str, parent_port: int, port: int = 0, offset: int = 0) -> str:
+        """A new module plugged into ``parent``: :meth:`new_module` then :meth:`attach`."""
+        serial = self.new_module(module_id)
+        try:
+            self.attach(serial, parent=parent, parent_port=parent_port, port=port, offset=offset)
+        except ModmanError:
+            del self._slaves[serial]
+            raise
+        return serial
+
+    def detach(self, serial: str) -> tuple[str, ...]:
+        """Unplug module ``serial`` from its parent; it and its subtree become loose.
+
+        Returns:
+            The serials that left the robot (``serial`` first).
+        """
+        self.slave(serial)
+        if serial not in self._mating:
+            raise BusError(f"module {serial} is not plugged into anything")
+        before = set(self.connected())
+        self._park()
+        del self._mating[serial]
+        self._slaves[serial].disconnect()
+        gone = tuple(s for s in self._subtree(serial) if s in before)
+        self._topology_changed()
+        return gone
+
+    def fail(self, serial: str) -> None:
+        """Silence a slave: it and everything behind it stop answering (their brakes engage)."""
+        self.slave(serial)
+        self._failed.add(serial)
+        self._refresh_io()
+
+    def recover(self, serial: str) -> None:
+        """A failed slave answers again."""
+        self._failed.discard(serial)
+        self._refresh_io()
+
+    def corrupt(self, serial: str, code: str | None) -> None:
+        """Make a slave report ``code`` for every chain (``None``: report its true codes again)."""
+        self.slave(serial).forced_code = code
+
+    # --- the Bus protocol -------------------------------------------------------------------------
+
+    @property
+    def period(self) -> float:
+        """Cycle time (s)."""
+        return self.hardware.period
+
+    @property
+    def generation(self) -> int:
+        """Topology generation (increments on every attach and detach)."""
+        return self._generation
+
+    def time(self) -> float:
+        """Bus clock (s), continuous across physics rebuilds."""
+        return self._time_offset + self.hardware.time()
+
+    def scan(self) -> tuple[SlaveReport, ...]:
+        """The reachable slaves in topology order with their codes; sets the process-image layout.
+
+        A failed slave does not answer the scan, and the slaves behind it cannot be reached.
+        """
+        walk = [(s, m) for s, m in self._walk() if not self._unreachable(s)]
+        position = {s: k for k, (s, _) in enumerate(walk)}
+        children: dict[str, list[int]] = {}
+        for _, m in walk:
+            if m is not None:
+                children.setdefault(m.parent, []).append(m.parent_port)
+        reports = []
+        for s, m in walk:
+            slave = self._slaves[s]
+            spec = slave.spec
+            used = sorted(children.get(s, []))
+            if spec.is_terminal:
+                ports: list[int | None] = [None]
+            elif used:
+                ports = list(used)
+            else:  # a leaf: a chain ends at each of its free ports
+                ports = [p for p in range(len(spec.ports)) if p != slave.port]
+            try:
+                codes = tuple((p, slave.code(p)) for p in ports)
+            except BusError as exc:  # a slave that cannot name its branch reports garbage
+                codes = tuple((p, f"?{exc}") for p in ports)
+            reports.append(
+                SlaveReport(
+                    serial=s,
+                    parent=None if m is None else position[m.parent],
+                    parent_port=None if m is None else m.parent_port,
+                    codes=codes,
+                    joints=spec.dof,
+                )
+            )
+        self._layout = tuple(s for s, _ in walk)
+        offsets = np.cumsum([0] + [self._slaves[s].spec.dof for s in self._layout])
+        self._offsets = {s: int(offsets[k]) for k, s in enumerate(self._layout)}
+        self._image_enc = np.zeros(int(offsets[-1]))
+        self._refresh_io()
+        return tuple(reports)
+
+    def read(self) -> BusInputs:
+        """Encoder values and answer flags of the current cycle (layout of the last scan)."""
+        measured = self.hardware.read_encoders()
+        self._image_enc[self._io_slots] = measured[self._io_joints]
+        return BusInputs(self._image_enc.copy(), self._answered.copy())
+
+    def write(self, pwm: ArrayLike, enable: ArrayLike) -> None:
+        """PWM per image value and enable per slave (layout of the last scan) for this cycle."""
+        u = np.asarray(pwm, dtype=np.float64)
+        en = np.asarray(enable, dtype=bool)
+        if u.shape != self._image_enc.shape or en.shape != (len(self._layout),):
+            raise ConfigurationError(
+                f"bus write needs {len(self._image_enc)} PWM values and {len(self._layout)} enable flags, "
+                f"got shapes {u.shape} and {en.shape}"
+            )
+        driven = np.zeros(self.hardware.model.dof, dtype=bool)
+        pwm_phys = np.zeros(self.hardware.model.dof)
+        if len(self._io_joints):
+            on = en[self._io_slave_pos] & self._answered[self._io_slave_pos]
+            driven[self._io_joints] = on
+            pwm_phys[self._io_joints] = np.where(on, u[self._io_slots], 0.0)
+        self._apply(pwm_phys, ~driven)
+        self._written = True
+
+    def wait(self) -> None:
+        """Advance the physics one cycle; slaves that got no command this cycle brake."""
+        if not self._written:
+            self._apply(np.zeros(self.hardware.model.dof), np.ones(self.hardware.model.dof, dtype=bool))
+        self._written = False
+        self.hardware.wait()
+
+    # --- internals -----------------------------------------------------------------------------
+
+    def _apply(self, pwm_phys: Array, brakes: NDArray[np.bool_]) -> None:
+        if self._brakes_applied is None or not np.array_equal(brakes, self._brakes_applied):
+            self.hardware.set_brakes(brakes)
+            self._brakes_applied = brakes.copy()
+        self.hardware.write_pwm(pwm_phys)
+
+    def _mate(self, serial: str, parent: str, parent_port: int, port: int, offset: int) -> None:
+        child, par = self.slave(serial), self.slave(parent)
+        if serial in self._mating or serial == self._base:
+            raise BusError(f"module {serial} is already plugged in: detach it first")
+        if parent in self._subtree(serial):
+            raise BusError(f"module {parent} hangs from {serial}: cannot plug {serial} into it")
+        spec = par.spec
+        where = f"module {parent} ({spec.id} {spec.name})"
+        if isinstance(parent_port, bool) or not isinstance(parent_port, int):
+            raise BusError(f"{where}: port must be an integer, got {parent_port!r}")
+        if not 0 <= parent_port < len(spec.ports):
+            raise BusError(f"{where} has no port {parent_port}, {one_of(range(len(spec.ports)))}")
+        if spec.is_terminal:
+            raise BusError(f"{where} is an end effector: nothing plugs into it")
+        if parent != self._base and parent_port == par.port:
+            raise BusError(f"{where}: port {parent_port} is its own connection toward its parent")
+        for other, m in self._mating.items():
+            if m.parent == parent and m.parent_port == parent_port:
+                raise BusError(f"{where}: port {parent_port} is taken by module {other}")
+        child.connect(port, offset)
+        self._mating[serial] = Mating(parent, parent_port, port, offset)
+
+    def _subtree(self, serial: str) -> list[str]:
+        out = [serial]
+        k = 0
+        while k < len(out):
+            out.extend(c for c, m in self._mating.items() if m.parent == out[k])
+            k += 1
+        return out
+
+    def _walk(self) -> list[tuple[str, Mating | None]]:
+        """Connected modules depth first from the base, child ports ascending (EtherCAT order)."""
+        kids: dict[str, list[tuple[int, str]]] = {}
+        for c, m in self._mating.items():
+            kids.setdefault(m.parent, []).append((m.parent_port, c))
+        out: list[tuple[str, Mating | None]] = []
+
+        def visit(s: str) -> None:
+            out.append((s, self._mating.get(s)))
+            for _, c in sorted(kids.get(s, [])):
+                visit(c)
+
+        visit(self._base)
+        return out
+
+    def _unreachable(self, serial: str) -> bool:
+        s: str | None = serial
+        while s is not None:
+            if s in self._failed:
+                return True
+            m = self._mating.get(s)
+            s = m.parent if m is not None else None
+        return False
+
+    def _physical_assembly(self) -> tuple[Assembly, tuple[str, ...]]:
+        walk = self._walk()
+        index = {s: k for k, (s, _) in enumerate(walk)}
+        instances = []
+        end_ports: dict[int, list[int]] = {}
+        has_child = {m.parent for _, m in walk if m is not None}
+        for k, (s, m) in enumerate(walk):
+            slave = self._slaves[s]
+            if m is None:
+                instances.append(Instance(slave.spec.id))
+            else:
+                instances.append(
+                    Instance(
+                        slave.spec.id,
+                        parent=index[m.parent],
+                        parent_port=m.parent_port,
+                        port=m.port,
+                        offset=OFFSET_DEGREES.index(m.offset_deg) + 1,
+                    )
+                )
+            if s not in has_child and not slave.spec.is_terminal:
+                end_ports[k] = [p for p in range(len(slave.spec.ports)) if p != slave.port]
+        asm = Assembly.from_instances(instances, self.catalog, end_ports=end_ports)
+        return asm, tuple(s for s, _ in walk)
+
+    def _park(self) -> None:
+        """Remember the joint angles of the current physics, per (serial, module joint)."""
+        hw = getattr(self, "hardware", None)
+        if hw is None:
+            return
+        q = hw.q_true
+        for k, key in enumerate(self._keys):
+            self._angles[key] = float(q[k])
+
+    def _topology_changed(self) -> None:
+        self._generation += 1
+        self._rebuild(initial=False)
+
+    def _rebuild(self, *, initial: bool) -> None:
+        old: SimulatedHardware | None = None if initial else self.hardware
+        old_state = old.state() if old is not None else None
+        old_index = {key: k for k, key in enumerate(self._keys)} if old is not None else {}
+        if old is not None:
+            self._time_offset += old.time()
+        asm, serials = self._physical_assembly()
+        model = build_model(asm)
+        keys = tuple((serials[j.instance], j.module_joint) for j in model.joints)
+        q0 = np.array([self._angles.get(key, 0.0) for key in keys])
+        encoder_seed = int(self._rng.integers(2**63))
+        hw = SimulatedHardware(model, config=self.config, q0=q0, seed=encoder_seed)
+        if old_state is not None:
+            # the modules that stay keep their full state: links, rotors and velocities
+            st = hw.state()
+            fields = (st.q.copy(), st.qd.copy(), st.rotor_q.copy(), st.rotor_qd.copy())
+            olds = (old_state.q, old_state.qd, old_state.rotor_q, old_state.rotor_qd)
+            for k, key in enumerate(keys):
+                if key in old_index:
+                    for new, prev in zip(fields, olds, strict=True):
+                        new[k] = prev[old_index[key]]
+            hw.reset(q0, state=JointState(*fields))
+        self.hardware = hw
+        self._keys = keys
+        self._serials_phys = serials
+        self._brakes_applied = None
+        self._refresh_io()
+        self._apply(np.zeros(model.dof), np.ones(model.dof, dtype=bool))  # start braked
+
+    def _refresh_io(self) -> None:
+        """Index arrays between physics joints and the process image of the last scan."""
+        keys = self._keys
+        layout_pos = {s: k for k, s in enumerate(self._layout)}
+        self._answered = np.array([not self._unreachable(s) for s in self._layout], dtype=bool)
+        joints, slots, slave_pos = [], [], []
+        for k, (serial, mj) in enumerate(keys):
+            if serial in self._offsets and not self._unreachable(serial):
+                joints.append(k)
+                slots.append(self._offsets[serial] + mj)
+                slave_pos.append(layout_pos[serial])
+        self._io_joints = np.array(joints, dtype=np.int64)
+        self._io_slots = np.array(slots, dtype=np.int64)
+        self._io_slave_pos = np.array(slave_pos, dtype=np.int64)
+
+    def joint_angles(self) -> Mapping[Key, float]:
+        """True joint angle of every module joint, connected or loose, per (serial, module joint)."""
+        out = dict(self._angles)
+        q = self.hardware.q_true
+        for k, key in enumerate(self._keys):
+            out[key] = float(q[k])
+        return out

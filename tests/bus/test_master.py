@@ -1,0 +1,177 @@
+"""The master: hot plug remodels, lost slaves and unexpected detaches stop motion, bad codes rejected."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from modman import PAPER_6DOF, PAPER_7DOF, build_model
+from modman.bus import BusError, Master, SimulatedBus
+from modman.catalog import load_catalog
+from modman.planning import plan_joint_move
+from tests.bus.test_topology import same_model
+from tests.conftest import DATA
+
+pytest.importorskip("mujoco")
+Q_GOAL = np.array([0.6, 0.8, -0.5, 1.0, 0.4, 0.5])
+
+
+class Recorder:
+    """Wraps a bus to record the PWM written and the true joint speeds each cycle."""
+
+    def __init__(self, bus: SimulatedBus, *, at: float | None = None, action: object = None) -> None:
+        self.bus, self.at, self.action = bus, at, action
+        self.pwm: list[np.ndarray] = []
+        self.qd: list[np.ndarray] = []
+        write, wait = bus.write, bus.wait
+
+        def spy_write(pwm: np.ndarray, enable: np.ndarray) -> None:
+            self.pwm.append(np.array(pwm))
+            write(pwm, enable)
+
+        def spy_wait() -> None:
+            wait()
+            self.qd.append(bus.hardware.qd_true.copy())
+            if self.at is not None and abs(bus.time() - self.at) < 1e-9:
+                self.action()  # type: ignore[operator]
+
+        bus.write, bus.wait = spy_write, spy_wait  # type: ignore[method-assign]
+
+
+def test_master_models_the_bus_and_streams_snapshots() -> None:
+    bus = SimulatedBus.from_codes(PAPER_6DOF, seed=0)
+    master = Master(bus)
+    same_model(master.model, build_model(PAPER_6DOF))
+    version, codes, t, q = master.snapshot()
+    assert (version, codes, t) == (0, PAPER_6DOF, 0.0) and q.shape == (6,)
+    motion = master.move_to(Q_GOAL)
+    assert motion.completed and motion.final_error < 2e-3
+    version, codes, t, q = master.snapshot()
+    assert version == 0 and t == pytest.approx(motion.t_end - 1e-3)
+    np.testing.assert_allclose(q, bus.hardware.q_true, atol=1e-4)  # encoder readings of the truth
+    assert [e.kind for e in master.events] == ["scan"]
+
+
+def test_hot_plug_rebuilds_the_same_model_as_the_new_codes() -> None:
+    bus = SimulatedBus.from_codes(PAPER_6DOF, seed=1)
+    master = Master(bus)
+    master.move_to(Q_GOAL)
+    angles = bus.joint_angles()
+    versions = [master.topology_version]
+    gone = bus.detach("S2")  # link A and everything below it
+    assert gone == ("S2", "S3", "S4", "S5", "S6")
+    master.hold(0.05)
+    assert master.codes == "00010-21114" and master.fault is None
+    versions.append(master.topology_version)
+    joint = bus.plug("111", parent="S1", parent_port=1)
+    master.hold(0.05)
+    versions.append(master.topology_version)
+    bus.attach("S2", parent=joint, parent_port=1, offset=90)
+    master.hold(0.3)
+    versions.append(master.topology_version)
+    assert versions == [0, 1, 2, 3]
+    assert master.fault is None
+    same_model(master.model, build_model(PAPER_7DOF))
+    same_model(master.model, bus.model)
+    assert [e.kind for e in master.events] == ["scan", "detached", "attached", "attached"]
+    assert master.snapshot()[:2] == (3, PAPER_7DOF)
+    # the modules that stayed, and the ones plugged back, kept their joint angles
+    after = bus.joint_angles()
+    for key, value in angles.items():
+        assert after[key] == pytest.approx(value, abs=3e-3), key
+    assert abs(after[(joint, 0)]) < 3e-3  # the new module starts at zero
+    # and the 7-DOF arm moves
+    assert master.move_to(np.array([0.2, 0.5, 0.3, 0.0, 0.9, 0.1, 0.4])).completed
+
+
+def test_a_lost_slave_stops_motion_without_command_spikes() -> None:
+    bus = SimulatedBus.from_codes(PAPER_6DOF, seed=2)
+    master = Master(bus)
+    rec = Recorder(bus, at=0.25, action=lambda: bus.fail("S4"))  # the medium joint module
+    traj = plan_joint_move(np.zeros(6), Q_GOAL, model=master.model)
+    motion = master.follow(traj)
+    assert not motion.completed and "S4" in (motion.reason or "")
+    assert motion.t_end < 0.25 + 5e-3  # detected within lost_after = 3 cycles
+    assert master.fault is not None and [e.kind for e in master.events][-2:] == ["lost", "aborted"]
+    master.hold(1.5)
+    pwm, qd = np.array(rec.pwm), np.array(rec.qd)
+    driven = slice(0, 4)  # the joints of S1 and S3, still answering
+    jumps = np.abs(np.diff(pwm[:, driven], axis=0))
+    assert jumps[240:].max() < 0.05  # a ramped stop: no step in the commands after the fault
+    assert jumps[240:].max() < 3 * jumps[:240].max() + 0.02
+    assert np.abs(qd[-200:]).max() < 2e-3  # everything at rest, held
+    assert bus.hardware.physics.brakes[4:].all() and not bus.hardware.physics.brakes[:4].any()
+    with pytest.raises(BusError, match="call reset"):
+        master.move_to(np.zeros(6))
+    bus.recover("S4")
+    master.reset()
+    assert master.fault is None and master.move_to(np.zeros(6)).completed
+
+
+def test_an_unexpected_detach_during_motion_stops_and_holds() -> None:
+    bus = SimulatedBus.from_codes(PAPER_6DOF, seed=3)
+    master = Master(bus)
+    rec = Recorder(bus, at=0.2, action=lambda: bus.detach("S4"))
+    motion = master.follow(plan_joint_move(np.zeros(6), Q_GOAL, model=master.model))
+    assert not motion.completed and "topology changed during a motion" in (motion.reason or "")
+    assert master.codes == "00010-21114-00212-22214" and master.model.dof == 4
+    kinds = [e.kind for e in master.events]
+    assert kinds == ["scan", "detached", "aborted"]
+    master.hold(1.5)
+    assert np.abs(np.array(rec.qd[-200:])).max() < 2e-3
+
+
+def test_bad_codes_are_rejected_and_the_arm_is_braked() -> None:
+    bus = SimulatedBus.from_codes(PAPER_6DOF, seed=4)
+    master = Master(bus)
+    master.move_to(Q_GOAL)
+    held = bus.hardware.q_true.copy()
+    bus.corrupt("S3", "99914")  # a slave that reports an unknown module
+    bus.detach("S6")  # any topology change makes the master rescan
+    master.hold(0.5)
+    assert (
+        master.fault is not None and "slave S3" in master.fault and "unknown module ID '999'" in master.fault
+    )
+    assert [e.kind for e in master.events][-1] == "rejected"
+    assert master.snapshot()[1] == PAPER_6DOF  # the last good model is kept for the viewer
+    assert bus.hardware.physics.brakes.all()  # every slave disabled: the brakes hold the arm
+    assert np.abs(bus.hardware.q_true - held).max() < 5e-3
+    with pytest.raises(BusError, match="unknown module"):
+        master.reset()
+    bus.corrupt("S3", None)
+    master.reset()
+    assert master.fault is None and master.codes == "00010-21114-00212-22214-00512-23112"
+
+
+def test_a_bad_first_scan_is_an_error_not_a_crash() -> None:
+    bus = SimulatedBus.from_codes(PAPER_6DOF)
+    bus.corrupt("S2", "0021x")
+    with pytest.raises(BusError, match=r"slave S2 \(position 2\) reported a bad code '0021x'"):
+        Master(bus)
+    other = load_catalog(DATA / "test_catalog.yaml")  # a master that does not know the modules
+    with pytest.raises(BusError, match="unknown module ID '000'"):
+        Master(SimulatedBus.from_codes(PAPER_6DOF), catalog=other)
+
+
+def test_snapshot_from_another_thread() -> None:
+    bus = SimulatedBus.from_codes(PAPER_6DOF, seed=5)
+    master = Master(bus)
+    seen: list[tuple[int, str, float, np.ndarray]] = []
+    stop = threading.Event()
+
+    def reader() -> None:
+        while not stop.is_set():
+            seen.append(master.snapshot())
+            time.sleep(1e-3)  # a 1 kHz reader, like the stream's publisher but faster
+
+    thread = threading.Thread(target=reader)
+    thread.start()
+    master.move_to(Q_GOAL, settle=0.05)
+    stop.set()
+    thread.join()
+    assert seen and all(len(s) == 4 and s[3].shape == (6,) for s in seen)
+    times = [s[2] for s in seen]
+    assert times == sorted(times)  # a consistent, monotonic stream
