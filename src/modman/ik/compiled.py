@@ -1,0 +1,508 @@
+"""Compiled (numba) IK: the algorithm of :mod:`modman.ik.reference` as scalar loops.
+
+Each target is solved on its own (attempts, then iterations) inside one kernel call for the whole
+batch, so a batch costs no Python per target; :func:`solve_batch_parallel` splits the batch over
+the cores. Forward kinematics and the body Jacobian come from the core's
+:func:`modman.kinematics.compiled.one_config`, inlined here. Kernels are cached on disk.
+
+Packed arguments (built by :func:`modman.ik.solver.solve`), so a single-target call stays cheap:
+
+- ``targets (B, k, 16)``: row-major target poses of the ``k`` constrained end effectors.
+- ``q0 (B0, n)``: first guesses (``B0`` is ``B``, or 1 for one guess shared by the batch; unused
+  when ``ip[HAS_Q0]`` is 0).
+- ``ee (k,)``, ``kind (k,)``: end-effector index and task kind (0 pose, 1 position, 2 position +
+  axis) of each target; ``frame (k, 3, 3)``: per target the tool-frame axis ``a`` and two unit
+  vectors ``u, v`` completing it to an orthonormal basis (rows).
+- ``joint (4, n)``: lower limits, upper limits, rest posture, 1.0 for revolute joints.
+- ``fp``, ``ip``: float and integer options, indexed by the constants of :mod:`modman.ik.layout`.
+- outputs ``q_out (B, n)``, ``err_out (B, 3)`` (position error, orientation error, squared task
+  residual) and ``int_out (B, 3)`` (success, iterations, attempts).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from modman.ik.layout import (
+    DLS,
+    HAS_Q0,
+    HAS_REST,
+    LAMBDA_MIN,
+    LAMBDA_SCALE,
+    LOWER,
+    MAX_ITER,
+    METHOD,
+    NULL_GAIN,
+    PATIENCE,
+    PINV_RCOND,
+    POSE,
+    POSITION,
+    PROGRESS,
+    REST,
+    RESTARTS,
+    REVOLUTE,
+    SEED,
+    STEP_MAX,
+    TOL_O,
+    TOL_P,
+    UPPER,
+)
+from modman.kinematics.compiled import one_config
+
+__all__ = [
+    "axis_error",
+    "chol_solve",
+    "dls_step",
+    "nr_step",
+    "posture",
+    "project",
+    "random_start",
+    "random_unit",
+    "residual",
+    "rotation_log",
+    "solve_batch",
+    "solve_batch_parallel",
+    "step",
+]
+
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_M1 = np.uint64(0xBF58476D1CE4E5B9)
+_M2 = np.uint64(0x94D049BB133111EB)
+_TWO_PI = 2.0 * math.pi
+
+
+@njit(cache=True)
+def _mix(x):  # type: ignore[no-untyped-def]
+    """The splitmix64 finalizer (a bijective 64-bit hash)."""
+    x = (x ^ (x >> np.uint64(30))) * _M1
+    x = (x ^ (x >> np.uint64(27))) * _M2
+    return x ^ (x >> np.uint64(31))
+
+
+@njit(cache=True)
+def random_unit(seed, attempt, j):  # type: ignore[no-untyped-def]
+    """A uniform number in [0, 1) that depends only on (seed, attempt, joint).
+
+    Counter-based and independent of the target, so a target gets the same restarts alone or
+    anywhere in a batch, whatever the split over threads.
+    """
+    x = _mix(np.uint64(seed) + _GOLDEN)
+    x = _mix(x + (np.uint64(attempt) + np.uint64(1)) * _GOLDEN)
+    x = _mix(x + (np.uint64(j) + np.uint64(1)) * _GOLDEN)
+    return float(x >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+
+
+@njit(cache=True)
+def random_start(seed, attempt, joint, q):  # type: ignore[no-untyped-def]
+    """Fill ``q (n,)`` with a uniform random configuration within the limits."""
+    for j in range(q.shape[0]):
+        lo = joint[LOWER, j]
+        q[j] = lo + random_unit(seed, attempt, j) * (joint[UPPER, j] - lo)
+
+
+@njit(cache=True)
+def project(q, joint, clamp):  # type: ignore[no-untyped-def]
+    """Wrap revolute joints to the turn nearest the middle of their range; clamp if asked.
+
+    The wrap changes a revolute joint by whole turns only (the pose is unchanged).
+    Returns True when ``q`` is within the limits.
+    """
+    inside = True
+    for j in range(q.shape[0]):
+        lo = joint[LOWER, j]
+        hi = joint[UPPER, j]
+        if joint[REVOLUTE, j] != 0.0:
+            c = 0.5 * (lo + hi)
+            w = q[j] - c
+            q[j] = c + w - _TWO_PI * math.floor((w + math.pi) / _TWO_PI)
+        if clamp:
+            q[j] = min(max(q[j], lo), hi)
+        elif q[j] < lo or q[j] > hi:
+            inside = False
+    return inside
+
+
+@njit(cache=True)
+def rotation_log(r00, r01, r02, r10, r11, r12, r20, r21, r22):  # type: ignore[no-untyped-def]
+    """Rotation vector and angle of a rotation matrix, as :func:`modman.so3.log`."""
+    cos = min(max(0.5 * (r00 + r11 + r22 - 1.0), -1.0), 1.0)
+    vx = r21 - r12
+    vy = r02 - r20
+    vz = r10 - r01
+    sin = 0.5 * math.sqrt(vx * vx + vy * vy + vz * vz)
+    th = math.atan2(sin, cos)
+    if cos < -0.99:
+        # near pi the skew part vanishes: take the axis from the symmetric part
+        s00, s11, s22 = r00 - cos, r11 - cos, r22 - cos
+        if s00 >= s11 and s00 >= s22:
+            ax, ay, az = s00, 0.5 * (r01 + r10), 0.5 * (r02 + r20)
+        elif s11 >= s22:
+            ax, ay, az = 0.5 * (r10 + r01), s11, 0.5 * (r12 + r21)
+        else:
+            ax, ay, az = 0.5 * (r20 + r02), 0.5 * (r21 + r12), s22
+        nrm = math.sqrt(ax * ax + ay * ay + az * az)
+        sg = -1.0 if ax * vx + ay * vy + az * vz < 0.0 else 1.0
+        f = sg * th / nrm
+        return ax * f, ay * f, az * f, th
+    scale = 0.5 + th * th / 12.0 if th < 1e-6 else th / (2.0 * sin)
+    return scale * vx, scale * vy, scale * vz, th
+
+
+@njit(cache=True)
+def axis_error(ax, ay, az, tx, ty, tz, ux, uy, uz):  # type: ignore[no-untyped-def]
+    """Rotation vector turning unit axis ``a`` onto unit axis ``t`` about ``a x t``, and its angle.
+
+    When ``t = -a`` any axis normal to ``a`` works; ``u`` (normal to ``a``) is taken.
+    """
+    cx = ay * tz - az * ty
+    cy = az * tx - ax * tz
+    cz = ax * ty - ay * tx
+    s = math.sqrt(cx * cx + cy * cy + cz * cz)
+    c = ax * tx + ay * ty + az * tz
+    th = math.atan2(s, c)
+    if s > 1e-300:
+        f = th / s
+        return cx * f, cy * f, cz * f, th
+    if c < 0.0:
+        return ux * th, uy * th, uz * th, th
+    return 0.0, 0.0, 0.0, th
+
+
+@njit(cache=True, boundscheck=False)
+def residual(T, J, target, ee, kind, frame, e, A):  # type: ignore[no-untyped-def]
+    """Task residual ``e (m,)`` and its Jacobian rows ``A (m, n)``, both in end-effector frames.
+
+    Per target: pose rows ``(w, v)``, position rows ``v``, axis rows ``(u.w, v.w, v)``, where
+    ``w`` is the rotation (log) from the current to the target orientation or axis and ``v`` the
+    position error ``R^T (p_target - p)``. Returns ``(|e|^2, max position error, max orientation
+    error)``, the errors in m and rad over the targets.
+    """
+    n = A.shape[1]
+    pmax = 0.0
+    omax = 0.0
+    r = 0
+    for i in range(ee.shape[0]):
+        t = T[ee[i]]
+        g = target[i]
+        Je = J[ee[i]]
+        dx, dy, dz = g[3] - t[3], g[7] - t[7], g[11] - t[11]
+        pmax = max(pmax, math.sqrt(dx * dx + dy * dy + dz * dz))
+        k = kind[i]
+        if k != POSITION:
+            # R_err = R^T G
+            e00 = t[0] * g[0] + t[4] * g[4] + t[8] * g[8]
+            e01 = t[0] * g[1] + t[4] * g[5] + t[8] * g[9]
+            e02 = t[0] * g[2] + t[4] * g[6] + t[8] * g[10]
+            e10 = t[1] * g[0] + t[5] * g[4] + t[9] * g[8]
+            e11 = t[1] * g[1] + t[5] * g[5] + t[9] * g[9]
+            e12 = t[1] * g[2] + t[5] * g[6] + t[9] * g[10]
+            e20 = t[2] * g[0] + t[6] * g[4] + t[10] * g[8]
+            e21 = t[2] * g[1] + t[6] * g[5] + t[10] * g[9]
+            e22 = t[2] * g[2] + t[6] * g[6] + t[10] * g[10]
+            if k == POSE:
+                wx, wy, wz, th = rotation_log(e00, e01, e02, e10, e11, e12, e20, e21, e22)
+                e[r], e[r + 1], e[r + 2] = wx, wy, wz
+                for c in range(n):
+                    A[r, c] = Je[0, c]
+                    A[r + 1, c] = Je[1, c]
+                    A[r + 2, c] = Je[2, c]
+                r += 3
+            else:
+                f = frame[i]
+                ax, ay, az = f[0, 0], f[0, 1], f[0, 2]
+                tx = e00 * ax + e01 * ay + e02 * az
+                ty = e10 * ax + e11 * ay + e12 * az
+                tz = e20 * ax + e21 * ay + e22 * az
+                wx, wy, wz, th = axis_error(ax, ay, az, tx, ty, tz, f[1, 0], f[1, 1], f[1, 2])
+                for s in range(2):
+                    bx, by, bz = f[1 + s, 0], f[1 + s, 1], f[1 + s, 2]
+                    e[r + s] = bx * wx + by * wy + bz * wz
+                    for c in range(n):
+                        A[r + s, c] = bx * Je[0, c] + by * Je[1, c] + bz * Je[2, c]
+                r += 2
+            omax = max(omax, th)
+        e[r] = t[0] * dx + t[4] * dy + t[8] * dz
+        e[r + 1] = t[1] * dx + t[5] * dy + t[9] * dz
+        e[r + 2] = t[2] * dx + t[6] * dy + t[10] * dz
+        for c in range(n):
+            A[r, c] = Je[3, c]
+            A[r + 1, c] = Je[4, c]
+            A[r + 2, c] = Je[5, c]
+        r += 3
+    sq = 0.0
+    for i in range(r):
+        sq += e[i] * e[i]
+    return sq, pmax, omax
+
+
+@njit(cache=True, boundscheck=False)
+def chol_solve(G, d, y):  # type: ignore[no-untyped-def]
+    """Solve ``G[:d, :d] x = y[:d]`` in place (``y`` becomes ``x``) for symmetric positive ``G``.
+
+    ``G`` is overwritten by its Cholesky factor. Returns False if ``G`` is not positive definite.
+    """
+    for j in range(d):
+        s = G[j, j]
+        for k in range(j):
+            s -= G[j, k] * G[j, k]
+        if not s > 0.0:
+            return False
+        s = math.sqrt(s)
+        G[j, j] = s
+        for i in range(j + 1, d):
+            t = G[i, j]
+            for k in range(j):
+                t -= G[i, k] * G[j, k]
+            G[i, j] = t / s
+    for i in range(d):
+        t = y[i]
+        for k in range(i):
+            t -= G[i, k] * y[k]
+        y[i] = t / G[i, i]
+    for i in range(d - 1, -1, -1):
+        t = y[i]
+        for k in range(i + 1, d):
+            t -= G[k, i] * y[k]
+        y[i] = t / G[i, i]
+    return True
+
+
+@njit(cache=True, boundscheck=False)
+def step(A, e, m, lam, z, G, y, dq):  # type: ignore[no-untyped-def]
+    """Damped least-squares step ``dq = z + A^T (A A^T + lam I)^-1 (e - A z)`` over ``m`` rows.
+
+    With ``lam > 0`` this is also ``z + (A^T A + lam I)^-1 A^T (e - A z)``, solved in the smaller
+    of the two spaces. ``z (n,)`` is the null-space (posture) motion, zero for none.
+    """
+    n = A.shape[1]
+    for i in range(m):
+        t = e[i]
+        for c in range(n):
+            t -= A[i, c] * z[c]
+        y[i] = t
+    if m <= n:
+        for i in range(m):
+            for k in range(i + 1):
+                s = 0.0
+                for c in range(n):
+                    s += A[i, c] * A[k, c]
+                G[i, k] = s
+            G[i, i] += lam
+        if not chol_solve(G, m, y):
+            return False
+        for c in range(n):
+            s = z[c]
+            for i in range(m):
+                s += A[i, c] * y[i]
+            dq[c] = s
+    else:
+        for c in range(n):
+            s = 0.0
+            for i in range(m):
+                s += A[i, c] * y[i]
+            dq[c] = s
+        for c in range(n):
+            for k in range(c + 1):
+                s = 0.0
+                for i in range(m):
+                    s += A[i, c] * A[i, k]
+                G[c, k] = s
+            G[c, c] += lam
+        if not chol_solve(G, n, dq):
+            return False
+        for c in range(n):
+            dq[c] += z[c]
+    return True
+
+
+@njit(cache=True, boundscheck=False)
+def posture(q, joint, fp, ip, z):  # type: ignore[no-untyped-def]
+    """Fill ``z (n,)`` with the posture motion ``gain * (rest - q)``, zero without a rest posture."""
+    for j in range(q.shape[0]):
+        z[j] = fp[NULL_GAIN] * (joint[REST, j] - q[j]) if ip[HAS_REST] else 0.0
+
+
+@njit(cache=True, boundscheck=False)
+def dls_step(q, A, e, m, sq, z, joint, fp, G, y, dq):  # type: ignore[no-untyped-def]
+    """The damped least-squares update ``dq (n,)`` at ``q``; ``A`` and ``z`` are modified.
+
+    ``lambda = scale * sq / 2 + lambda_min``. Joints at a limit that the step pushes outward are
+    locked (their column of ``A`` and their ``z`` zeroed) and the step solved again, so the other
+    joints make up for them. The step is then scaled so no joint moves more than ``max_step``.
+    """
+    n = q.shape[0]
+    lam = fp[LAMBDA_SCALE] * 0.5 * sq + fp[LAMBDA_MIN]
+    for _ in range(n + 1):
+        while not step(A, e, m, lam, z, G, y, dq):
+            lam = 10.0 * lam + 1e-12  # numerically not positive definite: damp harder
+        locked = False
+        for j in range(n):
+            if (q[j] <= joint[LOWER, j] and dq[j] < 0.0) or (q[j] >= joint[UPPER, j] and dq[j] > 0.0):
+                locked = True
+                z[j] = 0.0
+                for i in range(m):
+                    A[i, j] = 0.0
+        if not locked:
+            break
+    big = 0.0
+    for j in range(n):
+        big = max(big, abs(dq[j]))
+    if big > fp[STEP_MAX]:
+        f = fp[STEP_MAX] / big
+        for j in range(n):
+            dq[j] *= f
+
+
+@njit(cache=True, boundscheck=False)
+def nr_step(A, e, m, z, dq):  # type: ignore[no-untyped-def]
+    """The Newton-Raphson update ``dq = z + A^+ (e - A z)`` (Moore-Penrose, minimum norm)."""
+    n = A.shape[1]
+    P = np.linalg.pinv(A[:m], PINV_RCOND)
+    for c in range(n):
+        s = z[c]
+        for i in range(m):
+            t = e[i]
+            for k in range(n):
+                t -= A[i, k] * z[k]
+            s += P[c, i] * t
+        dq[c] = s
+
+
+@njit(cache=True, boundscheck=False)
+def _solve_one(  # type: ignore[no-untyped-def]
+    b,
+    target,
+    q0,
+    ee,
+    kind,
+    frame,
+    idx,
+    Cs,
+    joint,
+    fp,
+    ip,
+    M,
+    T,
+    J,
+    e,
+    A,
+    G,
+    y,
+    z,
+    dq,
+    q,
+    qbest,
+    out_q,
+    out_f,
+    out_i,
+):
+    """Solve target ``b``: attempts from ``q0``, then from random starts, until one converges.
+
+    Keeps the best configuration seen (within limits first, then smallest residual) for a target
+    that no attempt reaches.
+    """
+    n = q.shape[0]
+    m = e.shape[0]
+    dls = ip[METHOD] == DLS
+    best_in = False
+    best_sq = np.inf
+    best_p = np.inf
+    best_o = np.inf
+    total = 0
+    attempts = 0
+    for attempt in range(ip[RESTARTS] + 1):
+        attempts += 1
+        if attempt == 0 and ip[HAS_Q0]:
+            row = q0[b if q0.shape[0] > 1 else 0]
+            for j in range(n):
+                q[j] = row[j]
+        else:
+            random_start(ip[SEED], attempt, joint, q)
+        inside = project(q, joint, dls)
+        stall_sq = np.inf
+        stalled = 0
+        for it in range(ip[MAX_ITER] + 1):
+            one_config(q, idx, Cs, 2, M, T, J)
+            sq, pe, oe = residual(T, J, target, ee, kind, frame, e, A)
+            if (inside and not best_in) or (inside == best_in and sq < best_sq):
+                best_in, best_sq, best_p, best_o = inside, sq, pe, oe
+                for j in range(n):
+                    qbest[j] = q[j]
+            if pe <= fp[TOL_P] and oe <= fp[TOL_O] and inside:
+                for j in range(n):
+                    out_q[b, j] = q[j]
+                out_f[b, 0], out_f[b, 1], out_f[b, 2] = pe, oe, sq
+                out_i[b, 0], out_i[b, 1], out_i[b, 2] = 1, total, attempts
+                return
+            if it == ip[MAX_ITER]:
+                break
+            # an attempt that stops making progress is abandoned for a fresh start
+            if sq < fp[PROGRESS] * stall_sq:
+                stall_sq = sq
+                stalled = 0
+            else:
+                stalled += 1
+                if stalled >= ip[PATIENCE]:
+                    break
+            total += 1
+            posture(q, joint, fp, ip, z)
+            if dls:
+                dls_step(q, A, e, m, sq, z, joint, fp, G, y, dq)
+            else:
+                nr_step(A, e, m, z, dq)
+            for j in range(n):
+                q[j] += dq[j]
+            inside = project(q, joint, dls)
+    for j in range(n):
+        out_q[b, j] = qbest[j]
+    out_f[b, 0], out_f[b, 1], out_f[b, 2] = best_p, best_o, best_sq
+    out_i[b, 0], out_i[b, 1], out_i[b, 2] = 0, total, attempts
+
+
+@njit(cache=True, boundscheck=False)
+def _solve_range(lo, hi, targets, q0, ee, kind, frame, idx, Cs, joint, fp, ip, n_ee, out_q, out_f, out_i):  # type: ignore[no-untyped-def]
+    """Targets ``lo .. hi-1``, with scratch arrays allocated once for them."""
+    n = out_q.shape[1]
+    m = 0
+    for i in range(kind.shape[0]):
+        m += 6 if kind[i] == POSE else (3 if kind[i] == POSITION else 5)
+    d = max(min(m, n), 1)
+    M = np.empty((max(n, 1), 12))
+    T = np.empty((n_ee, 16))
+    J = np.empty((n_ee, 6, n))
+    e = np.empty(m)
+    A = np.empty((m, n))
+    G = np.empty((d, d))
+    y = np.empty(max(m, n))
+    z = np.empty(n)
+    dq = np.empty(n)
+    q = np.empty(n)
+    qbest = np.empty(n)
+    for b in range(lo, hi):
+        _solve_one(
+            b, targets[b], q0, ee, kind, frame, idx, Cs, joint, fp, ip, M, T, J, e, A, G, y, z, dq, q, qbest,
+            out_q, out_f, out_i,
+        )  # fmt: skip
+
+
+@njit(cache=True, boundscheck=False)
+def solve_batch(targets, q0, ee, kind, frame, idx, Cs, joint, fp, ip, n_ee, out_q, out_f, out_i):  # type: ignore[no-untyped-def]
+    """Solve every target of the batch in turn (arguments: see the module docstring)."""
+    _solve_range(
+        0, targets.shape[0], targets, q0, ee, kind, frame, idx, Cs, joint, fp, ip, n_ee, out_q, out_f, out_i
+    )
+
+
+@njit(cache=True, boundscheck=False, parallel=True)
+def solve_batch_parallel(  # type: ignore[no-untyped-def]
+    targets, q0, ee, kind, frame, idx, Cs, joint, fp, ip, n_ee, out_q, out_f, out_i, chunks
+):
+    """As :func:`solve_batch`, the batch split into ``chunks`` contiguous parts run in parallel."""
+    B = targets.shape[0]
+    for k in prange(chunks):
+        lo = k * B // chunks
+        hi = (k + 1) * B // chunks
+        _solve_range(lo, hi, targets, q0, ee, kind, frame, idx, Cs, joint, fp, ip, n_ee, out_q, out_f, out_i)
