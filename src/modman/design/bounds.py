@@ -14,6 +14,8 @@ search, only its speed.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -29,40 +31,42 @@ GRAVITY = np.array([0.0, 0.0, -9.81])
 Array = NDArray[np.float64]
 
 
-def _axis_points(sk: Skeleton) -> tuple[Array, float]:
-    """Points ``o_k (n, 3)`` on the joint axes and the total prismatic stroke."""
-    n = sk.dof
-    pts = np.empty((n, 3))
-    prev = sk.conn_T[0][:3, 3] if len(sk.conn_T) else sk.M[:3, 3]
-    stroke = 0.0
-    for k in range(n):
-        w, v = sk.screws[k, :3], sk.screws[k, 3:]
-        if w @ w > 1e-24:
-            p0 = np.cross(w, v) / (w @ w)  # the axis point closest to the origin
-            u = w / np.linalg.norm(w)
-            prev = p0 + ((prev - p0) @ u) * u
-        else:
-            stroke += max(abs(sk.lower[k]), abs(sk.upper[k]))
-        pts[k] = prev
-    return pts, stroke
-
-
 def reach_bound(sk: Skeleton) -> tuple[Array, float]:
     """Centre ``(3,)`` (a world-fixed point on the first joint axis) and radius of a ball that
     contains the tool point in every configuration."""
     if sk.dof == 0:
         return sk.M[:3, 3].copy(), 0.0
-    pts, stroke = _axis_points(sk)
-    chain = np.concatenate([pts, sk.M[None, :3, 3]])
-    radius = float(np.linalg.norm(np.diff(chain, axis=0), axis=1).sum()) + stroke
-    return pts[0], radius
+    # plain floats: a handful of 3-vectors, where numpy's per-call cost would dominate
+    px, py, pz = (float(v) for v in (sk.conn_T[0][:3, 3] if len(sk.conn_T) else sk.M[:3, 3]))
+    radius, first = 0.0, None
+    prev = None
+    for k, (wx, wy, wz, vx, vy, vz) in enumerate(sk.screws.tolist()):
+        ww = wx * wx + wy * wy + wz * wz
+        if ww > 1e-24:
+            # the axis point closest to the origin, then the one closest to the previous point
+            ax, ay, az = (wy * vz - wz * vy) / ww, (wz * vx - wx * vz) / ww, (wx * vy - wy * vx) / ww
+            s = ((px - ax) * wx + (py - ay) * wy + (pz - az) * wz) / ww
+            nx, ny, nz = ax + s * wx, ay + s * wy, az + s * wz
+        else:
+            radius += max(abs(float(sk.lower[k])), abs(float(sk.upper[k])))
+            nx, ny, nz = px, py, pz
+        if prev is not None:
+            radius += math.dist(prev, (nx, ny, nz))
+        else:
+            first = (nx, ny, nz)
+        prev = (nx, ny, nz)
+        px, py, pz = nx, ny, nz
+    assert prev is not None and first is not None
+    radius += math.dist(prev, tuple(float(v) for v in sk.M[:3, 3]))
+    return np.array(first), radius
 
 
 def reach_ok(sk: Skeleton, task: Task) -> tuple[bool, str]:
     """False (and which goal) when a goal lies beyond the reach bound."""
     centre, radius = reach_bound(sk)
+    c = tuple(centre.tolist())
     for g in task.goals:
-        dist = float(np.linalg.norm(g.position - centre))
+        dist = math.dist(c, g.position.tolist())
         if dist > radius + g.tol_position:
             return (
                 False,
@@ -73,7 +77,7 @@ def reach_ok(sk: Skeleton, task: Task) -> tuple[bool, str]:
 
 def wrist_torques(sk: Skeleton, task: Task) -> Array:
     """``(n_goals,)`` static torque (Nm; force, N, if prismatic) of the last joint at each full-pose
-    goal, payload included; NaN for position-only goals (the tool frame is not known there)."""
+    goal, payload included; NaN for position and axis goals (the tool frame is not known there)."""
     out = np.full(len(task.goals), np.nan)
     if sk.dof == 0:
         return out
@@ -85,7 +89,7 @@ def wrist_torques(sk: Skeleton, task: Task) -> Array:
     masses = np.append(sk.node_mass[carried], task.payload_kg)
     com_tool = np.concatenate([com_tool, np.zeros((1, 3))])
     for i, g in enumerate(task.goals):
-        if g.rotation is None:
+        if g.kind != "pose":
             continue
         T = g.T
         S = se3.adjoint(T) @ S_tool

@@ -18,7 +18,7 @@ from modman.design.task import Task
 from modman.kinematics import fk_and_jacobian
 from modman.model import Model, build_model
 
-__all__ = ["connector_margin", "manipulability", "model_of", "solve_goals", "torque_margin"]
+__all__ = ["load_margins", "manipulability", "model_of", "solve_goals"]
 
 Array = NDArray[np.float64]
 
@@ -47,12 +47,13 @@ def _statics() -> Any:
     return statics
 
 
-def solve_goals(model: Model, task: Task) -> tuple[Array, NDArray[np.bool_], str]:
-    """Batched IK of every goal.
+def solve_goals(model: Model, task: Task) -> tuple[Array, NDArray[np.bool_], NDArray[np.bool_], str]:
+    """Batched IK of every goal, one solve per kind of goal (pose, position, axis).
 
     Returns:
-        ``q (n_goals, n)``, ``ok (n_goals,)`` (each goal within its own tolerances), and a line
-        naming the first goal missed.
+        ``q (n_goals, n)``, ``reached (n_goals,)`` (each goal within its own tolerances),
+        ``within (n_goals,)`` (the solution within the joint limits), and a line naming the
+        first goal missed.
     """
     ik = _ik()
     targets = task.targets()
@@ -60,10 +61,11 @@ def solve_goals(model: Model, task: Task) -> tuple[Array, NDArray[np.bool_], str
     q = np.zeros((G, model.dof))
     pos_err = np.full(G, math.inf)
     ori_err = np.full(G, math.inf)
-    groups: dict[bool, list[int]] = {}
+    within = np.zeros(G, dtype=bool)
+    groups: dict[str, list[int]] = {}
     for i, g in enumerate(task.goals):
-        groups.setdefault(g.position_only, []).append(i)
-    for position_only, idx in groups.items():
+        groups.setdefault(g.kind, []).append(i)
+    for kind, idx in groups.items():
         goals = [task.goals[i] for i in idx]
         res = ik.solve(
             model,
@@ -73,11 +75,12 @@ def solve_goals(model: Model, task: Task) -> tuple[Array, NDArray[np.bool_], str
             max_iterations=task.ik.max_iterations,
             restarts=task.ik.restarts,
             seed=task.search.seed,
-            mask=_position_mask() if position_only else None,
+            mask=kind,
         )
         q[idx] = res.q
         pos_err[idx] = res.position_error
-        ori_err[idx] = 0.0 if position_only else res.orientation_error
+        ori_err[idx] = res.orientation_error
+        within[idx] = model.within_limits(res.q, tol=1e-9)
     ok = np.array(
         [
             pos_err[i] <= g.tol_position and (g.position_only or ori_err[i] <= g.tol_orientation)
@@ -91,45 +94,56 @@ def solve_goals(model: Model, task: Task) -> tuple[Array, NDArray[np.bool_], str
         why = f"IK misses goal {g.name!r}: position error {pos_err[i]:.2e} m"
         if not g.position_only:
             why += f", orientation error {ori_err[i]:.2e} rad"
-    return q, ok, why
+    return q, ok, within, why
 
 
-def _position_mask() -> Array:
-    """Task mask of a position-only goal: the three translational components."""
-    return np.array([False, False, False, True, True, True])
+_ROWS = {"pose": [0, 1, 2, 3, 4, 5], "position": [3, 4, 5], "axis": [0, 1, 3, 4, 5]}
 
 
 def manipulability(model: Model, q: Array, task: Task) -> float:
-    """Worst Yoshikawa manipulability over the goals, of the rows each goal constrains."""
+    """Worst Yoshikawa manipulability over the goals, of the rows each goal constrains.
+
+    Rows of the body Jacobian (tool frame): all six for a pose, the three translational rows for
+    a position, and all but the roll about the tool z axis for an axis goal.
+    """
     _, J = fk_and_jacobian(model, q, frame="body")  # (G, 1, 6, n)
     worst = math.inf
     for i, g in enumerate(task.goals):
-        rows = J[i, 0, 3:] if g.position_only else J[i, 0]
-        JJ = rows @ rows.T
-        worst = min(worst, math.sqrt(max(float(np.linalg.det(JJ)), 0.0)))
+        rows = J[i, 0, _ROWS[g.kind]]
+        worst = min(worst, math.sqrt(max(float(np.linalg.det(rows @ rows.T)), 0.0)))
     return worst
 
 
-def torque_margin(model: Model, q: Array, task: Task) -> tuple[float, str]:
-    """Worst ``(rated - |tau|) / rated`` over goals and joints, and where it is."""
-    if model.dof == 0:
-        return math.inf, ""
-    tau = np.asarray(_statics().gravity_torques(model, q, payload_kg=task.payload_kg))  # (G, n)
-    rated = np.array([j.limits.effort if j.limits.effort is not None else math.inf for j in model.joints])
-    margin = (rated - np.abs(tau)) / rated
-    g, j = np.unravel_index(int(np.argmin(margin)), margin.shape)
-    worst = float(margin[g, j])
-    why = (
-        f"joint {model.joints[j].name} needs {abs(tau[g, j]):.1f} Nm at goal {task.goals[g].name!r}, "
-        f"rated {rated[j]:g} Nm"
-    )
-    return worst, why
+def load_margins(model: Model, q: Array, task: Task) -> tuple[float, str, float, str]:
+    """Static loads at the goal configurations against the ratings.
 
-
-def connector_margin(model: Model, q: Array, task: Task) -> tuple[float, str]:
-    """Worst connector load margin over goals and connections, and where it is."""
+    Returns:
+        The worst joint torque margin ``min (rated - |tau|) / rated`` (Table 2 rated torques) and
+        where it is, then the worst connector margin ``1 - load / validated load`` over force,
+        bending and torsion (the paper's FEM loads: 1000 N, 160 Nm, 160 Nm) and where.
+    """
     statics = _statics()
-    loads = statics.connector_loads(model, q, payload_kg=task.payload_kg)
-    margin = np.asarray(loads.margin)
-    idx = np.unravel_index(int(np.argmin(margin)), margin.shape)
-    return float(margin[idx]), f"connector {idx[-1]} at goal {task.goals[int(idx[0])].name!r} is overloaded"
+    check = statics.check_loads(model, q, payload_kg=task.payload_kg)
+    if model.dof:
+        ratio = np.asarray(check.torque_ratio)
+        g, j = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
+        tau_margin = 1.0 - float(ratio[g, j])
+        tau_why = (
+            f"joint {model.joints[j].name} needs {abs(check.tau[g, j]):.1f} Nm at goal "
+            f"{task.goals[g].name!r}, rated {check.rated_torque[j]:g} Nm"
+        )
+    else:
+        tau_margin, tau_why = math.inf, ""
+    ratios = check.connector_ratios()
+    names = list(ratios)
+    stacked = np.stack([np.asarray(ratios[k]) for k in names])  # (3, G, C)
+    if stacked.size == 0:
+        return tau_margin, tau_why, math.inf, ""
+    k, g, c = np.unravel_index(int(np.argmax(stacked)), stacked.shape)
+    conn_margin = 1.0 - float(stacked[k, g, c])
+    parent, child = check.loads.connections[c]
+    conn_why = (
+        f"connection {parent}->{child} carries {100 * stacked[k, g, c]:.0f}% of the validated "
+        f"{names[k]} at goal {task.goals[g].name!r}"
+    )
+    return tau_margin, tau_why, conn_margin, conn_why

@@ -5,11 +5,12 @@ Filters, in order (the first that fails ends the evaluation and names itself):
 1. ``reach``: the reach bound (:mod:`modman.design.bounds`), no model needed.
 2. ``wrist_torque``: the exact last-joint torque at every full-pose goal, no IK needed.
 3. ``ik``: batched IK of every goal (:func:`modman.ik.solve`), each within its tolerances.
-4. ``torque``: static joint torques under the payload (:func:`modman.statics.gravity_torques`)
-   at every goal solution, against the rated torques (Table 2).
-5. ``connector``: connector force and moment (:func:`modman.statics.connector_loads`) against the
-   connector ratings.
-6. ``joint_limits``: every goal solution within the joint limits.
+4. ``joint_limits``: every goal solution within the joint limits (the IK searches within them and
+   says when its best is outside).
+5. ``torque``: static joint torques under the payload (:func:`modman.statics.check_loads`) at
+   every goal solution, against the rated torques (Table 2).
+6. ``connector``: connector force, bending and torsion at every goal solution against the loads
+   the paper's FEM analysis validated (1000 N, 160 Nm, 160 Nm).
 7. ``keep_out``: no capsule (base module excepted) inside a keep-out box at any goal solution.
 
 Metrics of a feasible assembly: mass, DOF, module count, the worst (smallest) manipulability over
@@ -31,12 +32,13 @@ from numpy.typing import NDArray
 from modman.design.bounds import reach_ok, wrist_torque_ok
 from modman.design.enumerate import Candidate, codes_of
 from modman.design.keepout import keep_out_clearance
-from modman.design.skeleton import Gene, build_steps, skeleton_of
+from modman.design.skeleton import Gene, Skeleton, build_steps, skeleton_of
 from modman.design.task import Task
+from modman.inertia import DEFAULT_MODULE_MASS
 
 __all__ = ["FILTERS", "Evaluation", "evaluate"]
 
-FILTERS: tuple[str, ...] = ("reach", "wrist_torque", "ik", "torque", "connector", "joint_limits", "keep_out")
+FILTERS: tuple[str, ...] = ("reach", "wrist_torque", "ik", "joint_limits", "torque", "connector", "keep_out")
 CHEAP_FILTERS: tuple[str, ...] = ("reach", "wrist_torque")
 
 Array = NDArray[np.float64]
@@ -93,6 +95,32 @@ class Evaluation:
         }
 
 
+def bounds_rejection(
+    candidate: Candidate, task: Task, bounds: Any, i: int, seconds: float
+) -> Evaluation | None:
+    """The rejection of candidate ``i`` of a batch by the kernel's cheap filters, or ``None``."""
+    common: dict[str, Any] = {
+        "genes": candidate.genes,
+        "multiplicity": candidate.multiplicity,
+        "mass": float(bounds.mass[i]),
+        "dof": int(bounds.dof[i]),
+        "modules": len(candidate.genes),
+        "feasible": False,
+    }
+    if bounds.reach_excess[i] > 0.0:
+        g = task.goals[int(bounds.reach_goal[i])]
+        why = f"goal {g.name!r} is beyond the reach bound of {bounds.radius[i]:.3f} m"
+        return Evaluation(failed="reach", reason=why, seconds={"bounds": seconds}, **common)
+    if bounds.wrist_goal[i] >= 0 and bounds.wrist_torque[i] > bounds.wrist_rated[i]:
+        g = task.goals[int(bounds.wrist_goal[i])]
+        why = (
+            f"last joint needs {bounds.wrist_torque[i]:.1f} Nm at goal {g.name!r}, "
+            f"rated {bounds.wrist_rated[i]:g} Nm"
+        )
+        return Evaluation(failed="wrist_torque", reason=why, seconds={"bounds": seconds}, **common)
+    return None
+
+
 def _finite(x: float) -> float | None:
     return None if not math.isfinite(x) else round(float(x), 9)
 
@@ -108,22 +136,31 @@ class _Timer:
         self._t = now
 
 
-def evaluate(candidate: Candidate, task: Task, *, cheap_only: bool = False) -> Evaluation:
+def evaluate(
+    candidate: Candidate, task: Task, *, cheap_only: bool = False, bounds_checked: bool = False
+) -> Evaluation:
     """Run the filters on one candidate and compute its metrics (see the module docstring).
 
     With ``cheap_only`` only the model-free filters run (a candidate that passes them is
-    reported feasible with NaN metrics): the benchmark of the cheap filters uses it.
+    reported feasible with NaN metrics). ``bounds_checked`` skips them: the batch kernel of
+    :mod:`modman.design.fastbounds` has already passed the candidate.
     """
     timer = _Timer()
-    sk = skeleton_of(build_steps(candidate.genes, task.catalog, task.T_world_base), task.catalog)
+    cat = task.catalog
     base: dict[str, Any] = {
         "genes": candidate.genes,
         "multiplicity": candidate.multiplicity,
-        "mass": sk.mass,
-        "dof": sk.dof,
+        "mass": sum(
+            DEFAULT_MODULE_MASS if cat[m].mass is None else cat[m].mass for m, _, _ in candidate.genes
+        ),
+        "dof": sum(len(cat[m].branch(s).joints) for m, s, _ in candidate.genes),
         "modules": len(candidate.genes),
     }
-    timer.lap("skeleton")
+
+    def skeleton() -> Skeleton:
+        sk = skeleton_of(build_steps(candidate.genes, cat, task.T_world_base, digest=False), cat)
+        timer.lap("skeleton")
+        return sk
 
     def reject(name: str, reason: str, **metrics: Any) -> Evaluation:
         timer.lap(name)
@@ -131,14 +168,16 @@ def evaluate(candidate: Candidate, task: Task, *, cheap_only: bool = False) -> E
             feasible=False, failed=name, reason=reason, seconds=timer.seconds, **base, **metrics
         )
 
-    ok, why = reach_ok(sk, task)
-    if not ok:
-        return reject("reach", why)
-    timer.lap("reach")
-    ok, why = wrist_torque_ok(sk, task)
-    if not ok:
-        return reject("wrist_torque", why)
-    timer.lap("wrist_torque")
+    if not bounds_checked:
+        sk = skeleton()
+        ok, why = reach_ok(sk, task)
+        if not ok:
+            return reject("reach", why)
+        timer.lap("reach")
+        ok, why = wrist_torque_ok(sk, task)
+        if not ok:
+            return reject("wrist_torque", why)
+        timer.lap("wrist_torque")
     if cheap_only:
         return Evaluation(feasible=True, failed=None, reason="", seconds=timer.seconds, **base)
 
@@ -146,29 +185,25 @@ def evaluate(candidate: Candidate, task: Task, *, cheap_only: bool = False) -> E
 
     model = checks.model_of(candidate.genes, task)
     timer.lap("model")
-    q, ok_goal, why = checks.solve_goals(model, task)
-    if not ok_goal.all():
-        return reject("ik", why)
+    q, reached, within, why = checks.solve_goals(model, task)
     timer.lap("ik")
+    if not reached.all():
+        return reject("ik", why)
+    if not within.all():
+        g = int(np.flatnonzero(~within)[0])
+        return reject("joint_limits", f"goal {task.goals[g].name!r}: the solution leaves the joint limits")
     manip = checks.manipulability(model, q, task)
-    tau_margin, why = checks.torque_margin(model, q, task)
+    timer.lap("manipulability")
+    tau_margin, tau_why, conn_margin, conn_why = checks.load_margins(model, q, task)
+    metrics = {"min_manipulability": manip, "torque_margin": tau_margin, "connector_margin": conn_margin}
+    timer.lap("loads")
     if tau_margin < 0.0:
-        return reject("torque", why, min_manipulability=manip, torque_margin=tau_margin)
-    timer.lap("torque")
-    conn_margin, why = checks.connector_margin(model, q, task)
+        return reject("torque", tau_why, **metrics)
     if conn_margin < 0.0:
-        return reject(
-            "connector", why, min_manipulability=manip, torque_margin=tau_margin, connector_margin=conn_margin
-        )
-    timer.lap("connector")
-    inside = model.within_limits(q, tol=1e-9)
-    if not inside.all():
-        g = int(np.flatnonzero(~inside)[0])
-        return reject("joint_limits", f"goal {task.goals[g].name!r}: solution outside the joint limits")
-    timer.lap("joint_limits")
-    clearance, where = keep_out_clearance(sk, q, task.keep_out)
+        return reject("connector", conn_why, **metrics)
+    clearance, where = keep_out_clearance(skeleton(), q, task.keep_out) if task.keep_out else (math.inf, "")
     if clearance < 0.0:
-        return reject("keep_out", f"{where} is {-clearance * 1000:.1f} mm inside")
+        return reject("keep_out", f"{where} is {-clearance * 1000:.1f} mm inside", **metrics)
     timer.lap("keep_out")
     return Evaluation(
         feasible=True,

@@ -91,10 +91,11 @@ class Pool:
         if self.spec.kind == "serial":
             return _SerialExecutor()
         if self.spec.kind == "local":
-            # forkserver: workers fork from a clean server process, never from this one, whose
-            # threads (progress display, BLAS, numba) would be copied in an unknown state
-            ctx = multiprocessing.get_context("forkserver")
-            ctx.set_forkserver_preload(["modman.design.worker"])
+            # fork, not spawn/forkserver: those re-import the caller's __main__ in every worker,
+            # which runs a script without a __main__ guard again (and again); the kernels are
+            # fork-safe, and warm_up() starts the workers before the caller starts threads
+            method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
+            ctx = multiprocessing.get_context(method)
             return cf.ProcessPoolExecutor(max_workers=self.spec.workers, mp_context=ctx)
         return self._start_dask()
 
@@ -133,6 +134,12 @@ class Pool:
         where = self.spec.scheduler or "LocalCluster on 127.0.0.1"
         return f"Dask {where}, {n} worker(s)"
 
+    def warm_up(self) -> None:
+        """Start every worker now (a process pool forks them on its first submission)."""
+        if self.spec.kind == "local":
+            for f in [self.executor.submit(_ready) for _ in range(self.spec.workers)]:
+                f.result()
+
     def restart(self) -> None:
         """Replace a broken process pool with a fresh one."""
         if self.spec.kind == "local":
@@ -151,6 +158,10 @@ class Pool:
                     obj.close()
                 except Exception:
                     logging.getLogger(__name__).debug("closing %s failed", name, exc_info=True)
+
+
+def _ready() -> bool:
+    return True
 
 
 @contextmanager

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import time
+from contextlib import nullcontext
 from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -151,6 +152,7 @@ def search(
     task: Task,
     *,
     executor: ExecutorSpec | None = None,
+    pool: Pool | None = None,
     cheap_only: bool = False,
     batch_size: int | None = None,
     retries: int = 2,
@@ -162,6 +164,7 @@ def search(
     Args:
         task: The task.
         executor: Backend; a local process pool on every core by default.
+        pool: An open backend to use instead of opening ``executor`` (the caller closes it).
         cheap_only: Run only the model-free filters (for benchmarks).
         batch_size: Candidates per submitted batch (default: from the count and the workers).
         retries: Attempts after the first for a batch whose worker died.
@@ -198,7 +201,7 @@ def search(
             None if enumeration is None or method != "exhaustive" else len(enumeration.candidates),
         )
     start = time.perf_counter()
-    with open_pool(executor) as pool:
+    with nullcontext(pool) if pool is not None else open_pool(executor) as pool:
         if method == "exhaustive":
             assert enumeration is not None
             evaluations, failed = evaluate_candidates(

@@ -184,12 +184,14 @@ _I6 = np.array([0, 0, 0, 1, 1, 2])
 _J6 = np.array([0, 1, 2, 1, 2, 2])
 
 
-def apply_piece(piece: Piece, gene: Gene, attach: Array, seg0: int, prev_digest: bytes) -> Step:
+def apply_piece(
+    piece: Piece, gene: Gene, attach: Array, seg0: int, prev_digest: bytes, *, digest: bool = True
+) -> Step:
     """Place ``piece`` with offset digit ``gene[2]`` on the world port frame ``attach``.
 
     ``W = attach @ connection(phi) @ M_pa^-1`` (eqs. 7-8); ``attach`` is the base pose for a base
     (offset digit 0). The step's digest chains the previous one with everything the step adds, in
-    world coordinates, quantised on :data:`QUANTUM`.
+    world coordinates, quantised on :data:`QUANTUM` (skipped, empty, without ``digest``).
     """
     if gene[2] == 0:
         W, attach_port = attach, None
@@ -202,6 +204,8 @@ def apply_piece(piece: Piece, gene: Gene, attach: Array, seg0: int, prev_digest:
     L, c = len(piece.node_mass), len(piece.cap_r)
     pts = piece.points @ R.T + t
     node_com, cap_a, cap_b = pts[:L], pts[L : L + c], pts[L + c :]
+    if not digest:
+        return Step(gene, seg0, W, attach_port, W @ piece.T_out, screws, node_com, cap_a, cap_b, b"")
     d = cap_b - cap_a
     # a capsule is the same solid whichever end comes first: key it by its midpoint and d d^T;
     # a connector is rated axially and radially, so its point and axis matter, not its x axis
@@ -293,17 +297,20 @@ class Skeleton:
         return "-".join(f"{m}{s}{d}" for m, s, d in self.genes)
 
 
-def build_steps(genes: tuple[Gene, ...], catalog: Catalog, T_world_base: Array) -> tuple[Step, ...]:
-    """The steps of a serial assembly given by its genes (base first)."""
+def build_steps(
+    genes: tuple[Gene, ...], catalog: Catalog, T_world_base: Array, *, digest: bool = True
+) -> tuple[Step, ...]:
+    """The steps of a serial assembly given by its genes (base first); ``digest=False`` skips
+    the signature digests (an evaluation does not need them)."""
     pieces = pieces_of(catalog)
     steps: list[Step] = []
     attach: Array = T_world_base
-    seg0, digest = 0, b""
+    seg0, prev = 0, b""
     for gene in genes:
         piece = pieces[(gene[0], gene[1])]
-        step = apply_piece(piece, gene, attach, seg0, digest)
+        step = apply_piece(piece, gene, attach, seg0, prev, digest=digest)
         steps.append(step)
-        attach, seg0, digest = step.out, seg0 + piece.dof, step.digest
+        attach, seg0, prev = step.out, seg0 + piece.dof, step.digest
     return tuple(steps)
 
 

@@ -11,6 +11,7 @@ Format (``modman-design-task/1``, YAML; every key but ``inventory`` and ``goals`
       - {name: pick, xyz: [0.45, 0.2, 0.1], quat_wxyz: [0, 1, 0, 0],
          tol_position: 0.001, tol_orientation: 0.01}
       - {name: over, xyz: [0.3, -0.3, 0.4]}     # no orientation: a position-only goal
+      - {name: drop, xyz: [0.3, 0.3, 0.2], axis: [0, 0, -1]}   # tool z along axis, roll free
     keep_out:                                   # axis-aligned boxes no link element may enter
       - {name: table, min: [0.2, -0.6, -0.05], max: [0.9, 0.6, 0.0]}
     search: {max_modules: 7, method: auto, max_candidates: 20000, seed: 0,
@@ -18,8 +19,10 @@ Format (``modman-design-task/1``, YAML; every key but ``inventory`` and ``goals`
     ik: {restarts: 6, max_iterations: 150}
 
 Module IDs are quoted strings (YAML reads ``002`` as the integer 2). Orientations are
-``quat_wxyz`` (unit, ``w`` first) or ``rpy`` (URDF's ``Rz Ry Rx``, radians). Tolerances are in
-metres and radians, default 1 mm and 0.01 rad.
+``quat_wxyz`` (unit, ``w`` first) or ``rpy`` (URDF's ``Rz Ry Rx``, radians); ``axis`` asks only
+that the tool's approach axis z point along a unit world direction (free to roll about it).
+Tolerances are in metres and radians, default 1 mm and 0.01 rad; the IK of a kind of goal is
+solved to the strictest tolerance of that kind, then each goal is checked against its own.
 """
 
 from __future__ import annotations
@@ -59,7 +62,7 @@ MIN_TOLERANCE = 1e-9
 """Smallest tolerance (m or rad) accepted: below it double-precision IK cannot certify a goal."""
 
 _TOP_KEYS = ("schema", "name", "base", "payload_kg", "inventory", "goals", "keep_out", "search", "ik")
-_GOAL_KEYS = ("name", "xyz", "quat_wxyz", "rpy", "tol_position", "tol_orientation")
+_GOAL_KEYS = ("name", "xyz", "quat_wxyz", "rpy", "axis", "tol_position", "tol_orientation")
 _BOX_KEYS = ("name", "min", "max")
 _SEARCH_KEYS = ("max_modules", "method", "max_candidates", "seed", "population", "generations")
 _IK_KEYS = ("restarts", "max_iterations")
@@ -81,9 +84,12 @@ class Goal:
     Attributes:
         name: Label used in reports.
         position: ``(3,)`` tool-point position in the world (m).
-        rotation: ``(3, 3)`` tool orientation in the world, or ``None`` (position-only goal).
+        rotation: ``(3, 3)`` tool orientation in the world, or ``None`` (position-only goal);
+            for an axis goal any rotation whose z column is the axis.
         tol_position: Allowed position error (m).
-        tol_orientation: Allowed orientation error (rad, angle of the rotation error).
+        tol_orientation: Allowed orientation error (rad: angle of the rotation error, or between
+            the tool z axis and the goal axis).
+        axis_only: Only the tool z axis must match ``rotation[:, 2]`` (free roll about it).
     """
 
     name: str
@@ -91,6 +97,14 @@ class Goal:
     rotation: Array | None = None
     tol_position: float = 1e-3
     tol_orientation: float = 1e-2
+    axis_only: bool = False
+
+    @property
+    def kind(self) -> Literal["pose", "position", "axis"]:
+        """The IK task mask: ``pose``, ``position`` or ``axis``."""
+        if self.rotation is None:
+            return "position"
+        return "axis" if self.axis_only else "pose"
 
     @property
     def position_only(self) -> bool:
@@ -372,6 +386,11 @@ def _goals(data: Any, source: str) -> tuple[Goal, ...]:
         if "xyz" not in entry:
             raise TaskError(f"{where}: missing key 'xyz' (the tool-point position, m)")
         rotation = _rotation(entry, where)
+        axis_only = entry.get("axis") is not None
+        if axis_only:
+            if rotation is not None:
+                raise TaskError(f"{where}: give 'axis' or a full orientation ('quat_wxyz', 'rpy'), not both")
+            rotation = _axis_frame(_vec3(entry["axis"], where, "axis"), where)
         tol_p = _tolerance(entry.get("tol_position", 1e-3), where, "tol_position", math.inf)
         tol_o = _tolerance(entry.get("tol_orientation", 1e-2), where, "tol_orientation", math.pi)
         if rotation is None and "tol_orientation" in entry:
@@ -383,9 +402,24 @@ def _goals(data: Any, source: str) -> tuple[Goal, ...]:
                 rotation=None if rotation is None else _ro(rotation),
                 tol_position=tol_p,
                 tol_orientation=tol_o,
+                axis_only=axis_only,
             )
         )
     return tuple(goals)
+
+
+def _axis_frame(axis: Array, where: str) -> Array:
+    """A rotation whose z column is the unit vector ``axis``."""
+    norm = float(np.linalg.norm(axis))
+    if abs(norm - 1.0) > 1e-6:
+        raise TaskError(
+            f"{where}: 'axis' must be a unit vector (length 1 within 1e-6), has length {norm:.9g}"
+        )
+    z = axis / norm
+    helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = helper - (helper @ z) * z
+    x /= np.linalg.norm(x)
+    return np.column_stack([x, np.cross(z, x), z])
 
 
 def _tolerance(value: Any, where: str, key: str, largest: float) -> float:

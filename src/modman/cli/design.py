@@ -1,0 +1,210 @@
+"""``modman design TASK.yaml``: the assembly search on the command line."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from typing import Any
+
+import click
+
+from modman.cli._common import catalog_option, emit_json, json_option
+from modman.design.errors import DesignError
+
+
+@click.command("design")
+@click.argument("task_file", metavar="TASK.yaml", type=click.Path(dir_okay=False))
+@click.option(
+    "--max-modules",
+    type=int,
+    default=None,
+    help="Most modules per assembly (base and end effector included).",
+)
+@click.option(
+    "--top", type=int, default=5, show_default=True, help="Rows of the table (and of 'best' in --json)."
+)
+@click.option(
+    "--plot",
+    "plot_path",
+    type=click.Path(dir_okay=False),
+    default=None,
+    help="Write a plot of the Pareto front.",
+)
+@click.option(
+    "--scheduler",
+    default=None,
+    metavar="ADDR",
+    help="Evaluate on a running Dask scheduler, e.g. tcp://HOST:8786.",
+)
+@click.option(
+    "--dask-local", type=int, default=None, metavar="N", help="Evaluate on a Dask LocalCluster of N workers."
+)
+@click.option("--workers", type=int, default=None, help="Processes of the local pool (default: every core).")
+@click.option(
+    "--method",
+    type=click.Choice(["auto", "exhaustive", "genetic"]),
+    default=None,
+    help="Override the task's search method.",
+)
+@click.option("--seed", type=int, default=None, help="Override the task's seed.")
+@click.option(
+    "--timeout", type=float, default=10.0, show_default=True, help="Seconds to wait for a Dask scheduler."
+)
+@click.option("--view", is_flag=True, help="Open the best assembly in the viewer (modman view).")
+@catalog_option
+@json_option
+def design_cmd(
+    task_file: str,
+    max_modules: int | None,
+    top: int,
+    plot_path: str | None,
+    scheduler: str | None,
+    dask_local: int | None,
+    workers: int | None,
+    method: str | None,
+    seed: int | None,
+    timeout: float,
+    view: bool,
+    catalog_path: str | None,
+    as_json: bool,
+) -> None:
+    """Find the assemblies of an inventory that best do the task in TASK.yaml.
+
+    Enumerates every distinct serial assembly (symmetry-pruned) or runs a seeded genetic search,
+    filters them cheapest first (reach, wrist torque, IK of every goal, joint limits, torques,
+    connector loads, keep-out boxes) and ranks the feasible ones on a Pareto front over mass,
+    DOF, module count, worst manipulability and worst torque margin.
+    """
+    from modman.design import ExecutorSpec, load_task, search
+    from modman.design.executor import default_workers
+
+    if top < 1:
+        raise DesignError(f"--top must be positive, got {top}")
+    if scheduler is not None and dask_local is not None:
+        raise DesignError("give either --scheduler or --dask-local, not both")
+    if dask_local is not None and dask_local < 1:
+        raise DesignError(f"--dask-local must be a positive number of workers, got {dask_local}")
+    if workers is not None and workers < 1:
+        raise DesignError(f"--workers must be positive, got {workers}")
+    if workers is not None and (scheduler is not None or dask_local is not None):
+        raise DesignError("--workers sets the local pool; with Dask give --dask-local N instead")
+    task = load_task(task_file, catalog_path=catalog_path)
+    if max_modules is not None and max_modules < 2:
+        raise DesignError(f"--max-modules must be at least 2 (a base and an end effector), got {max_modules}")
+    task = task.with_search(max_modules=max_modules, method=method, seed=seed)
+    if scheduler is not None or dask_local is not None:
+        spec = ExecutorSpec(kind="dask", scheduler=scheduler, workers=dask_local or 1, timeout=timeout)
+    else:
+        spec = ExecutorSpec(kind="local", workers=workers or default_workers())
+    from modman.design.executor import open_pool
+
+    with open_pool(spec) as pool:
+        pool.warm_up()  # workers fork before the progress display starts its thread
+        result = search(task, pool=pool) if as_json else _search_with_progress(task, pool)
+    if plot_path is not None:
+        from modman.design.plot import plot_front
+
+        plot_front(result, plot_path)
+    if as_json:
+        emit_json(result.to_json(top))
+    else:
+        _print(result, top, plot_path)
+    if result.failed:
+        click.echo(
+            f"warning: {len(result.failed)} candidate(s) could not be evaluated (see 'failed'); "
+            "the ranking covers the others",
+            err=True,
+        )
+    if view:
+        _view(result)
+    if result.failed:
+        sys.exit(1)
+
+
+def _search_with_progress(task: Any, pool: Any) -> Any:
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from modman.design import search
+
+    console = Console(stderr=True)
+    columns = (
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("{task.fields[rate]:>8.0f} assemblies/s"),
+        TimeElapsedColumn(),
+    )
+    with Progress(*columns, console=console, transient=True) as progress:
+        bar = progress.add_task("enumerating", total=None, rate=0.0)
+
+        def on_method(method: str, raw: int, distinct: int | None) -> None:
+            after = f", {distinct:,} after pruning" if distinct is not None else ""
+            console.print(f"{task.name}: {raw:,} assemblies before pruning{after}; method {method}")
+            progress.update(bar, description="evaluating")
+
+        def on_progress(done: int, total: int) -> None:
+            elapsed = progress.tasks[0].elapsed or 0.0
+            progress.update(bar, completed=done, total=total, rate=done / elapsed if elapsed > 0 else 0.0)
+
+        return search(task, pool=pool, progress=on_progress, on_method=on_method)
+
+
+def _print(result: Any, top: int, plot_path: str | None) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    console = Console(highlight=False)
+    after = "" if result.distinct is None else f", {result.distinct:,} after pruning"
+    console.print(
+        f"[bold]{result.task}[/]: {result.raw_count:,} assemblies before pruning{after}; "
+        f"{result.method} search evaluated {result.evaluated:,} in {result.elapsed:.1f} s "
+        f"({result.rate:.0f}/s, {result.backend}); {result.feasible:,} feasible, "
+        f"{len(result.front())} on the Pareto front"
+    )
+    if result.rejected:
+        console.print("rejected by: " + ", ".join(f"{k} {v:,}" for k, v in result.rejected.items()))
+    if not result.ranked:
+        console.print("no assembly of the inventory does the task")
+        return
+    table = Table(title=f"Top {min(top, result.feasible)} assemblies")
+    for col in (
+        "#",
+        "front",
+        "codes",
+        "DOF",
+        "modules",
+        "mass (kg)",
+        "min manip.",
+        "torque margin",
+        "connector margin",
+    ):
+        table.add_column(col, justify="left" if col == "codes" else "right")
+    for k, (front, e) in enumerate(result.ranked[:top], start=1):
+        table.add_row(
+            str(k),
+            str(front),
+            e.codes,
+            str(e.dof),
+            str(e.modules),
+            f"{e.mass:.2f}",
+            f"{e.min_manipulability:.4f}",
+            f"{100 * e.torque_margin:.0f}%",
+            f"{100 * e.connector_margin:.0f}%",
+        )
+    console.print(table)
+    if plot_path:
+        console.print(f"Pareto front plotted to {plot_path}")
+
+
+def _view(result: Any) -> None:
+    from modman.cli import COMMANDS
+
+    if not result.ranked:
+        raise DesignError("--view: no feasible assembly to show")
+    if "view" not in COMMANDS:
+        raise DesignError("--view: the viewer ('modman view') is not installed in this version")
+    code = result.ranked[0][1].codes
+    click.echo(f"opening {code} in the viewer (modman view)", err=True)
+    # its own process: the viewer serves until interrupted, and needs none of this one's state
+    subprocess.run([sys.executable, "-c", "from modman.cli import main; main()", "view", code], check=False)
