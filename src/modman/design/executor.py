@@ -149,8 +149,10 @@ class Pool:
     def close(self) -> None:
         """Shut the backend down (a LocalCluster too)."""
         executor = getattr(self, "executor", None)
-        if executor is not None:
+        if isinstance(executor, cf.ProcessPoolExecutor):
             executor.shutdown(wait=True, cancel_futures=True)
+        elif executor is not None:
+            executor.shutdown(wait=True)
         for name in ("_client", "_cluster"):
             obj = getattr(self, name, None)
             if obj is not None:
