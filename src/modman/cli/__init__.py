@@ -29,7 +29,10 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     # --- ik and workspace (issue 3) ---
     # --- planning, control, simulation, bus (issue 4) ---
     "mjcf": ("modman.cli.sim", "mjcf_cmd", "Export the model as MuJoCo MJCF."),
+    "simulate": ("modman.cli.sim", "simulate_cmd", "Simulate the arm under joint PID in MuJoCo."),
+    "repeatability": ("modman.cli.sim", "repeatability_cmd", "The paper's repeatability test, simulated."),
     # --- stream and viewer (issue 5) ---
+    "view": ("modman.cli.view", "view_cmd", "Serve the 3D browser viewer and configurator."),
     "stream-serve": ("modman.cli.stream", "stream_serve_cmd", "Serve a scripted robot on the TCP stream."),
     "stream-check": ("modman.cli.stream", "stream_check_cmd", "Measure the stream timing and losses."),
     # --- assembly search (issue 6) ---

@@ -1,12 +1,12 @@
 """The hardware boundary: what a joint controller reads from and writes to a ModMan robot.
 
 On the real system (paper section IV-A) every joint slave reports its link-side encoder angle and
-takes a PWM duty for its motor driver, once per EtherCAT cycle (1 ms), and the master builds the
-kinematic model from the slaves' connection codes. :class:`Hardware` is that boundary, joint by
-joint in model order; :class:`~modman.sim.simulated.SimulatedHardware` (MuJoCo) and the bus
-master :class:`~modman.bus.master.Master` implement it, and a driver for the real EtherCAT bus
-would too. Code written against :class:`Hardware` (the closed loop of
-:func:`~modman.sim.runner.run`) runs unchanged on either.
+takes a PWM duty for its motor driver, once per EtherCAT cycle (1 ms). :class:`Hardware` is that
+boundary joint by joint, in model order, for a robot whose model is known;
+:class:`~modman.sim.simulated.SimulatedHardware` (MuJoCo) implements it, and a driver for the real
+robot would too. Code written against it (the closed loop of :func:`~modman.sim.runner.run`) runs
+unchanged on either. The slave-level boundary (codes, process image, heartbeats), where the model
+itself comes from the bus, is :class:`modman.bus.interface.Bus`.
 """
 
 from __future__ import annotations
