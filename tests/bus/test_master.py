@@ -108,7 +108,9 @@ def test_a_lost_slave_stops_motion_without_command_spikes() -> None:
         master.move_to(np.zeros(6))
     bus.recover("S4")
     master.reset()
-    assert master.fault is None and master.move_to(np.zeros(6)).completed
+    assert master.fault is None
+    motion = master.move_to(np.zeros(6))
+    assert motion.completed and motion.final_error < 5e-3
 
 
 def test_an_unexpected_detach_during_motion_stops_and_holds() -> None:

@@ -219,6 +219,7 @@ class Master:
         t = self.bus.time()
         cmd = None if self._fault is not None or command is None else command
         u = self._controller.step(t, q, cmd)
+        self._stepped = True
         pwm = self._pwm_image
         pwm[self._topology.image_index] = u
         self.bus.write(pwm, self._enable)
@@ -284,7 +285,8 @@ class Master:
 
         if self._fault is not None:
             raise BusError(f"the master is stopped ({self._fault}): call reset() first")
-        start = self._controller.reference if self._controller.state != "idle" else self._q
+        fresh = self._controller.state == "idle" or not self._stepped
+        start = self._q if fresh else self._controller.reference
         start = np.clip(start, self.model.lower, self.model.upper)
         traj = plan_joint_move(start, q_goal, model=self.model, v_max=v_max, a_max=a_max)
         return self.follow(traj, settle=settle, realtime=realtime)
@@ -302,11 +304,11 @@ class Master:
             raise
         self._generation = self.bus.generation
         changed = topology.codes != self._topology.codes or topology.serials != self._topology.serials
+        self._fault = None
+        self._rejected = None
         self._install(topology)
         if changed:
             self._version += 1
-        self._fault = None
-        self._rejected = None
         self._event("reset", f"fault cleared, model {self.codes} ({self.model.dof} DOF)")
 
     # --- internals -----------------------------------------------------------------------------
@@ -319,6 +321,7 @@ class Master:
     def _install(self, topology: Topology) -> None:
         self._topology = topology
         self._controller = self._factory(topology.model, self.bus.period)
+        self._stepped = False
         self._misses = np.zeros(len(topology.reports), dtype=np.int64)
         self._pwm_image = np.zeros(topology.image_size)
         self._enable = np.ones(len(topology.reports), dtype=bool)
