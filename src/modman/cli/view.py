@@ -1,0 +1,61 @@
+"""``modman view``: the browser viewer, standalone (sliders, configurator) or following a stream."""
+
+from __future__ import annotations
+
+import click
+
+from modman.cli._common import catalog_option, get_assembly, get_catalog
+from modman.cli.stream import _stop_on_signals
+from modman.errors import ConfigurationError
+
+
+@click.command("view")
+@click.argument("codes", required=False, metavar="[CODES]")
+@click.option(
+    "--connect", "address", default=None, metavar="HOST:PORT", help="Follow a stream server instead."
+)
+@click.option(
+    "--port", type=click.IntRange(0, 65535), default=8080, show_default=True, help="Web server port."
+)
+@click.option(
+    "--host",
+    default="127.0.0.1",
+    show_default=True,
+    help="Address the web server binds; e.g. 0.0.0.0 to let other machines open the page.",
+)
+@click.option(
+    "--fps", type=click.FloatRange(1.0, 120.0), default=30.0, show_default=True, help="Redraw rate."
+)
+@click.option("--duration", type=click.FloatRange(0.0, None), default=None, help="Stop after S seconds.")
+@catalog_option
+def view_cmd(
+    codes: str | None,
+    address: str | None,
+    port: int,
+    host: str,
+    fps: float,
+    duration: float | None,
+    catalog_path: str | None,
+) -> None:
+    """Serve the 3D viewer of CODES (default: the paper's 6-DOF arm) at http://127.0.0.1:8080.
+
+    Standalone, joint sliders move the robot and the configurator attaches, inserts and removes
+    modules (the codes update and the scene redraws at once). With --connect HOST:PORT the viewer
+    follows a stream server (`modman stream-serve`, or the master of the simulated bus): the
+    model is rebuilt on every topology change, with live plots of the joints. Ctrl-C stops.
+    """
+    from modman.stream.client import parse_address
+    from modman.viz import Viewer
+
+    if codes is not None and address is not None:
+        raise ConfigurationError("view: give CODES or --connect HOST:PORT, not both")
+    if address is not None:
+        parse_address(address, option="--connect")
+    catalog = get_catalog(catalog_path)
+    asm = None if codes is None else get_assembly(codes, catalog_path)
+    stop = _stop_on_signals()
+    with Viewer(asm, connect=address, catalog=catalog, host=host, port=port, fps=fps) as viewer:
+        what = f"following {address}" if address else (viewer.model.codes if viewer.model else "")
+        moved = f" (port {port} was taken)" if port and viewer.port != port else ""
+        click.echo(f"modman view: {what} at {viewer.url}{moved} (Ctrl-C stops)")
+        stop.wait(duration)
