@@ -146,7 +146,7 @@ def _readme_screenshot(path: Path) -> None:
     ):
         driver.get(viewer.url)
         wait_for(lambda: viewer.clients_seen > 0, 30)
-        time.sleep(6.0)  # a few seconds of trail and plot
+        time.sleep(12.0)  # a full 10 s window of plot (the first seconds compete with the browser start)
         hide_notifications(driver)
         time.sleep(0.5)
         save(screenshot(driver), path)

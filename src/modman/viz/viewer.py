@@ -335,9 +335,9 @@ class Viewer:
 
     def _show_model(self, model: Model) -> None:
         """Rebuild everything that depends on the topology (caller holds the lock)."""
-        self._model = model
         self._q = model.zero()
         self._scene.set_model(model, self._q)
+        self._model = model
         self.robot_panel.show(model)
         self.robot_panel.error("")
         if self.sliders is not None:
