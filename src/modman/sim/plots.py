@@ -81,6 +81,7 @@ def plot_repeatability(result: RepeatabilityResult, path: str | Path) -> Path:
         label=f"paper Table 3 (std {p.std:.4f} mm, RP {p.rp:.4f} mm)",
     )
     ax.set_xlabel("trial")
+    ax.xaxis.get_major_locator().set_params(integer=True)
     ax.set_ylabel("dial gauge (mm)")
     ax.set_title(f"Repeatability, {result.codes}, seed {result.seed}", fontsize=9)
     ax.grid(alpha=0.3)
