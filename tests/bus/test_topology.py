@@ -72,11 +72,16 @@ def test_random_trees_round_trip_through_the_bus(data: st.DataObject) -> None:
     topology = collect(bus.scan(), catalog)
     same_model(topology.model, bus.model)  # the master's model is the simulator's truth
     # the bus walks the tree depth first, child ports ascending: the canonical chain order, with
-    # the instances numbered in that order. A leaf with several free ports ends a chain at each
-    # (the hardware cannot know which one the assembly meant).
+    # the instances numbered in that order. Chains end at every free port of a leaf and nowhere
+    # else (the hardware cannot know which ports the assembly meant): compare when that is so.
     canonical = asm.canonical()
-    leaves = [i for i in range(len(asm.instances)) if not asm.children(i) and not asm.module(i).is_terminal]
-    if all(len(asm.free_ports(i)) == 1 for i in leaves):
+    implied = set()
+    for i in range(len(asm.instances)):
+        if asm.module(i).is_terminal:
+            implied.add((i, None))
+        elif not asm.children(i):
+            implied |= {(i, p) for p in asm.free_ports(i)}
+    if implied == {(c.instance, c.port) for c in asm.chains}:
         same_model(topology.model, build_model(canonical), names=False)
 
 
