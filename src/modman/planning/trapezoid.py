@@ -123,7 +123,9 @@ class JointTrajectory:
         """``(T,)`` sample times ``k / rate_hz`` from 0 up to the first one at or after the end."""
         if not (isinstance(rate_hz, int | float) and math.isfinite(rate_hz) and rate_hz > 0):
             raise ConfigurationError(f"rate_hz must be a positive number, got {rate_hz!r}")
-        steps = math.ceil(self.duration * rate_hz - 1e-9)
+        steps = math.ceil(self.duration * rate_hz)
+        if steps / rate_hz < self.duration:  # rounding: the last sample must not precede the end
+            steps += 1
         return np.arange(steps + 1, dtype=np.float64) / rate_hz
 
     def sampled(self, rate_hz: float = 1000.0) -> tuple[Array, Array, Array, Array]:
@@ -206,14 +208,15 @@ def plan_joint_move(
     v_max: ArrayLike | None = None,
     a_max: ArrayLike | None = None,
     sync: Sync = "time",
+    check_collisions: bool = True,
 ) -> JointTrajectory:
     """Plan a synchronised trapezoidal move from rest at ``q_from`` to rest at ``q_to``.
 
     Args:
         q_from: ``(n,)`` start configuration.
         q_to: ``(n,)`` goal configuration.
-        model: The robot: gives the default limits and checks both ends against the joint
-            position limits.
+        model: The robot: gives the default limits, checks both ends against the joint position
+            limits and (with ``check_collisions``) the path against self-collision.
         v_max: Speed limits, a scalar or ``(n,)`` (rad/s or m/s); default: the model's rated speeds.
         a_max: Acceleration limits, a scalar or ``(n,)``; default: ``v_max / DEFAULT_RAMP_TIME``.
         sync: ``"time"``: time-optimal, straight in joint space whenever the limits allow it;
@@ -225,6 +228,7 @@ def plan_joint_move(
     Raises:
         ConfigurationError: Bad shapes or limits.
         PlanningError: An end point outside the joint limits, or no limits to plan with.
+        CollisionError: The path collides (with a model and ``check_collisions``).
     """
     if sync not in ("time", "phase"):
         raise UnknownNameError(f"unknown synchronisation {sync!r}, {one_of(('time', 'phase'))}")
@@ -280,7 +284,7 @@ def plan_joint_move(
         t_acc[moving] = ta
         v_peak[moving] = sign[moving] * vp
         acc[moving] = sign[moving] * vp / ta
-    return JointTrajectory(
+    traj = JointTrajectory(
         q_from=_frozen(q0),
         q_to=_frozen(q1),
         duration=T,
@@ -291,6 +295,13 @@ def plan_joint_move(
         a_max=_frozen(a),
         joint_names=model.joint_names if model is not None else None,
     )
+    if model is not None and check_collisions:
+        from modman.planning.collision import DEFAULT_RESOLUTION, check_configurations
+
+        # uniform in time: no joint moves more than its peak speed (at most twice its mean) per step
+        steps = max(1, math.ceil(2.0 * float(np.max(D, initial=0.0)) / DEFAULT_RESOLUTION))
+        check_configurations(model, traj.sample(np.linspace(0.0, T, steps + 1))[0], what="joint move")
+    return traj
 
 
 def _frozen(a: Array) -> Array:

@@ -1,0 +1,305 @@
+"""Compiled (numba) GJK distance between solid cylinders and capsules.
+
+Gilbert-Johnson-Keerthi on the Minkowski difference of two convex shapes given by their support
+maps. A shape is a segment ``a-b`` with radius ``r`` and a kind: 0 a solid cylinder (flat ends),
+1 a capsule (a sphere when ``a == b``). The closest point of the simplex to the origin uses the
+region tests of Ericson, Real-Time Collision Detection (5.1.2, 5.1.5, 5.1.6). Distances are exact to
+``TOL**2`` (relative) when the shapes are apart, and 0 when they touch or overlap.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+__all__ = ["TOL", "pair_distances", "pair_distances_parallel", "shape_distance"]
+
+TOL = 1e-4
+_MAX_ITER = 64
+
+
+@njit(cache=True, inline="always")
+def _support(a, b, r, kind, dx, dy, dz, out):  # type: ignore[no-untyped-def]
+    """Farthest point of the shape in direction ``d`` into ``out (3,)``."""
+    ux, uy, uz = b[0] - a[0], b[1] - a[1], b[2] - a[2]
+    L2 = ux * ux + uy * uy + uz * uz
+    du = dx * ux + dy * uy + dz * uz
+    if du > 0.0:
+        px, py, pz = b[0], b[1], b[2]
+    else:
+        px, py, pz = a[0], a[1], a[2]
+    if kind == 0 and L2 > 0.0:  # cylinder: the rim in the direction of d across the axis
+        k = du / L2
+        ex, ey, ez = dx - k * ux, dy - k * uy, dz - k * uz
+        # project twice: when d is nearly along the axis the first pass leaves rounding noise
+        # along it, and a noisy rim direction would put the point off the cylinder
+        k = (ex * ux + ey * uy + ez * uz) / L2
+        ex, ey, ez = ex - k * ux, ey - k * uy, ez - k * uz
+    else:  # capsule / sphere: the sphere around the end point
+        ex, ey, ez = dx, dy, dz
+    n = np.sqrt(ex * ex + ey * ey + ez * ez)
+    # d along the axis: the face centre is a farthest point (and e is all rounding noise)
+    if n > 1e-12 * np.sqrt(dx * dx + dy * dy + dz * dz):
+        s = r / n
+        px += s * ex
+        py += s * ey
+        pz += s * ez
+    out[0], out[1], out[2] = px, py, pz
+
+
+@njit(cache=True, inline="always")
+def _dot(W, i, j):  # type: ignore[no-untyped-def]
+    return W[i, 0] * W[j, 0] + W[i, 1] * W[j, 1] + W[i, 2] * W[j, 2]
+
+
+@njit(cache=True)
+def _closest_triangle(W, ia, ib, ic, v, keep):  # type: ignore[no-untyped-def]
+    """Closest point to the origin of triangle W[ia] W[ib] W[ic]: into v; keep marks used vertices.
+
+    Returns the squared distance.
+    """
+    ax, ay, az = W[ia, 0], W[ia, 1], W[ia, 2]
+    abx, aby, abz = W[ib, 0] - ax, W[ib, 1] - ay, W[ib, 2] - az
+    acx, acy, acz = W[ic, 0] - ax, W[ic, 1] - ay, W[ic, 2] - az
+    apx, apy, apz = -ax, -ay, -az
+    d1 = abx * apx + aby * apy + abz * apz
+    d2 = acx * apx + acy * apy + acz * apz
+    keep[ia] = keep[ib] = keep[ic] = False
+    if d1 <= 0.0 and d2 <= 0.0:
+        v[0], v[1], v[2] = ax, ay, az
+        keep[ia] = True
+        return ax * ax + ay * ay + az * az
+    bpx, bpy, bpz = -W[ib, 0], -W[ib, 1], -W[ib, 2]
+    d3 = abx * bpx + aby * bpy + abz * bpz
+    d4 = acx * bpx + acy * bpy + acz * bpz
+    if d3 >= 0.0 and d4 <= d3:
+        v[0], v[1], v[2] = W[ib, 0], W[ib, 1], W[ib, 2]
+        keep[ib] = True
+        return v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
+    vc = d1 * d4 - d3 * d2
+    if vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
+        t = d1 / (d1 - d3)
+        v[0], v[1], v[2] = ax + t * abx, ay + t * aby, az + t * abz
+        keep[ia] = keep[ib] = True
+        return v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
+    cpx, cpy, cpz = -W[ic, 0], -W[ic, 1], -W[ic, 2]
+    d5 = abx * cpx + aby * cpy + abz * cpz
+    d6 = acx * cpx + acy * cpy + acz * cpz
+    if d6 >= 0.0 and d5 <= d6:
+        v[0], v[1], v[2] = W[ic, 0], W[ic, 1], W[ic, 2]
+        keep[ic] = True
+        return v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
+    vb = d5 * d2 - d1 * d6
+    if vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
+        t = d2 / (d2 - d6)
+        v[0], v[1], v[2] = ax + t * acx, ay + t * acy, az + t * acz
+        keep[ia] = keep[ic] = True
+        return v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
+    va = d3 * d6 - d5 * d4
+    if va <= 0.0 and (d4 - d3) >= 0.0 and (d5 - d6) >= 0.0:
+        t = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+        bx, by, bz = W[ib, 0], W[ib, 1], W[ib, 2]
+        v[0] = bx + t * (W[ic, 0] - bx)
+        v[1] = by + t * (W[ic, 1] - by)
+        v[2] = bz + t * (W[ic, 2] - bz)
+        keep[ib] = keep[ic] = True
+        return v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
+    den = va + vb + vc
+    if den <= 0.0:  # degenerate (collinear) triangle: fall back to its longest edge's vertices
+        v[0], v[1], v[2] = ax, ay, az
+        keep[ia] = True
+        return ax * ax + ay * ay + az * az
+    s = vb / den
+    t = vc / den
+    v[0], v[1], v[2] = ax + s * abx + t * acx, ay + s * aby + t * acy, az + s * abz + t * acz
+    keep[ia] = keep[ib] = keep[ic] = True
+    return v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
+
+
+@njit(cache=True)
+def _closest_simplex(W, n, v, keep, tmp, tkeep):  # type: ignore[no-untyped-def]
+    """Closest point of conv(W[:n]) to the origin into v; keep marks the supporting vertices.
+
+    Returns the squared distance, or -1 when the origin is inside the tetrahedron (n == 4).
+    """
+    for i in range(4):
+        keep[i] = False
+    if n == 1:
+        v[0], v[1], v[2] = W[0, 0], W[0, 1], W[0, 2]
+        keep[0] = True
+        return _dot(W, 0, 0)
+    if n == 2:
+        ax, ay, az = W[0, 0], W[0, 1], W[0, 2]
+        dx, dy, dz = W[1, 0] - ax, W[1, 1] - ay, W[1, 2] - az
+        L2 = dx * dx + dy * dy + dz * dz
+        t = 0.0 if L2 <= 0.0 else -(ax * dx + ay * dy + az * dz) / L2
+        if t <= 0.0:
+            keep[0] = True
+            t = 0.0
+        elif t >= 1.0:
+            keep[1] = True
+            t = 1.0
+        else:
+            keep[0] = keep[1] = True
+        v[0], v[1], v[2] = ax + t * dx, ay + t * dy, az + t * dz
+        return v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
+    if n == 3:
+        return _closest_triangle(W, 0, 1, 2, v, keep)
+    # tetrahedron: the origin inside, or the closest of the faces it is outside of
+    faces = ((0, 1, 2, 3), (0, 1, 3, 2), (0, 2, 3, 1), (1, 2, 3, 0))
+    best = -1.0
+    outside_any = False
+    # a flat tetrahedron (the new point in the plane of the triangle) has no inside: use all faces
+    ex, ey, ez = W[1, 0] - W[0, 0], W[1, 1] - W[0, 1], W[1, 2] - W[0, 2]
+    fx, fy, fz = W[2, 0] - W[0, 0], W[2, 1] - W[0, 1], W[2, 2] - W[0, 2]
+    gx, gy, gz = W[3, 0] - W[0, 0], W[3, 1] - W[0, 1], W[3, 2] - W[0, 2]
+    volume = abs(gx * (ey * fz - ez * fy) + gy * (ez * fx - ex * fz) + gz * (ex * fy - ey * fx))
+    scale = max(ex * ex + ey * ey + ez * ez, fx * fx + fy * fy + fz * fz, gx * gx + gy * gy + gz * gz)
+    flat = volume <= 1e-12 * scale**1.5
+    for f in range(4):
+        i, j, k, o = faces[f]
+        # normal of face ijk, and whether the origin and vertex o are on opposite sides
+        ex, ey, ez = W[j, 0] - W[i, 0], W[j, 1] - W[i, 1], W[j, 2] - W[i, 2]
+        fx, fy, fz = W[k, 0] - W[i, 0], W[k, 1] - W[i, 1], W[k, 2] - W[i, 2]
+        nx, ny, nz = ey * fz - ez * fy, ez * fx - ex * fz, ex * fy - ey * fx
+        s_origin = -(nx * W[i, 0] + ny * W[i, 1] + nz * W[i, 2])
+        s_other = nx * (W[o, 0] - W[i, 0]) + ny * (W[o, 1] - W[i, 1]) + nz * (W[o, 2] - W[i, 2])
+        if flat or s_origin * s_other < 0.0:
+            outside_any = True
+            for q in range(4):
+                tkeep[q] = False
+            d2 = _closest_triangle(W, i, j, k, tmp, tkeep)
+            if best < 0.0 or d2 < best:
+                best = d2
+                v[0], v[1], v[2] = tmp[0], tmp[1], tmp[2]
+                for q in range(4):
+                    keep[q] = tkeep[q]
+    if not outside_any:
+        return -1.0
+    return best
+
+
+@njit(cache=True)
+def _distance(a1, b1, r1, k1, a2, b2, r2, k2, stop, W, v, p, q, tmp, keep, tkeep):  # type: ignore[no-untyped-def]
+    """Distance between two shapes (0 when they touch or overlap), with caller's scratch arrays.
+
+    Returns early with a lower bound of the distance once that bound exceeds ``stop`` (pass
+    ``inf`` for the exact distance).
+    """
+    # broad phase: spheres around the two shapes
+    ra = 0.0
+    rb = 0.0
+    cx = cy = cz = 0.0
+    for i in range(3):
+        ha = 0.5 * (b1[i] - a1[i])
+        hb = 0.5 * (b2[i] - a2[i])
+        ra += ha * ha
+        rb += hb * hb
+        c = 0.5 * (a1[i] + b1[i]) - 0.5 * (a2[i] + b2[i])
+        if i == 0:
+            cx = c
+        elif i == 1:
+            cy = c
+        else:
+            cz = c
+    bound = np.sqrt(cx * cx + cy * cy + cz * cz) - np.sqrt(ra) - r1 - np.sqrt(rb) - r2
+    if bound > stop:
+        return bound
+    # start from the difference of the segment midpoints
+    for i in range(3):
+        v[i] = 0.5 * (a1[i] + b1[i]) - 0.5 * (a2[i] + b2[i])
+    if v[0] == 0.0 and v[1] == 0.0 and v[2] == 0.0:
+        v[0] = 1.0
+    n = 0
+    dist2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
+    for _ in range(_MAX_ITER):
+        _support(a1, b1, r1, k1, -v[0], -v[1], -v[2], p)
+        _support(a2, b2, r2, k2, v[0], v[1], v[2], q)
+        wx, wy, wz = p[0] - q[0], p[1] - q[1], p[2] - q[2]
+        vv = v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
+        vw = v[0] * wx + v[1] * wy + v[2] * wz
+        if vv - vw <= TOL * TOL * vv:
+            return np.sqrt(vv)  # no support point gets closer: converged
+        if vw > 0.0 and vw > stop * np.sqrt(vv):
+            return vw / np.sqrt(vv)  # the separating plane already proves the distance > stop
+        W[n, 0], W[n, 1], W[n, 2] = wx, wy, wz
+        n += 1
+        dist2 = _closest_simplex(W, n, v, keep, tmp, tkeep)
+        if dist2 < 0.0 or dist2 <= 1e-24:
+            return 0.0
+        m = 0
+        for i in range(n):
+            if keep[i]:
+                W[m, 0], W[m, 1], W[m, 2] = W[i, 0], W[i, 1], W[i, 2]
+                m += 1
+        n = m
+        if n == 4:
+            return 0.0
+    return np.sqrt(dist2)
+
+
+@njit(cache=True)
+def shape_distance(a1, b1, r1, k1, a2, b2, r2, k2):  # type: ignore[no-untyped-def]
+    """Distance between two shapes ``(a, b, radius, kind)`` (0 when they touch or overlap)."""
+    W, v, p, q, tmp, keep, tkeep = _scratch()
+    return _distance(a1, b1, r1, k1, a2, b2, r2, k2, np.inf, W, v, p, q, tmp, keep, tkeep)
+
+
+@njit(cache=True, inline="always")
+def _scratch():  # type: ignore[no-untyped-def]
+    return (
+        np.empty((4, 3)),
+        np.empty(3),
+        np.empty(3),
+        np.empty(3),
+        np.empty(3),
+        np.zeros(4, dtype=np.bool_),
+        np.zeros(4, dtype=np.bool_),
+    )
+
+
+@njit(cache=True)
+def _pairs(A, B, radius, kind, pairs, stop, out, lo, hi):  # type: ignore[no-untyped-def]
+    W, v, p, q, tmp, keep, tkeep = _scratch()
+    P = pairs.shape[0]
+    for t in range(lo, hi):
+        b = t // P
+        k = t - b * P
+        i = pairs[k, 0]
+        j = pairs[k, 1]
+        out[b, k] = _distance(
+            A[b, i],
+            B[b, i],
+            radius[i],
+            kind[i],
+            A[b, j],
+            B[b, j],
+            radius[j],
+            kind[j],
+            stop,
+            W,
+            v,
+            p,
+            q,
+            tmp,
+            keep,
+            tkeep,
+        )
+
+
+@njit(cache=True)
+def pair_distances(A, B, radius, kind, pairs, stop, out):  # type: ignore[no-untyped-def]
+    """``out (N, P)``: distances of pairs ``pairs (P, 2)`` of shapes with end points ``A, B (N, K, 3)``.
+
+    Where the distance exceeds ``stop`` the result may be a lower bound instead (``inf``: exact).
+    """
+    _pairs(A, B, radius, kind, pairs, stop, out, 0, A.shape[0] * pairs.shape[0])
+
+
+@njit(cache=True, parallel=True)
+def pair_distances_parallel(A, B, radius, kind, pairs, stop, out):  # type: ignore[no-untyped-def]
+    """:func:`pair_distances` on all cores (for large batches)."""
+    total = A.shape[0] * pairs.shape[0]
+    chunks = 64
+    for c in prange(chunks):
+        _pairs(A, B, radius, kind, pairs, stop, out, c * total // chunks, (c + 1) * total // chunks)
