@@ -180,3 +180,22 @@ def test_manual_source_validates() -> None:
     assert source.snapshot().topology == 0
     assert source.set_codes(PAPER_7DOF).dof == 7 and source.snapshot().topology == 1
     assert build_model(source.snapshot().codes).dof == 7
+
+
+def test_realtime_priority_is_granted_or_explained(monkeypatch: pytest.MonkeyPatch) -> None:
+    from modman.stream import _realtime
+
+    with (
+        StreamServer(ManualSource(PAPER_6DOF), port=0, realtime=True) as server,
+        StreamClient(server.address, realtime=True) as client,
+    ):
+        assert client.wait_for_state(TIMEOUT) is not None
+        for refused in (server.realtime_refused, client.realtime_refused):
+            assert refused is None or refused.startswith("SCHED_FIFO")
+
+    def deny(*args: object) -> None:
+        raise PermissionError(1, "Operation not permitted")
+
+    monkeypatch.setattr(_realtime.os, "sched_setscheduler", deny)
+    assert _realtime.make_current_thread_realtime() == "SCHED_FIFO refused: Operation not permitted"
+    assert StreamServer(ManualSource(PAPER_6DOF), port=0).realtime_refused == "not requested"

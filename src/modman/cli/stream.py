@@ -12,6 +12,7 @@ import click
 from modman.cli._common import catalog_option, emit_json, get_assembly, get_catalog, json_option
 from modman.errors import ModmanError
 
+_RT_HELP = "Run the timing-critical thread under SCHED_FIFO when permitted (steadier on a busy machine)."
 _HOST_HELP = "Address to bind (default 127.0.0.1, this machine only); e.g. 0.0.0.0 for every interface."
 
 
@@ -55,6 +56,7 @@ def _stop_on_signals() -> threading.Event:
     default=None,
     help="Stop after S seconds (default: until Ctrl-C).",
 )
+@click.option("--realtime", is_flag=True, help=_RT_HELP)
 @catalog_option
 def stream_serve_cmd(
     codes: tuple[str, ...],
@@ -64,6 +66,7 @@ def stream_serve_cmd(
     switch_every: float | None,
     lag: float,
     duration: float | None,
+    realtime: bool,
     catalog_path: str | None,
 ) -> None:
     """Serve a scripted joint motion of CODES on the stream (what the master will publish).
@@ -78,10 +81,13 @@ def stream_serve_cmd(
     strings = [get_assembly(c, catalog_path).codes() for c in codes]
     source = ScriptedSource(strings, switch_every_s=switch_every, lag_s=lag, catalog=catalog)
     stop = _stop_on_signals()
-    server = StreamServer(source, host=host, port=DEFAULT_PORT if port is None else port, rate_hz=rate)
+    server = StreamServer(
+        source, host=host, port=DEFAULT_PORT if port is None else port, rate_hz=rate, realtime=realtime
+    )
     with server:
         where = f"{server.host}:{server.port}"
-        click.echo(f"modman stream: serving {strings[0]} on {where} at {rate:g} Hz (Ctrl-C stops)")
+        rt = "" if not realtime else f", real-time priority {server.realtime_refused or 'granted'}"
+        click.echo(f"modman stream: serving {strings[0]} on {where} at {rate:g} Hz{rt} (Ctrl-C stops)")
         sys.stdout.flush()
         stop.wait(duration)
         s = server.stats
@@ -125,6 +131,7 @@ def _fmt(x: float | None) -> str:
     is_flag=True,
     help="Exit with status 1 when the p99 period misses the target or frames were lost.",
 )
+@click.option("--realtime", is_flag=True, help=_RT_HELP + " Applies to the client and the started server.")
 @catalog_option
 @json_option
 def stream_check_cmd(
@@ -133,6 +140,7 @@ def stream_check_cmd(
     codes: str | None,
     rate: float,
     strict: bool,
+    realtime: bool,
     catalog_path: str | None,
     as_json: bool,
 ) -> None:
@@ -149,13 +157,15 @@ def stream_check_cmd(
 
     proc = None
     if address is None:
-        proc, address = spawn_server(codes or PAPER_6DOF, rate_hz=rate, catalog_path=catalog_path)
+        proc, address = spawn_server(
+            codes or PAPER_6DOF, rate_hz=rate, catalog_path=catalog_path, realtime=realtime
+        )
     else:
         parse_address(address, option="--connect")
     try:
         if not as_json:
             click.echo(f"stream-check: following {address} for {duration:g} s ...", err=True)
-        report = measure(address, duration_s=duration, rate_hz=rate)
+        report = measure(address, duration_s=duration, rate_hz=rate, realtime=realtime)
     finally:
         if proc is not None:
             proc.terminate()
@@ -187,7 +197,7 @@ def stream_check_cmd(
         console.print(
             f"lost frames {report['lost_frames']}, skipped ticks {report['skipped_ticks']}, bad frames "
             f"{report['dropped_bad_frames']}, reconnects {report['reconnects']}; p99 period {verdict} "
-            f"the target [{lo:g}, {hi:g}] ms"
+            f"the target [{lo:g}, {hi:g}] ms; client real-time priority: {report['client_realtime']}"
         )
     if strict and (not report["within_target"] or report["lost_frames"] or report["skipped_ticks"]):
         raise SystemExit(1)

@@ -31,7 +31,7 @@ _READY = re.compile(r" on (\S+):(\d+) at ")
 
 
 def spawn_server(
-    codes: str, *, rate_hz: float = 100.0, catalog_path: str | None = None
+    codes: str, *, rate_hz: float = 100.0, catalog_path: str | None = None, realtime: bool = False
 ) -> tuple[subprocess.Popen[str], str]:
     """Start ``modman stream-serve`` on a free local port; returns the process and ``host:port``.
 
@@ -39,7 +39,7 @@ def spawn_server(
         ModmanError: The server did not report its address within 30 s.
     """
     cmd = [sys.executable, "-c", "from modman.cli import main; main()", "stream-serve", codes, "--port", "0"]
-    cmd += ["--rate", str(rate_hz)]
+    cmd += ["--rate", str(rate_hz)] + (["--realtime"] if realtime else [])
     if catalog_path:
         cmd += ["--catalog", catalog_path]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -79,6 +79,7 @@ def measure(
     *,
     duration_s: float = 60.0,
     rate_hz: float = 100.0,
+    realtime: bool = False,
     progress: Callable[[float], None] | None = None,
 ) -> dict[str, Any]:
     """Follow the server at ``address`` for ``duration_s`` seconds and report the timing.
@@ -91,7 +92,7 @@ def measure(
     latency: list[float] = []
     t_start = [0.0]
 
-    client = StreamClient(address)
+    client = StreamClient(address, realtime=realtime)
 
     @client.on_state
     def _record(state: StreamState) -> None:
@@ -133,6 +134,7 @@ def measure(
         "skipped_ticks": after.skipped_ticks - before.skipped_ticks,
         "dropped_bad_frames": after.dropped - before.dropped,
         "reconnects": after.connections - before.connections,
+        "client_realtime": "granted" if client.realtime_refused is None else client.realtime_refused,
         "target_p99_period_ms": list(TARGET_PERIOD_MS),
         "within_target": bool(within),
     }

@@ -24,6 +24,7 @@ from modman.catalog import Catalog
 from modman.errors import ConfigurationError, ModmanError
 from modman.model import Model, build_model
 from modman.stream._ratelimit import RateLimitedLog
+from modman.stream._realtime import make_current_thread_realtime
 from modman.stream.wire import FrameReader, FrameTooLargeError, Hello, Joints, Topology, WireError, decode
 
 __all__ = ["ClientStats", "StreamClient", "StreamState", "parse_address"]
@@ -159,6 +160,8 @@ class StreamClient:
         reconnect_max_s: Longest reconnect delay.
         stale_after_s: Reconnect when no frame arrived for this long.
         connect_timeout_s: Timeout of one connection attempt.
+        realtime: Run the client thread under SCHED_FIFO when permitted (see
+            :attr:`realtime_refused`), so frames are read as they arrive on a busy machine.
 
     Example::
 
@@ -176,12 +179,15 @@ class StreamClient:
         reconnect_max_s: float = 1.0,
         stale_after_s: float = 1.0,
         connect_timeout_s: float = 1.0,
+        realtime: bool = False,
     ) -> None:
         self._host, self._port = parse_address(address)
         self._catalog = catalog
         self._backoff = (reconnect_min_s, reconnect_max_s)
         self._stale = stale_after_s
         self._connect_timeout = connect_timeout_s
+        self._realtime = realtime
+        self._realtime_refused: str | None = None if realtime else "not requested"
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._cond = threading.Condition()
@@ -256,6 +262,11 @@ class StreamClient:
         return self._n.connected
 
     @property
+    def realtime_refused(self) -> str | None:
+        """``None`` when the client thread runs under SCHED_FIFO, else why not."""
+        return self._realtime_refused
+
+    @property
     def stats(self) -> ClientStats:
         """Counters since start."""
         n = self._n
@@ -297,6 +308,10 @@ class StreamClient:
         self._warn.warning(kind, f"stream client {self.address}: {message}")
 
     def _run(self) -> None:
+        if self._realtime:
+            self._realtime_refused = make_current_thread_realtime()
+            if self._realtime_refused:
+                _log.info("stream client: %s; reading at normal priority", self._realtime_refused)
         delay = self._backoff[0]
         while not self._stop.is_set():
             got_frames = self._connect_and_read()

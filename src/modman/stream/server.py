@@ -25,6 +25,7 @@ import numpy as np
 from modman import __version__
 from modman.errors import ConfigurationError, ModmanError
 from modman.stream._ratelimit import RateLimitedLog
+from modman.stream._realtime import make_current_thread_realtime
 from modman.stream.source import Snapshot, StreamSource
 from modman.stream.ticker import Ticker
 from modman.stream.wire import MAX_DOF, Hello, Joints, Message, Topology, WireError, encode
@@ -87,6 +88,8 @@ class StreamServer:
         max_clients: Connections beyond this are closed at once.
         max_pending_bytes: Unsent bytes per client beyond which its frames are dropped.
         send_timeout_s: A client that accepts no data for this long is disconnected.
+        realtime: Run the publisher thread under SCHED_FIFO when permitted (see
+            :attr:`realtime_refused`); it keeps the period on a busy machine.
 
     Example::
 
@@ -104,6 +107,7 @@ class StreamServer:
         max_clients: int = 16,
         max_pending_bytes: int = 256 * 1024,
         send_timeout_s: float = 2.0,
+        realtime: bool = False,
     ) -> None:
         if not callable(getattr(source, "snapshot", None)):
             raise ConfigurationError(
@@ -119,6 +123,9 @@ class StreamServer:
         self._max_clients = max_clients
         self._max_pending = max_pending_bytes
         self._send_timeout = send_timeout_s
+        self._realtime = realtime
+        self._realtime_refused: str | None = None if realtime else "not requested"
+        self._publishing = threading.Event()
         self._listener: socket.socket | None = None
         self._bound_port = port
         self._stop = threading.Event()
@@ -159,10 +166,12 @@ class StreamServer:
         self._listener = listener
         self._bound_port = int(listener.getsockname()[1])
         self._stop.clear()
+        self._publishing.clear()
         for target, name in ((self._accept_loop, "accept"), (self._publish_loop, "publish")):
             thread = threading.Thread(target=target, name=f"modman-stream-{name}", daemon=True)
             thread.start()
             self._threads.append(thread)
+        self._publishing.wait(2.0)  # so that realtime_refused is known when start() returns
         _log.info("stream server listening on %s at %g Hz", self.address, self._rate_hz)
         return self
 
@@ -215,6 +224,11 @@ class StreamServer:
     def running(self) -> bool:
         """True between :meth:`start` and :meth:`stop`."""
         return self._listener is not None and not self._stop.is_set()
+
+    @property
+    def realtime_refused(self) -> str | None:
+        """``None`` when the publisher runs under SCHED_FIFO, else why not (or "not requested")."""
+        return self._realtime_refused
 
     @property
     def stats(self) -> ServerStats:
@@ -319,6 +333,11 @@ class StreamServer:
             return None
 
     def _publish_loop(self) -> None:
+        if self._realtime:
+            self._realtime_refused = make_current_thread_realtime()
+            if self._realtime_refused:
+                _log.info("stream server: %s; publishing at normal priority", self._realtime_refused)
+        self._publishing.set()
         ticker = self._ticker
         hello = f"modman {__version__}"
         while ticker.wait(self._stop):
