@@ -1,16 +1,30 @@
-"""Planners: trapezoidal joint-space moves and self-collision checks."""
+"""Planners: trapezoidal joint moves, Cartesian paths, and the self-collision checks they use.
 
+- :func:`plan_joint_move`: synchronised trapezoidal joint-space moves (:class:`JointTrajectory`).
+- :func:`plan_cartesian`: B-spline task-space paths solved by pseudo-inverse IK and timed within
+  the joint limits (:class:`CartesianPlan`, its joint trajectory a :class:`HermiteTrajectory`).
+- :class:`CollisionModel`: self-collision of the catalog geometry, batched over configurations.
+
+Every trajectory has ``duration``, ``sample(t) -> (q, qd, qdd)`` and ``sampled(rate_hz)``.
+"""
+
+from modman.planning.cartesian import CartesianPath, CartesianPlan, plan_cartesian
 from modman.planning.collision import CollisionModel, collision_model
 from modman.planning.errors import CollisionError, PlanningError
+from modman.planning.hermite import HermiteTrajectory
 from modman.planning.trapezoid import DEFAULT_RAMP_TIME, JointTrajectory, joint_limits, plan_joint_move
 
 __all__ = [
     "DEFAULT_RAMP_TIME",
+    "CartesianPath",
+    "CartesianPlan",
     "CollisionError",
     "CollisionModel",
+    "HermiteTrajectory",
     "JointTrajectory",
     "PlanningError",
     "collision_model",
     "joint_limits",
+    "plan_cartesian",
     "plan_joint_move",
 ]

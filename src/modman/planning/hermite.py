@@ -1,0 +1,110 @@
+"""Joint trajectories through timed knots: piecewise cubic Hermite in positions and velocities.
+
+The interface is :class:`~modman.planning.trapezoid.JointTrajectory`'s: ``duration``,
+``sample(t) -> (q, qd, qdd)`` and ``sampled(rate_hz)``, so controllers and simulators take either.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from modman.errors import ConfigurationError
+
+__all__ = ["HermiteTrajectory"]
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True, eq=False)
+class HermiteTrajectory:
+    """A joint trajectory through knots ``(t_k, q_k, qd_k)``, C1, cubic between knots.
+
+    Attributes:
+        t: ``(K,)`` strictly increasing knot times, ``t[0] == 0``.
+        q: ``(K, n)`` positions at the knots.
+        qd: ``(K, n)`` velocities at the knots.
+        joint_names: Joint names, or ``None``.
+    """
+
+    t: Array
+    q: Array
+    qd: Array
+    joint_names: tuple[str, ...] | None = None
+    _spline: Any = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        from scipy.interpolate import CubicHermiteSpline
+
+        t = np.asarray(self.t, dtype=np.float64)
+        q = np.asarray(self.q, dtype=np.float64)
+        qd = np.asarray(self.qd, dtype=np.float64)
+        if t.ndim != 1 or len(t) < 2 or q.shape != (len(t), q.shape[-1]) or qd.shape != q.shape:
+            raise ConfigurationError("knots must be t (K,), q (K, n), qd (K, n) with K >= 2")
+        if t[0] != 0.0 or not np.all(np.diff(t) > 0):
+            raise ConfigurationError("knot times must start at 0 and increase strictly")
+        for name, arr in (("t", t), ("q", q), ("qd", qd)):
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+        object.__setattr__(self, "_spline", CubicHermiteSpline(t, q, qd, axis=0))
+
+    @property
+    def duration(self) -> float:
+        """Duration (s)."""
+        return float(self.t[-1])
+
+    @property
+    def dof(self) -> int:
+        """Number of joints."""
+        return int(self.q.shape[1])
+
+    @property
+    def q_from(self) -> Array:
+        """``(n,)`` start configuration."""
+        return self.q[0]
+
+    @property
+    def q_to(self) -> Array:
+        """``(n,)`` final configuration."""
+        return self.q[-1]
+
+    def sample(self, t: ArrayLike) -> tuple[Array, Array, Array]:
+        """``(q, qd, qdd)`` at times ``t`` (scalar -> ``(n,)``, ``(T,)`` -> ``(T, n)``).
+
+        Outside ``[0, duration]`` the trajectory rests at its end points.
+        """
+        tt = np.asarray(t, dtype=np.float64)
+        if tt.ndim > 1 or not np.all(np.isfinite(tt)):
+            raise ConfigurationError("sample times must be a finite scalar or a 1-D array")
+        ts = np.atleast_1d(tt)
+        tc = np.clip(ts, 0.0, self.duration)
+        q = self._spline(tc)
+        qd = self._spline(tc, 1)
+        qdd = self._spline(tc, 2)
+        col = ts[:, None]
+        q = np.where(col <= 0.0, self.q[0], np.where(col >= self.duration, self.q[-1], q))
+        beyond = (col < 0.0) | (col > self.duration)
+        qd = np.where(beyond, 0.0, qd)
+        qdd = np.where(beyond, 0.0, qdd)
+        if tt.ndim == 0:
+            return q[0], qd[0], qdd[0]
+        return q, qd, qdd
+
+    def times(self, rate_hz: float = 1000.0) -> Array:
+        """``(T,)`` sample times ``k / rate_hz`` from 0 up to the first one at or after the end."""
+        if not (isinstance(rate_hz, int | float) and math.isfinite(rate_hz) and rate_hz > 0):
+            raise ConfigurationError(f"rate_hz must be a positive number, got {rate_hz!r}")
+        steps = math.ceil(self.duration * rate_hz)
+        if steps / rate_hz < self.duration:
+            steps += 1
+        return np.arange(steps + 1, dtype=np.float64) / rate_hz
+
+    def sampled(self, rate_hz: float = 1000.0) -> tuple[Array, Array, Array, Array]:
+        """``(t (T,), q (T, n), qd (T, n), qdd (T, n))`` on a uniform grid at ``rate_hz``."""
+        t = self.times(rate_hz)
+        q, qd, qdd = self.sample(t)
+        return t, q, qd, qdd

@@ -1,0 +1,178 @@
+"""Cartesian planning on the paper's 7-DOF arm (Fig. 12), checked with pinocchio's kinematics."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from scipy.linalg import null_space
+from scipy.spatial.transform import Rotation
+
+from modman import PAPER_7DOF, build_model, forward_kinematics, jacobian
+from modman.catalog import load_catalog
+from modman.errors import ConfigurationError, UnknownNameError
+from modman.export import to_urdf
+from modman.planning import CollisionError, PlanningError
+from modman.planning.cartesian import plan_cartesian
+from modman.planning.trapezoid import joint_limits
+from tests.conftest import DATA
+
+MODEL = build_model(PAPER_7DOF)
+Q0 = np.array([0.0, 0.5, 0.0, 1.2, 0.0, 0.8, 0.0])
+P0 = forward_kinematics(MODEL, Q0)[0, :3, 3]
+
+
+class PinFK:
+    """End-effector poses from pinocchio on the exported URDF: the independent reference."""
+
+    def __init__(self) -> None:
+        self.pm = pin.buildModelFromXML(to_urdf(MODEL))
+        self.pd = self.pm.createData()
+        self.fid = self.pm.getFrameId("ee0")
+        self.order = [self.pm.joints[self.pm.getJointId(n)].idx_q for n in MODEL.joint_names]
+
+    def __call__(self, qs: np.ndarray) -> np.ndarray:
+        out = np.empty((len(qs), 4, 4))
+        for k, q in enumerate(qs):
+            qp = np.zeros(self.pm.nq)
+            qp[self.order] = q
+            pin.framesForwardKinematics(self.pm, self.pd, qp)
+            out[k] = self.pd.oMf[self.fid].homogeneous
+        return out
+
+
+@pytest.fixture(scope="module")
+def pin_fk() -> PinFK:
+    return PinFK()
+
+
+def rotation_angle(R_a: np.ndarray, R_b: np.ndarray) -> np.ndarray:
+    return Rotation.from_matrix(np.einsum("...ji,...jk->...ik", R_a, R_b)).magnitude()  # type: ignore[no-any-return]
+
+
+def test_straight_line_constant_orientation_on_the_7dof_arm(pin_fk: PinFK) -> None:
+    end = P0 + np.array([0.15, 0.1, -0.2])
+    plan = plan_cartesian(MODEL, Q0, [end], speed=0.1)
+    _, q, qd, _ = plan.sampled(1000.0)
+    T = pin_fk(q)
+    # distance of every executed tool position (1 kHz) from the straight segment P0 -> end
+    u = (end - P0) / np.linalg.norm(end - P0)
+    rel = T[:, :3, 3] - P0
+    along = rel @ u
+    off_line = np.linalg.norm(rel - along[:, None] * u, axis=1)
+    assert off_line.max() < 1e-4  # 0.1 mm
+    assert along.min() > -1e-6 and along.max() < np.linalg.norm(end - P0) + 1e-6
+    np.testing.assert_allclose(T[-1, :3, 3], end, atol=1e-7)
+    # orientation constant to 1e-3 rad
+    R0 = forward_kinematics(MODEL, Q0)[0, :3, :3]
+    assert rotation_angle(R0, T[:, :3, :3]).max() < 1e-3
+    # the plan's own report agrees with pinocchio
+    assert plan.max_deviation_mm < 0.1 and plan.max_orientation_error < 1e-3
+    # timing: joints within their speed limits, the tool within its speed, rest to rest
+    v_max, _ = joint_limits(MODEL)
+    assert np.all(np.abs(qd) <= v_max)
+    tool_speed = np.linalg.norm(np.diff(T[:, :3, 3], axis=0), axis=1) * 1000.0
+    assert tool_speed.max() < 0.1 * 1.01
+    assert not qd[0].any() and not qd[-1].any()
+    assert plan.duration > np.linalg.norm(end - P0) / 0.1
+
+
+def test_curved_path_passes_through_the_waypoints(pin_fk: PinFK) -> None:
+    waypoints = P0 + np.array([[0.1, 0.0, 0.0], [0.1, 0.15, 0.0], [0.0, 0.15, -0.1], [0.0, 0.0, 0.0]])
+    plan = plan_cartesian(MODEL, Q0, waypoints)
+    _, q, _, _ = plan.sampled(1000.0)
+    T = pin_fk(q)
+    for w in waypoints:
+        assert np.linalg.norm(T[:, :3, 3] - w, axis=1).min() < 1e-4
+    assert plan.max_deviation_mm < 0.1
+    assert plan.position_length > 0.45  # at least the polygon's length through the corners
+
+
+def test_slerp_reaches_each_waypoint_orientation(pin_fk: PinFK) -> None:
+    R0 = forward_kinematics(MODEL, Q0)[0, :3, :3]
+    R1 = R0 @ Rotation.from_rotvec([0.0, 0.0, 0.4]).as_matrix()
+    R2 = R1 @ Rotation.from_rotvec([0.3, 0.0, 0.0]).as_matrix()
+    waypoints = P0 + np.array([[0.05, 0.05, 0.0], [0.1, 0.0, -0.05]])
+    plan = plan_cartesian(MODEL, Q0, waypoints, orientations=np.stack([R1, R2]), orientation="slerp")
+    _, q, _, _ = plan.sampled(1000.0)
+    T = pin_fk(q)
+    np.testing.assert_allclose(T[-1, :3, 3], waypoints[-1], atol=1e-7)
+    assert rotation_angle(T[-1, :3, :3], R2) < 1e-6
+    k = int(np.argmin(np.linalg.norm(T[:, :3, 3] - waypoints[0], axis=1)))
+    assert rotation_angle(T[k, :3, :3], R1) < 1e-2  # the nearest 1 kHz sample to the waypoint
+    assert plan.max_orientation_error < 1e-3 and plan.max_deviation_mm < 0.1
+    # quaternions (w, x, y, z) give the same plan
+    quats = np.roll(Rotation.from_matrix(np.stack([R1, R2])).as_quat(), 1, axis=1)
+    same = plan_cartesian(MODEL, Q0, waypoints, orientations=quats, orientation="slerp")
+    np.testing.assert_allclose(same.q, plan.q, atol=1e-9)
+
+
+def test_redundancy_is_resolved_with_the_minimum_norm_step() -> None:
+    plan = plan_cartesian(MODEL, Q0, [P0 + np.array([0.0, 0.1, 0.1])])
+    dq = np.diff(plan.q, axis=0)
+    # each step between samples lies in the row space of the 6x7 Jacobian: its null-space part is
+    # second order in the step
+    for k in range(0, len(dq), 25):
+        J = jacobian(MODEL, plan.q[k])[0]
+        N = null_space(J)
+        assert N.shape == (7, 1)
+        assert abs(float(N[:, 0] @ dq[k])) < 1e-2 * np.linalg.norm(dq[k])
+
+
+def test_stops_before_a_singularity_without_a_jump() -> None:
+    # straight out of reach: the arm stretches towards its singular straight pose
+    direction = P0 / np.linalg.norm(P0)
+    with pytest.raises(
+        PlanningError, match=r"Cartesian path infeasible at 0\.\d+ m of 1\.000 m .*singularity"
+    ):
+        plan_cartesian(MODEL, Q0, [P0 + 1.0 * direction], check_collisions=False)
+
+
+def test_stops_at_a_joint_limit() -> None:
+    q = Q0.copy()
+    q[3] = 2.0  # m4_j1 near its upper limit 2.0944; a line along +y needs more of it
+    p = forward_kinematics(MODEL, q)[0, :3, 3]
+    pattern = r"infeasible at 0\.049 m of 0\.300 m .*: joint m4_j1 would reach 2\.09\d+, outside its limits"
+    with pytest.raises(PlanningError, match=pattern):
+        plan_cartesian(MODEL, q, [p + np.array([0.0, 0.3, 0.0])], check_collisions=False)
+    # the line back along -y is fine
+    assert plan_cartesian(MODEL, q, [p - np.array([0.0, 0.3, 0.0])], check_collisions=False).duration > 0
+
+
+def test_rejects_a_colliding_path() -> None:
+    # found by search: along this line the forearm's medium module folds onto link B
+    q = np.array([-0.1, -1.19, 0.97, -0.7, 1.24, -1.1, 0.21])
+    end = forward_kinematics(MODEL, q)[0, :3, 3] + np.array([0.0192, -0.24, 0.0672])
+    with pytest.raises(
+        CollisionError, match=r"infeasible at 0\.09\d m of 0\.250 m .*: m4_l0 and m5_tube collide"
+    ):
+        plan_cartesian(MODEL, q, [end])
+    assert plan_cartesian(MODEL, q, [end], check_collisions=False).duration > 0
+
+
+def test_position_only_on_a_planar_arm() -> None:
+    model = build_model("91010-91111", catalog=load_catalog(DATA / "test_catalog.yaml"))
+    q0 = np.array([0.3, 0.9])
+    p0 = forward_kinematics(model, q0)[0, :3, 3]
+    arc = np.array([[np.cos(a), np.sin(a), 0.0] for a in np.linspace(0.2, 1.0, 5)]) * 0.1
+    plan = plan_cartesian(model, q0, p0 + arc - arc[0] + np.array([0.01, 0.0, 0.0]), task="position")
+    assert plan.max_deviation_mm < 0.1
+    with pytest.raises(ConfigurationError, match="task='position'"):
+        plan_cartesian(model, q0, [p0 + 0.01])
+
+
+def test_errors() -> None:
+    with pytest.raises(ConfigurationError, match=r"waypoints must be a \(k, 3\) array"):
+        plan_cartesian(MODEL, Q0, [[0.0, 0.0]])
+    with pytest.raises(ConfigurationError, match=r"waypoints 1 and 2 .* coincide"):
+        plan_cartesian(MODEL, Q0, [P0 + 0.05, P0 + 0.05])
+    with pytest.raises(ConfigurationError, match="needs an orientation for every waypoint"):
+        plan_cartesian(MODEL, Q0, [P0 + 0.05], orientation="slerp")
+    with pytest.raises(ConfigurationError, match="keeps the start orientation"):
+        plan_cartesian(MODEL, Q0, [P0 + 0.05], orientations=[np.eye(3)])
+    with pytest.raises(UnknownNameError, match="one of: constant, slerp"):
+        plan_cartesian(MODEL, Q0, [P0 + 0.05], orientation="spline")  # type: ignore[arg-type]
+    with pytest.raises(ConfigurationError, match="speed must be a positive number"):
+        plan_cartesian(MODEL, Q0, [P0 + 0.05], speed=0.0)
+    with pytest.raises(PlanningError, match="start configuration: joint m1_j2"):
+        plan_cartesian(MODEL, np.array([0, 3.0, 0, 0, 0, 0, 0]), [P0])

@@ -1,0 +1,40 @@
+"""Cubic Hermite joint trajectories: knots reproduced, derivatives consistent, rest outside."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from modman.errors import ConfigurationError
+from modman.planning import HermiteTrajectory
+
+
+def test_knots_and_derivatives() -> None:
+    t = np.array([0.0, 0.4, 1.0])
+    q = np.array([[0.0, 1.0], [0.3, 0.5], [1.0, 0.0]])
+    qd = np.array([[0.0, 0.0], [1.2, -1.0], [0.0, 0.0]])
+    traj = HermiteTrajectory(t=t, q=q, qd=qd)
+    qs, qds, _ = traj.sample(t)
+    np.testing.assert_allclose(qs, q, atol=1e-15)
+    np.testing.assert_allclose(qds, qd, atol=1e-12)
+    # finite differences of the positions give the velocities, of those the accelerations
+    tt = np.linspace(0.013, 0.987, 97)  # away from the knots, where the acceleration jumps
+    h = 1e-6
+    qp, qdp, _ = traj.sample(tt + h)
+    qm, qdm, _ = traj.sample(tt - h)
+    _, qd_mid, qdd_mid = traj.sample(tt)
+    np.testing.assert_allclose((qp - qm) / (2 * h), qd_mid, atol=1e-6)
+    np.testing.assert_allclose((qdp - qdm) / (2 * h), qdd_mid, atol=1e-4)
+    # outside [0, T]: at rest at the end points
+    qo, qdo, qddo = traj.sample(np.array([-1.0, 2.0]))
+    np.testing.assert_array_equal(qo, [q[0], q[-1]])
+    assert not qdo.any() and not qddo.any()
+    ts, qg, _, _ = traj.sampled(100.0)
+    assert ts[-1] >= traj.duration and np.array_equal(qg[-1], q[-1])
+
+
+def test_errors() -> None:
+    with pytest.raises(ConfigurationError, match="increase strictly"):
+        HermiteTrajectory(t=np.array([0.0, 0.0]), q=np.zeros((2, 1)), qd=np.zeros((2, 1)))
+    with pytest.raises(ConfigurationError, match="K >= 2"):
+        HermiteTrajectory(t=np.array([0.0]), q=np.zeros((1, 1)), qd=np.zeros((1, 1)))
