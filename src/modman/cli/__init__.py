@@ -27,6 +27,9 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "codes": ("modman.cli.core", "codes_cmd", "Convert between connection codes and assembly files."),
     "demo": ("modman.cli.demo", "demo_cmd", "Run the main demo on the paper's 6-DOF right arm."),
     # --- ik and workspace (issue 3) ---
+    "ik": ("modman.cli.ik", "ik_cmd", "Inverse kinematics: joint values that reach target poses."),
+    "workspace": ("modman.cli.workspace", "workspace_cmd", "Workspace volume, reach and dexterity."),
+    "compare": ("modman.cli.workspace", "compare_cmd", "Compare assemblies: DOF, mass, reach, volume."),
     # --- planning, control, simulation, bus (issue 4) ---
     "mjcf": ("modman.cli.sim", "mjcf_cmd", "Export the model as MuJoCo MJCF."),
     "simulate": ("modman.cli.sim", "simulate_cmd", "Simulate the arm under joint PID in MuJoCo."),
