@@ -56,6 +56,7 @@ class RobotScene:
         self._ports: list[Any] = []
         self._free: dict[tuple[int, int], Any] = {}
         self._ee: list[Any] = []
+        self._sent = np.zeros((0, 4, 4))  # the poses of links and end effectors last sent
         self._show_ports = False
         self._show_ee = True
         self._show_free = False
@@ -147,7 +148,7 @@ class RobotScene:
         """Replace the drawn robot by ``model`` at ``q`` (zero by default)."""
         scene = self._server.scene
         q_arr = model.zero() if q is None else model.check_q(q)
-        T = link_poses(model, q_arr, backend="numpy")
+        T = link_poses(model, q_arr)
         meshes = model_meshes(model)
         asm = model.assembly
         free = {(s.instance, s.port) for s in slots(model.assembly, free_only=True)}
@@ -189,6 +190,7 @@ class RobotScene:
                             f"{name}/free{p}", Slot(link.instance, p), pos
                         )
             T_ee = T[model.ee_node] @ model.ee_X
+            self._sent = np.concatenate([T, T_ee])
             for e, ee in enumerate(model.end_effectors):
                 self._ee.append(
                     scene.add_frame(
@@ -223,15 +225,18 @@ class RobotScene:
         model = self._model
         if model is None:
             raise ConfigurationError("the scene has no model yet")
-        T = link_poses(model, model.check_q(q), backend="numpy")
-        quats = _wxyz(T)
+        T = link_poses(model, model.check_q(q))
         T_ee = T[model.ee_node] @ model.ee_X
-        ee_quats = _wxyz(T_ee)
-        with self._server.atomic():
-            for k, handle in enumerate(self._links):
-                handle.position = T[k, :3, 3]
-                handle.wxyz = quats[k]
-            for e, handle in enumerate(self._ee):
-                handle.position = T_ee[e, :3, 3]
-                handle.wxyz = ee_quats[e]
+        poses = np.concatenate([T, T_ee])
+        # viser compares every assigned value with np.allclose (~70 us each): send only the
+        # nodes that moved, e.g. the links downstream of the one slider being dragged.
+        moved = np.flatnonzero(np.any(poses != self._sent, axis=(1, 2)))
+        if moved.size:
+            quats = _wxyz(poses[moved])
+            handles = self._links + self._ee
+            with self._server.atomic():
+                for k, quat in zip(moved, quats, strict=True):
+                    handles[k].position = poses[k, :3, 3]
+                    handles[k].wxyz = quat
+            self._sent = poses
         return T_ee

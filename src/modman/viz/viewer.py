@@ -44,6 +44,7 @@ __all__ = ["Viewer"]
 
 Array = NDArray[np.float64]
 _log = logging.getLogger("modman.viz")
+TRAIL_PERIOD_S = 0.1
 TRAIL_COLORS = ((230, 60, 60), (60, 120, 230), (40, 170, 90), (200, 140, 20))
 
 
@@ -104,6 +105,7 @@ class Viewer:
         self._trail_nodes: list[Any] = []
         self._animation: ScriptedSource | None = None
         self._last_push = 0.0
+        self._last_trail = 0.0
         # Import the stream client before viser starts its threads: models built for the stream
         # use the catalog given here.
         self._client = None if connect is None else StreamClient(connect, catalog=self._catalog)
@@ -368,7 +370,9 @@ class Viewer:
         T_ee = self._scene.set_q(q)
         if self._trail is not None:
             self._trail.append(time.monotonic() if t is None else t, T_ee[:, :3, 3].reshape(-1))
-            if self.display.trail.value:
+            now = time.monotonic()
+            if self.display.trail.value and now - self._last_trail >= TRAIL_PERIOD_S:
+                self._last_trail = now  # resending the whole trail is the costly part of a redraw
                 self._draw_trail()
 
     def _draw_trail(self) -> None:
