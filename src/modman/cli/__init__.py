@@ -31,6 +31,8 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "workspace": ("modman.cli.workspace", "workspace_cmd", "Workspace volume, reach and dexterity."),
     "compare": ("modman.cli.workspace", "compare_cmd", "Compare assemblies: DOF, mass, reach, volume."),
     # --- planning, control, simulation, bus (issue 4) ---
+    "plan": ("modman.cli.plan", "plan_group", "Plan trapezoidal joint moves and Cartesian paths."),
+    "loads": ("modman.cli.loads", "loads_cmd", "Static joint torques and connector loads against ratings."),
     "mjcf": ("modman.cli.sim", "mjcf_cmd", "Export the model as MuJoCo MJCF."),
     "simulate": ("modman.cli.sim", "simulate_cmd", "Simulate the arm under joint PID in MuJoCo."),
     "repeatability": ("modman.cli.sim", "repeatability_cmd", "The paper's repeatability test, simulated."),

@@ -1,0 +1,483 @@
+"""``modman plan joint`` and ``modman plan cartesian``: planned joint trajectories.
+
+Both write the sampled trajectory with ``--out`` as a plan file that ``modman simulate --plan``
+reads: ``.npz`` (arrays ``t``, ``q``, ``qd``, ``qdd``, ``joints``) or ``.json`` (``{"t", "q", "qd",
+"joints"}``), sampled at ``--rate`` (1 kHz).
+
+Waypoint files (``.yaml``/``.yml``/``.json``) for ``modman plan cartesian``::
+
+    schema: modman-waypoints/1        # optional
+    start: [0.0, 0.5, 0.0, 1.2, 0.0, 0.8, 0.0]   # optional start configuration (rad); else --from
+    end_effector: ee0                 # optional
+    orientation: constant             # constant (default) or slerp
+    relative: true                    # xyz are offsets from the start position (default false)
+    speed: 0.1                        # optional, m/s (overridden by --speed)
+    acceleration: 0.5                 # optional, m/s^2
+    waypoints:                        # positions in the world frame (m)
+      - {xyz: [0.1, 0.0, 0.0]}
+      - {xyz: [0.1, 0.1, 0.0], rpy: [0.0, 0.0, 0.3]}     # slerp: roll, pitch, yaw (rad) ...
+      - {xyz: [0.0, 0.1, 0.0], quat: [1.0, 0.0, 0.0, 0.0]}  # ... or a quaternion (w, x, y, z)
+
+With ``relative: true`` an orientation rotates the start orientation about the world axes
+(``R = R_rpy @ R_start``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import click
+import numpy as np
+from numpy.typing import NDArray
+
+from modman.cli._common import (
+    catalog_option,
+    codes_argument,
+    emit_json,
+    get_model,
+    json_option,
+    parse_floats,
+    parse_q,
+)
+from modman.errors import ConfigurationError, ModmanError
+from modman.model import Model
+
+__all__ = ["load_waypoints", "plan_group"]
+
+Array = NDArray[np.float64]
+WAYPOINT_SCHEMA = "modman-waypoints/1"
+_WAYPOINT_KEYS = {
+    "schema",
+    "start",
+    "end_effector",
+    "orientation",
+    "relative",
+    "speed",
+    "acceleration",
+    "waypoints",
+}
+
+
+@click.group("plan")
+def plan_group() -> None:
+    """Plan joint trajectories: trapezoidal joint moves and Cartesian paths."""
+
+
+def _limits(text: str | None, model: Model, option: str) -> Array | None:
+    if text is None:
+        return None
+    values = parse_floats(text, option)
+    if len(values) not in (1, model.dof):
+        raise ConfigurationError(
+            f"{option}: give one value or {model.dof} (one per joint), got {len(values)}"
+        )
+    return np.array(values, dtype=np.float64)
+
+
+def write_plan(path: str, t: Array, q: Array, qd: Array, qdd: Array, joints: tuple[str, ...]) -> None:
+    """Write sampled trajectories as a plan file (``.npz`` or ``.json``)."""
+    try:
+        if path.lower().endswith(".npz"):
+            np.savez(path, t=t, q=q, qd=qd, qdd=qdd, joints=np.array(joints))
+        elif path.lower().endswith(".json"):
+            doc = {"t": t.tolist(), "q": q.tolist(), "qd": qd.tolist(), "joints": list(joints)}
+            Path(path).write_text(json.dumps(doc) + "\n", encoding="utf-8")
+        else:
+            raise ConfigurationError(f"--out: {path!r} must end in .npz or .json")
+    except OSError as exc:
+        raise ModmanError(f"--out: cannot write {path!r}: {exc.strerror or exc}") from None
+
+
+def plot_trajectory(path: str, t: Array, q: Array, qd: Array, joints: tuple[str, ...], title: str) -> None:
+    """Joint positions and velocities against time, as a PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax_q, ax_v) = plt.subplots(2, 1, sharex=True, figsize=(9, 6))
+    for j, name in enumerate(joints):
+        ax_q.plot(t, q[:, j], label=name)
+        ax_v.plot(t, qd[:, j], label=name)
+    ax_q.set_ylabel("position (rad)")
+    ax_v.set_ylabel("velocity (rad/s)")
+    ax_v.set_xlabel("time (s)")
+    ax_q.set_title(title)
+    ax_q.legend(fontsize=7, ncol=min(len(joints), 4), loc="best")
+    for ax in (ax_q, ax_v):
+        ax.grid(True, alpha=0.3)
+    fig.tight_layout()
+    try:
+        fig.savefig(path, dpi=110)
+    except OSError as exc:
+        raise ModmanError(f"--plot: cannot write {path!r}: {exc.strerror or exc}") from None
+    finally:
+        plt.close(fig)
+
+
+def _rate(rate: float) -> float:
+    if not (math.isfinite(rate) and rate > 0):
+        raise ConfigurationError(f"--rate must be a positive number of Hz, got {rate!r}")
+    return rate
+
+
+_out_options = [
+    click.option("--rate", type=float, default=1000.0, show_default=True, help="Sample rate of --out (Hz)."),
+    click.option(
+        "--out",
+        "out_path",
+        type=click.Path(dir_okay=False),
+        default=None,
+        help="Write the sampled trajectory (.npz or .json), a plan file for `modman simulate --plan`.",
+    ),
+    click.option(
+        "--plot",
+        "plot_path",
+        type=click.Path(dir_okay=False),
+        default=None,
+        help="Write a plot of joint positions and velocities (PNG).",
+    ),
+    click.option("--no-collision-check", is_flag=True, help="Do not reject self-colliding paths."),
+]
+
+
+def out_options(f: Any) -> Any:
+    """Attach --rate, --out, --plot and --no-collision-check."""
+    for option in reversed(_out_options):
+        f = option(f)
+    return f
+
+
+@plan_group.command("joint")
+@codes_argument
+@click.option("--from", "q_from", default=None, metavar="Q", help="Start configuration (default: zeros).")
+@click.option("--to", "q_to", required=True, metavar="Q", help="Goal configuration, comma separated.")
+@click.option("--deg", is_flag=True, help="Revolute values of --from/--to in degrees.")
+@click.option("--v-max", "v_max", default=None, help="Speed limits: one value or one per joint (rad/s).")
+@click.option("--a-max", "a_max", default=None, help="Acceleration limits: one value or one per joint.")
+@click.option(
+    "--sync",
+    type=click.Choice(["time", "phase"]),
+    default="time",
+    show_default=True,
+    help="time: time-optimal (straight when possible); phase: always a straight line in joint space.",
+)
+@out_options
+@catalog_option
+@json_option
+def plan_joint_cmd(
+    codes: str,
+    q_from: str | None,
+    q_to: str,
+    deg: bool,
+    v_max: str | None,
+    a_max: str | None,
+    sync: str,
+    rate: float,
+    out_path: str | None,
+    plot_path: str | None,
+    no_collision_check: bool,
+    catalog_path: str | None,
+    as_json: bool,
+) -> None:
+    """A synchronised trapezoidal move of CODES from --from to --to (rated speeds by default)."""
+    from modman.planning.trapezoid import plan_joint_move
+
+    model = get_model(codes, catalog_path)
+    start = model.zero() if q_from is None else parse_q(q_from, model, deg=deg, option="--from")
+    goal = parse_q(q_to, model, deg=deg, option="--to")
+    traj = plan_joint_move(
+        start,
+        goal,
+        model=model,
+        v_max=_limits(v_max, model, "--v-max"),
+        a_max=_limits(a_max, model, "--a-max"),
+        sync=sync,  # type: ignore[arg-type]
+        check_collisions=not no_collision_check,
+    )
+    t, q, qd, qdd = traj.sampled(_rate(rate))
+    if out_path is not None:
+        write_plan(out_path, t, q, qd, qdd, model.joint_names)
+    if plot_path is not None:
+        plot_trajectory(plot_path, t, q, qd, model.joint_names, f"{model.codes}: trapezoidal move")
+    if as_json:
+        emit_json(
+            {
+                "codes": model.codes,
+                "joints": list(model.joint_names),
+                "duration": traj.duration,
+                "sync": sync,
+                "straight": traj.is_straight,
+                "q_from": traj.q_from.tolist(),
+                "q_to": traj.q_to.tolist(),
+                "t_acc": traj.t_acc.tolist(),
+                "v_peak": traj.v_peak.tolist(),
+                "a": traj.a.tolist(),
+                "v_max": traj.v_max.tolist(),
+                "a_max": traj.a_max.tolist(),
+                "rate_hz": rate,
+                "samples": len(t),
+                "out": out_path,
+                "plot": plot_path,
+            }
+        )
+        return
+    from rich.console import Console
+    from rich.table import Table
+
+    console = Console(highlight=False)
+    shape = "straight line in joint space" if traj.is_straight else "time-synchronised (not straight)"
+    console.print(f"[bold]{model.codes}[/]: {traj.duration:.4f} s, {shape}, {len(t)} samples at {rate:g} Hz")
+    table = Table(title="Joint profiles")
+    for col in ("joint", "from", "to", "t_acc (s)", "v_peak", "v_max", "accel", "a_max"):
+        table.add_column(col, justify="left" if col == "joint" else "right")
+    for j, name in enumerate(model.joint_names):
+        table.add_row(
+            name,
+            f"{traj.q_from[j]:.4f}",
+            f"{traj.q_to[j]:.4f}",
+            f"{traj.t_acc[j]:.4f}",
+            f"{traj.v_peak[j]:+.4f}",
+            f"{traj.v_max[j]:.4f}",
+            f"{traj.a[j]:+.4f}",
+            f"{traj.a_max[j]:.4f}",
+        )
+    console.print(table)
+    for label, path in (("trajectory", out_path), ("plot", plot_path)):
+        if path is not None:
+            console.print(f"wrote {label} {path}")
+
+
+def _number(value: Any, where: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ConfigurationError(f"{where} must be a finite number, got {value!r}")
+    return float(value)
+
+
+def _vector(value: Any, size: int, where: str) -> Array:
+    if not isinstance(value, list | tuple) or len(value) != size:
+        raise ConfigurationError(f"{where} must be a list of {size} numbers, got {value!r}")
+    return np.array([_number(v, where) for v in value])
+
+
+def load_waypoints(path: str, model: Model) -> dict[str, Any]:
+    """Read a waypoint file (format in the module docstring) into :func:`plan_cartesian` arguments.
+
+    Returns:
+        ``{"start": (n,) or None, "ee", "orientation", "relative", "xyz": (k, 3),
+        "rotations": (k, 3, 3) or None, "speed", "acceleration"}`` (the last two may be None).
+    """
+    from modman import so3
+    from modman.catalog.loader import read_yaml
+
+    p = Path(path)
+    where = f"--waypoints {str(p)!r}"
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigurationError(f"{where} does not exist") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigurationError(f"{where} is not readable ({exc})") from None
+    if p.suffix.lower() == ".json":
+        try:
+            data = json.loads(text)
+        except ValueError as exc:
+            raise ConfigurationError(f"{where} is not valid JSON ({exc})") from None
+    else:
+        try:
+            data = read_yaml(text, where)
+        except ModmanError as exc:
+            raise ConfigurationError(str(exc)) from None
+    if not isinstance(data, Mapping) or "waypoints" not in data:
+        raise ConfigurationError(f"{where} must be a mapping with a 'waypoints' list")
+    unknown = sorted(set(data) - _WAYPOINT_KEYS)
+    if unknown:
+        raise ConfigurationError(
+            f"{where}: unknown key {unknown[0]!r}, one of: {', '.join(sorted(_WAYPOINT_KEYS))}"
+        )
+    if data.get("schema", WAYPOINT_SCHEMA) != WAYPOINT_SCHEMA:
+        raise ConfigurationError(f"{where}: schema must be {WAYPOINT_SCHEMA!r}, got {data['schema']!r}")
+    orientation = data.get("orientation", "constant")
+    if orientation not in ("constant", "slerp"):
+        raise ConfigurationError(f"{where}: 'orientation' must be constant or slerp, got {orientation!r}")
+    relative = data.get("relative", False)
+    if not isinstance(relative, bool):
+        raise ConfigurationError(f"{where}: 'relative' must be true or false")
+    points = data["waypoints"]
+    if not isinstance(points, list) or not points:
+        raise ConfigurationError(f"{where}: 'waypoints' must be a non-empty list")
+    xyz, rotations = [], []
+    for k, entry in enumerate(points):
+        at = f"{where}, waypoint {k + 1}"
+        if not isinstance(entry, Mapping) or "xyz" not in entry:
+            raise ConfigurationError(f"{at}: must be a mapping with 'xyz'")
+        extra = sorted(set(entry) - {"xyz", "rpy", "quat"})
+        if extra:
+            raise ConfigurationError(f"{at}: unknown key {extra[0]!r}, one of: quat, rpy, xyz")
+        xyz.append(_vector(entry["xyz"], 3, f"{at}, 'xyz'"))
+        if "rpy" in entry and "quat" in entry:
+            raise ConfigurationError(f"{at}: give 'rpy' or 'quat', not both")
+        if "rpy" in entry:
+            rotations.append(so3.from_rpy(_vector(entry["rpy"], 3, f"{at}, 'rpy'")))
+        elif "quat" in entry:
+            quat = _vector(entry["quat"], 4, f"{at}, 'quat'")
+            if abs(np.linalg.norm(quat) - 1.0) > 1e-6:
+                raise ConfigurationError(f"{at}: 'quat' (w, x, y, z) must have unit length")
+            rotations.append(so3.from_quaternion(quat))
+        elif orientation == "slerp":
+            raise ConfigurationError(f"{at}: orientation slerp needs 'rpy' or 'quat' on every waypoint")
+    if orientation == "constant" and rotations:
+        raise ConfigurationError(
+            f"{where}: orientation constant takes no 'rpy'/'quat' (use orientation: slerp)"
+        )
+    start = None
+    if data.get("start") is not None:
+        start = _vector(data["start"], model.dof, f"{where}, 'start'")
+    speeds = {}
+    for key in ("speed", "acceleration"):
+        speeds[key] = None if data.get(key) is None else _number(data[key], f"{where}, {key!r}")
+    return {
+        "start": start,
+        "ee": data.get("end_effector", 0),
+        "orientation": orientation,
+        "relative": relative,
+        "xyz": np.array(xyz),
+        "rotations": np.array(rotations) if rotations else None,
+        **speeds,
+    }
+
+
+@plan_group.command("cartesian")
+@codes_argument
+@click.option(
+    "--waypoints",
+    "waypoints_path",
+    required=True,
+    type=click.Path(dir_okay=False),
+    help="Waypoint file (.yaml or .json), format above.",
+)
+@click.option("--from", "q_from", default=None, metavar="Q", help="Start configuration (else the file's).")
+@click.option("--deg", is_flag=True, help="Revolute values of --from in degrees.")
+@click.option("--speed", type=float, default=None, help="Tool speed limit (m/s, default 0.1).")
+@click.option(
+    "--acceleration", type=float, default=None, help="Tool acceleration limit (m/s^2, default 0.5)."
+)
+@click.option(
+    "--step", type=float, default=1e-3, show_default=True, help="IK sample spacing along the path (m)."
+)
+@out_options
+@catalog_option
+@json_option
+def plan_cartesian_cmd(
+    codes: str,
+    waypoints_path: str,
+    q_from: str | None,
+    deg: bool,
+    speed: float | None,
+    acceleration: float | None,
+    step: float,
+    rate: float,
+    out_path: str | None,
+    plot_path: str | None,
+    no_collision_check: bool,
+    catalog_path: str | None,
+    as_json: bool,
+) -> None:
+    """A Cartesian path of CODES through the waypoints of a file, solved and timed.
+
+    The path starts at the end-effector pose of the start configuration (--from, or the file's
+    'start'); positions follow a B-spline through the waypoints, the orientation stays constant or
+    is slerped between the waypoints' orientations. Waypoint file (YAML or JSON):
+
+    \b
+      start: [0.0, 0.5, 0.0, 1.2, 0.0, 0.8, 0.0]   # optional, rad (else --from)
+      end_effector: ee0                 # optional
+      orientation: constant             # or slerp
+      relative: true                    # xyz offsets from the start position
+      speed: 0.1                        # optional, m/s
+      waypoints:
+        - {xyz: [0.1, 0.0, 0.0]}
+        - {xyz: [0.1, 0.1, 0.0], rpy: [0, 0, 0.3]}     # slerp: rpy (rad) or quat (w, x, y, z)
+    """
+    from modman.kinematics import forward_kinematics
+    from modman.planning.cartesian import plan_cartesian
+
+    model = get_model(codes, catalog_path)
+    spec = load_waypoints(waypoints_path, model)
+    if q_from is not None:
+        start = parse_q(q_from, model, deg=deg, option="--from")
+    elif spec["start"] is not None:
+        start = spec["start"]
+    else:
+        raise ConfigurationError("give the start configuration with --from, or 'start' in the waypoint file")
+    e = model.ee_index(spec["ee"])
+    xyz, rotations = spec["xyz"], spec["rotations"]
+    if spec["relative"]:
+        T0 = forward_kinematics(model, start, backend="numpy")[e]
+        xyz = xyz + T0[:3, 3]
+        if rotations is not None:
+            rotations = rotations @ T0[:3, :3]
+    plan = plan_cartesian(
+        model,
+        start,
+        xyz,
+        orientations=rotations,
+        orientation=spec["orientation"],
+        ee=e,
+        speed=speed if speed is not None else (spec["speed"] or 0.1),
+        acceleration=acceleration if acceleration is not None else (spec["acceleration"] or 0.5),
+        step=step,
+        check_collisions=not no_collision_check,
+    )
+    t, q, qd, qdd = plan.sampled(_rate(rate))
+    if out_path is not None:
+        write_plan(out_path, t, q, qd, qdd, model.joint_names)
+    if plot_path is not None:
+        plot_trajectory(plot_path, t, q, qd, model.joint_names, f"{model.codes}: Cartesian path")
+    summary = {
+        "codes": model.codes,
+        "joints": list(model.joint_names),
+        "end_effector": model.end_effectors[e],
+        "orientation": spec["orientation"],
+        "duration": plan.duration,
+        "length_m": plan.position_length,
+        "ik_samples": len(plan.s),
+        "max_deviation_mm": plan.max_deviation_mm,
+        "mean_deviation_mm": plan.mean_deviation_mm,
+        "max_orientation_error_rad": plan.max_orientation_error,
+        "min_singular_value": plan.min_singular,
+        "max_joint_speed_ratio": plan.max_joint_speed_ratio,
+        "max_joint_accel": plan.max_joint_accel.tolist(),
+        "q_start": plan.q[0].tolist(),
+        "q_end": plan.q[-1].tolist(),
+        "rate_hz": rate,
+        "samples": len(t),
+        "out": out_path,
+        "plot": plot_path,
+    }
+    if as_json:
+        emit_json(summary)
+        return
+    from rich.console import Console
+
+    console = Console(highlight=False)
+    console.print(
+        f"[bold]{model.codes}[/] {model.end_effectors[e]}: {plan.position_length:.4f} m in "
+        f"{plan.duration:.3f} s ({len(plan.s)} IK samples, orientation {spec['orientation']})"
+    )
+    console.print(
+        f"path deviation max {plan.max_deviation_mm:.2e} mm, mean {plan.mean_deviation_mm:.2e} mm; "
+        f"orientation error max {plan.max_orientation_error:.2e} rad"
+    )
+    console.print(
+        f"smallest singular value {plan.min_singular:.4f} m/rad; joint speed up to "
+        f"{100 * plan.max_joint_speed_ratio:.1f} % of the limits"
+    )
+    console.print("end configuration: [" + ", ".join(f"{v:.5f}" for v in plan.q[-1]) + "]")
+    for label, path in (("trajectory", out_path), ("plot", plot_path)):
+        if path is not None:
+            console.print(f"wrote {label} {path}")
