@@ -15,10 +15,11 @@ from typing import TYPE_CHECKING
 
 from modman.catalog import ModuleSpec
 from modman.catalog.geometry import Cylinder, Sphere
-from modman.model import Model
 
 if TYPE_CHECKING:
     import trimesh
+
+    from modman.model import Model  # annotations only: this module sits next to the catalog
 
 __all__ = ["KIND_COLORS", "link_color", "link_mesh", "model_meshes", "module_meshes"]
 
