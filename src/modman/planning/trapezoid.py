@@ -159,12 +159,18 @@ def joint_limits(model: Model) -> tuple[Array, Array]:
 
 def _limit(value: ArrayLike, n: int, name: str) -> Array:
     try:
-        arr = np.broadcast_to(np.asarray(value, dtype=np.float64), (n,)).copy()
+        arr = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError):
+        arr = np.zeros(0)
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
+    elif arr.shape == (n,):
+        arr = arr.copy()
+    else:
         raise ConfigurationError(
             f"{name} must be a positive number or {n} positive numbers, got {value!r:.60}"
-        ) from None
-    if not (np.all(np.isfinite(arr)) and np.all(arr > 0.0)):
+        )
+    if not (np.isfinite(arr).all() and (arr > 0.0).all()):
         raise ConfigurationError(f"{name} must be positive and finite, got {arr.tolist()}")
     return arr
 
@@ -179,7 +185,7 @@ def _configuration(q: ArrayLike, name: str, model: Model | None) -> Array:
         arr = np.asarray(q, dtype=np.float64)
     except (TypeError, ValueError):
         raise ConfigurationError(f"{name} must be numeric, got {q!r:.60}") from None
-    if arr.ndim != 1 or not np.all(np.isfinite(arr)):
+    if arr.ndim != 1 or not np.isfinite(arr).all():
         raise ConfigurationError(f"{name} must be a 1-D array of finite joint values, got shape {arr.shape}")
     return arr
 
@@ -192,12 +198,6 @@ def check_within_limits(model: Model, q: Array, what: str, tol: float = 1e-9) ->
                 f"{what}: joint {j.name} = {q[k]:.6g} is outside its limits "
                 f"[{j.limits.lower:.6g}, {j.limits.upper:.6g}]"
             )
-
-
-def _min_time(D: Array, v: Array, a: Array) -> Array:
-    """Time-optimal duration of each joint's rest-to-rest move over distance ``D``."""
-    trapezoid = v * v / a <= D
-    return np.where(trapezoid, D / v + v / a, 2.0 * np.sqrt(D / a))
 
 
 def plan_joint_move(
@@ -247,64 +247,31 @@ def plan_joint_move(
     v = _limit(v_default if v_max is None else v_max, n, "v_max")
     a = _limit(v / DEFAULT_RAMP_TIME if a_max is None else a_max, n, "a_max")
 
-    delta = q1 - q0
-    D = np.abs(delta)
-    sign = np.sign(delta)
-    moving = D > 0.0
-    t_acc = np.zeros(n)
-    v_peak = np.zeros(n)
-    acc = np.zeros(n)
-    T = 0.0
-    if moving.any():
-        Dm, vm, am = D[moving], v[moving], a[moving]
-        if sync == "phase":
-            # One normalised profile s(t) in [0, 1], joint i moving D_i s(t), with the tightest
-            # normalised limits V = min v/D and A = min a/D, written with 1/V and 1/A (no overflow).
-            inv_V = float(np.max(Dm / vm))
-            inv_A = float(np.max(Dm / am))
-            if inv_A <= inv_V * inv_V:
-                ta_common = inv_A / inv_V
-                T = inv_V + ta_common
-            else:
-                T = 2.0 * math.sqrt(inv_A)
-                ta_common = T / 2.0
-            ta = np.full(len(Dm), ta_common)
-        else:
-            Ti = _min_time(Dm, vm, am)
-            k = int(np.argmax(Ti))
-            T = float(Ti[k])
-            # Profiles of duration T over D: ta in [ta_lo, ta_hi] keeps |a| <= amax and |v| <= vmax.
-            disc = np.maximum(T * T - 4.0 * Dm / am, 0.0)
-            ta_lo = (2.0 * Dm / am) / (T + np.sqrt(disc))  # the stable root of ta (T - ta) = D / a
-            ta_hi = np.minimum(T / 2.0, T - Dm / vm)
-            ta_hi = np.maximum(ta_hi, ta_lo)
-            # the slowest joint has a single feasible profile: the others copy its shape if they can
-            ta = np.clip(ta_lo[k], ta_lo, ta_hi)
-        vp = Dm / (T - ta)
-        t_acc[moving] = ta
-        v_peak[moving] = sign[moving] * vp
-        acc[moving] = sign[moving] * vp / ta
+    from modman.planning._trapezoid_kernel import profiles
+
+    t_acc, v_peak, acc = np.zeros(n), np.zeros(n), np.zeros(n)
+    T = float(profiles(q0, q1, v, a, sync == "phase", t_acc, v_peak, acc))
     traj = JointTrajectory(
         q_from=_frozen(q0),
         q_to=_frozen(q1),
         duration=T,
-        t_acc=_frozen(t_acc),
-        v_peak=_frozen(v_peak),
-        a=_frozen(acc),
-        v_max=_frozen(v),
-        a_max=_frozen(a),
+        t_acc=_frozen(t_acc, copy=False),
+        v_peak=_frozen(v_peak, copy=False),
+        a=_frozen(acc, copy=False),
+        v_max=_frozen(v, copy=False),
+        a_max=_frozen(a, copy=False),
         joint_names=model.joint_names if model is not None else None,
     )
     if model is not None and check_collisions:
         from modman.planning.collision import DEFAULT_RESOLUTION, check_configurations
 
         # uniform in time: no joint moves more than its peak speed (at most twice its mean) per step
-        steps = max(1, math.ceil(2.0 * float(np.max(D, initial=0.0)) / DEFAULT_RESOLUTION))
+        steps = max(1, math.ceil(2.0 * float(np.abs(q1 - q0).max(initial=0.0)) / DEFAULT_RESOLUTION))
         check_configurations(model, traj.sample(np.linspace(0.0, T, steps + 1))[0], what="joint move")
     return traj
 
 
-def _frozen(a: Array) -> Array:
-    out = np.array(a, dtype=np.float64)
+def _frozen(a: Array, copy: bool = True) -> Array:
+    out = np.array(a, dtype=np.float64) if copy else a
     out.setflags(write=False)
     return out
