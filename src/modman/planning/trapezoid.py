@@ -162,8 +162,8 @@ def _limit(value: ArrayLike, n: int, name: str) -> Array:
         arr = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError):
         arr = np.zeros(0)
-    if arr.ndim == 0:
-        arr = np.full(n, float(arr))
+    if arr.ndim == 0 or arr.shape == (1,):
+        arr = np.full(n, float(arr.reshape(-1)[0]))
     elif arr.shape == (n,):
         arr = arr.copy()
     else:
