@@ -220,6 +220,16 @@ class ActuatorModel:
             arr = np.array([getattr(p, name) for p in self.params], dtype=np.float64)
             arr.setflags(write=False)
             object.__setattr__(self, "_" + name, arr)
+        N, k_t = self._a("gear_ratio"), self._a("torque_constant")
+        # constants of the single-configuration kernel (the 1 kHz loop's call)
+        fast = (
+            N * k_t,
+            k_t * N,
+            self._a("supply_voltage"),
+            self._a("resistance"),
+            self._a("peak_torque") / (N * k_t),
+        )
+        object.__setattr__(self, "_fast", tuple(np.ascontiguousarray(a) for a in fast))
 
     @classmethod
     def for_model(cls, model: Model) -> ActuatorModel:
@@ -308,6 +318,34 @@ class ActuatorModel:
                 (MuJoCo ``frictionloss`` and ``damping`` from :attr:`coulomb_friction` and
                 :attr:`viscous_friction`).
         """
+        n = self.dof
+        if (
+            type(pwm) is np.ndarray
+            and type(qd) is np.ndarray
+            and pwm.shape == (n,)
+            and qd.shape == (n,)
+            and pwm.dtype == np.float64
+            and qd.dtype == np.float64
+        ):
+            from modman.control import _kernels
+
+            out = np.empty(n)
+            gain, k_e, supply, resistance, i_max = self._fast  # type: ignore[attr-defined]
+            _kernels.actuator_torque(
+                pwm,
+                qd,
+                gain,
+                k_e,
+                supply,
+                resistance,
+                i_max,
+                self.coulomb_friction,
+                self.viscous_friction,
+                FRICTION_SMOOTHING,
+                friction,
+                out,
+            )
+            return out
         tau = self.gear_ratio * self._a("torque_constant") * self.current(pwm, qd)
         return tau - self.friction(qd) if friction else tau
 

@@ -105,6 +105,9 @@ class JointController:
         self.overspeed = float(overspeed)
         self.limit_margin = float(limit_margin)
         self.feedforward = feedforward
+        self._lower_margin = self.lower - self.limit_margin
+        self._upper_margin = self.upper + self.limit_margin
+        self._overspeed_limit = self.overspeed * self.v_max
         self._state: ControllerState = "idle"
         self._fault: str | None = None
         self._estop_requested = False
@@ -150,15 +153,21 @@ class JointController:
             raise ConfigurationError(f"gains are for {pid.dof} joints, the model has {model.dof}")
         feedforward: Feedforward | None = None
         if gravity_compensation or velocity_feedforward:
+            from modman.statics import gravity_torques
+
             act = ActuatorModel.for_model(model)
+            # the inverse actuator model is linear: duty = c_tau tau + c_v qd (pwm_for_torque)
+            c_tau = act.pwm_for_torque(np.ones(model.dof))
+            c_v = (
+                act.pwm_for_torque(np.zeros(model.dof), np.ones(model.dof)) if velocity_feedforward else None
+            )
+            payload = float(payload_kg)
 
             def feedforward(q_ref: Array, qd_ref: Array) -> Array:
-                tau = np.zeros(model.dof)
-                if gravity_compensation:
-                    from modman.statics import gravity_torques
-
-                    tau = gravity_torques(model, q_ref, payload_kg=payload_kg)
-                return act.pwm_for_torque(tau, qd_ref if velocity_feedforward else None)
+                duty = (
+                    c_tau * gravity_torques(model, q_ref, payload_kg=payload) if gravity_compensation else 0.0
+                )
+                return duty + c_v * qd_ref if c_v is not None else duty + np.zeros(model.dof)
 
         return cls(
             pid,
@@ -238,64 +247,59 @@ class JointController:
                 self._last_command = t
         if self._state == "tracking" and t - self._last_command > self.watchdog_timeout:
             self._state = "hold"
-        self._check_measurement(y)
-        if self._state == "tracking":
-            self._follow()
+        pid = self.pid
+        if not pid._started:
+            pid.reset(y)
+        if self.feedforward is None:
+            ff = pid._no_ff
+        elif self._state == "tracking":
+            # at this period's command, which a feasible stream's reference lands on exactly
+            v_cmd = np.clip((self._target - self._prev_target) / self.dt, -self.v_max, self.v_max)
+            ff = self.feedforward(self._target.copy(), v_cmd)
         else:
-            self._brake()
-        self._prev_target = self._target.copy()
-        ff = None if self.feedforward is None else self.feedforward(self._ref.copy(), self._ref_v.copy())
-        return self.pid.step(self._ref, y, u_ff=ff)
+            ff = self.feedforward(self._ref.copy(), np.zeros(self.dof))
+        g = pid.gains
+        fault, j = pid._kernels.controller_period(
+            self._state == "tracking",
+            self._state != "fault",
+            y,
+            self._target,
+            self._prev_target,
+            self._ref,
+            self._ref_v,
+            self.lower,
+            self.upper,
+            self._lower_margin,
+            self._upper_margin,
+            self._overspeed_limit,
+            self.v_max,
+            self.a_max,
+            self.dt,
+            ff,
+            pid._q_prev,
+            pid._v,
+            pid._I,
+            pid._u,
+            g.kp,
+            g.ki,
+            g.kd,
+            g.i_limit,
+            pid._beta,
+        )
+        if fault:
+            self._set_fault(fault, j, y)
+        return pid._u.copy()
 
-    def _check_measurement(self, y: Array) -> None:
-        if self._state == "fault":
-            return
-        reason = None
-        below = y < self.lower - self.limit_margin
-        above = y > self.upper + self.limit_margin
-        fast = np.abs(self.pid.velocity) > self.overspeed * self.v_max
-        if below.any() or above.any():
-            k = int(np.flatnonzero(below | above)[0])
+    def _set_fault(self, fault: int, k: int, y: Array) -> None:
+        if fault == 1:
             reason = (
                 f"{self.joint_names[k]} at {y[k]:.6g} is beyond its limits "
                 f"[{self.lower[k]:.6g}, {self.upper[k]:.6g}]"
             )
-        elif fast.any():
-            k = int(np.flatnonzero(fast)[0])
+        else:
             reason = (
-                f"{self.joint_names[k]} moves at {self.pid.velocity[k]:.4g}, over {self.overspeed:g} x "
+                f"{self.joint_names[k]} moves at {self.pid._v[k]:.4g}, over {self.overspeed:g} x "
                 f"its speed limit {self.v_max[k]:.4g}"
             )
-        if reason is not None:
-            self._fault = reason
-            self._state = "fault"
-
-    def _follow(self) -> None:
-        """Move the reference towards the target within the speed and acceleration limits.
-
-        The reference velocity is the target's own (its change per period, capped at the speed
-        limit) plus a braking-aware correction towards it, then limited in acceleration. A
-        feasible command stream (a planned move) is reproduced exactly; a jump becomes a ramp
-        that stops at the target.
-        """
-        dt = self.dt
-        v_target = np.clip((self._target - self._prev_target) / dt, -self.v_max, self.v_max)
-        e = self._target - v_target * dt - self._ref  # the lag not explained by the target's motion
-        # The fastest approach from which the reference still stops at the target braking by
-        # a dt per period: v^2 / (2 a) + v dt / 2 <= |e|; and never past it within one period.
-        h = 0.5 * self.a_max * dt
-        v_stop = np.sqrt(h * h + 2.0 * self.a_max * np.abs(e)) - h
-        v_fb = np.sign(e) * np.minimum(v_stop, np.abs(e) / dt)
-        v_des = np.clip(v_target + v_fb, -self.v_max, self.v_max)
-        self._ref_v = np.clip(v_des, self._ref_v - self.a_max * dt, self._ref_v + self.a_max * dt)
-        ref = np.clip(self._ref + self._ref_v * dt, self.lower, self.upper)
-        # rounding aside, a feasible stream lands on its commands: keep them bit for bit
-        self._ref = np.where(np.abs(ref - self._target) <= 1e-12 * (1.0 + np.abs(ref)), self._target, ref)
-
-    def _brake(self) -> None:
-        """Decelerate the reference to rest at the acceleration limit, then hold it."""
-        dt = self.dt
-        dv = np.clip(-self._ref_v, -self.a_max * dt, self.a_max * dt)
-        self._ref_v = self._ref_v + dv
-        self._ref = np.clip(self._ref + self._ref_v * dt, self.lower, self.upper)
-        self._target = self._ref.copy()
+        self._fault = reason
+        self._state = "fault"

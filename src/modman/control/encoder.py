@@ -54,6 +54,7 @@ class Encoder:
         noise.setflags(write=False)
         object.__setattr__(self, "resolution", res)
         object.__setattr__(self, "noise_std", noise)
+        object.__setattr__(self, "_noisy", bool(np.any(noise > 0)))
 
     @classmethod
     def for_model(
@@ -98,10 +99,17 @@ class Encoder:
             raise ConfigurationError(
                 f"encoder input must have shape (..., {len(self.resolution)}), got {q.shape}"
             )
-        if np.any(self.noise_std > 0):
+        if self._noisy:  # type: ignore[attr-defined]
             q = q + self.rng.standard_normal(q.shape) * self.noise_std
         return np.rint(q / self.resolution).astype(np.int64)
 
     def read(self, q_true: ArrayLike) -> Array:
         """Measured positions ``(..., n)``: the true ones plus noise, rounded to the resolution."""
-        return self.counts(q_true) * self.resolution  # type: ignore[no-any-return]
+        q = np.asarray(q_true, dtype=np.float64)
+        if q.ndim == 0 or q.shape[-1] != len(self.resolution):
+            raise ConfigurationError(
+                f"encoder input must have shape (..., {len(self.resolution)}), got {q.shape}"
+            )
+        if self._noisy:  # type: ignore[attr-defined]
+            q = q + self.rng.standard_normal(q.shape) * self.noise_std
+        return np.rint(q / self.resolution) * self.resolution  # type: ignore[no-any-return]

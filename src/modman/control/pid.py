@@ -140,13 +140,16 @@ def design_gains(
 
 def joint_vector(x: ArrayLike, n: int, name: str) -> Array:
     """``x`` as a finite float ``(n,)`` array, or a :class:`ConfigurationError` naming it."""
-    try:
-        arr = np.asarray(x, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ConfigurationError(f"{name} must be numeric") from None
-    if arr.shape != (n,):
-        raise ConfigurationError(f"{name} must have shape ({n},), got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    if type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (n,):
+        arr = x  # the control loop's common case: no conversion
+    else:
+        try:
+            arr = np.asarray(x, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ConfigurationError(f"{name} must be numeric") from None
+        if arr.shape != (n,):
+            raise ConfigurationError(f"{name} must have shape ({n},), got {arr.shape}")
+    if not np.isfinite(arr).all():
         raise ConfigurationError(f"{name} must be finite (no NaN or inf)")
     return arr
 
@@ -171,7 +174,11 @@ class JointPID:
         self._v = np.zeros(n)
         self._I = np.zeros(n)
         self._u = np.zeros(n)
+        self._no_ff = np.zeros(n)
         self._started = False
+        from modman.control import _kernels  # numba, imported when a controller is made
+
+        self._kernels = _kernels
 
     @property
     def dof(self) -> int:
@@ -215,19 +222,27 @@ class JointPID:
         """
         r = self._vector(q_ref, "q_ref")
         y = self._vector(q_meas, "q_meas")
-        ff = 0.0 if u_ff is None else self._vector(u_ff, "u_ff")
+        ff = self._no_ff if u_ff is None else self._vector(u_ff, "u_ff")
+        return self.step_checked(r, y, ff)
+
+    def step_checked(self, r: Array, y: Array, ff: Array) -> Array:
+        """:meth:`step` for finite float ``(n,)`` arrays the caller has already validated."""
         if not self._started:
             self.reset(y)
         g = self.gains
-        self._v += self._beta * ((y - self._q_prev) / self.dt - self._v)
-        self._q_prev = y.copy()
-        e = r - y
-        pd = g.kp * e - g.kd * self._v + ff
-        I_new = np.clip(self._I + g.ki * e * self.dt, -g.i_limit, g.i_limit)
-        u_try = pd + I_new
-        # conditional integration: keep the old integral where the output saturates and the
-        # integral would push it further into saturation
-        winding = ((u_try > 1.0) & (I_new > self._I)) | ((u_try < -1.0) & (I_new < self._I))
-        self._I = np.where(winding, self._I, I_new)
-        self._u = np.clip(pd + self._I, -1.0, 1.0)
+        self._kernels.pid_period(
+            r,
+            y,
+            ff,
+            self._q_prev,
+            self._v,
+            self._I,
+            self._u,
+            g.kp,
+            g.ki,
+            g.kd,
+            g.i_limit,
+            self._beta,
+            self.dt,
+        )
         return self._u.copy()

@@ -1,7 +1,8 @@
 """Statics: joint torques and connector loads that hold an assembly still under gravity and payload.
 
-All functions are batch-first over configurations ``q (..., n)``, and vectorised (the link poses
-come from the compiled kernel, the rest is a few ``einsum``):
+All functions are batch-first over configurations ``q (..., n)``; the gravity torques run in a
+compiled kernel (:mod:`modman.statics._kernel`, microseconds per configuration), the connector
+loads are vectorised numpy over the compiled link poses:
 
 - :func:`gravity_torques`: ``tau (..., n)``, the generalized gravity ``g(q)`` of ``M qdd + C qd +
   g = tau`` (pinocchio's ``computeGeneralizedGravity``), i.e. the joint torques that hold the pose.
@@ -56,6 +57,8 @@ Array = NDArray[np.float64]
 
 GRAVITY = (0.0, 0.0, -9.81)
 """m/s^2 in the world frame (pinocchio's and MuJoCo's default magnitude)."""
+GRAVITY_ARRAY = np.array(GRAVITY)
+GRAVITY_ARRAY.setflags(write=False)
 
 CONNECTOR_TENSILE_N = 1000.0
 """N: tensile force of the paper's FEM analysis of one fixing wing (Fig. 2a)."""
@@ -81,6 +84,11 @@ class _Mass:
     connection_port: Array  # (C, 4, 4) root node frame -> child's port frame
     connection_carries: Array  # (C, L)
     ee_on_connection: Array  # (C, n_ee) 1 where the connection carries end effector e
+    link_parent: NDArray[np.int64]  # (L,) of the reduced tree, for the kernel
+    C_link: Array  # (L, 16)
+    joint_carries_mask: NDArray[np.bool_]  # (n, L)
+    no_payload: Array  # (n_ee,) zeros
+    no_offset: Array  # (n_ee, 3) zeros
 
 
 _CACHE: weakref.WeakKeyDictionary[Model, _Mass] = weakref.WeakKeyDictionary()
@@ -93,8 +101,12 @@ def _mass(model: Model) -> _Mass:
     asm = model.assembly
     props = {i: link_mass_properties(asm.module(i)) for i in range(len(asm.instances))}
     L, n = len(model.links), model.dof
-    mass = np.array([props[lk.instance][lk.module_link].mass for lk in model.links])
-    com = np.array([props[lk.instance][lk.module_link].com for lk in model.links]).reshape(L, 3)
+    mass = np.ascontiguousarray(
+        [props[lk.instance][lk.module_link].mass for lk in model.links], dtype=np.float64
+    )
+    com = np.ascontiguousarray(
+        np.array([props[lk.instance][lk.module_link].com for lk in model.links]).reshape(L, 3)
+    )
     ancestors: list[list[int]] = []  # node k and every node above it
     for k in range(L):
         chain, a = [], k
@@ -140,6 +152,11 @@ def _mass(model: Model) -> _Mass:
         connection_port=np.array(ports).reshape(C, 4, 4),
         connection_carries=conn_carries,
         ee_on_connection=ee_on,
+        link_parent=np.ascontiguousarray(model.tree.link_parent),
+        C_link=np.ascontiguousarray(model.tree.C_link.reshape(L, 16)),
+        joint_carries_mask=np.ascontiguousarray(carries > 0.5),
+        no_payload=np.zeros(len(model.end_effectors)),
+        no_offset=np.zeros((len(model.end_effectors), 3)),
     )
     _CACHE[model] = out
     return out
@@ -149,15 +166,18 @@ def _payload(model: Model, payload_kg: ArrayLike, payload_com: ArrayLike | None)
     """``(m (n_ee,), offset (n_ee, 3))`` of the payload at each end effector."""
     E = len(model.end_effectors)
     try:
-        m = np.broadcast_to(np.asarray(payload_kg, dtype=np.float64), (E,)).copy()
+        if isinstance(payload_kg, int | float):
+            m = np.full(E, float(payload_kg))
+        else:
+            m = np.broadcast_to(np.asarray(payload_kg, dtype=np.float64), (E,)).copy()
     except ValueError:
         raise ConfigurationError(
             f"payload_kg must be one mass or one per end effector ({E}), got {payload_kg!r}"
         ) from None
-    if not (np.all(np.isfinite(m)) and np.all(m >= 0)):
+    if not (np.isfinite(m).all() and (m >= 0).all()):
         raise ConfigurationError(f"payload_kg must be non-negative, got {m.tolist()}")
     if payload_com is None:
-        off = np.zeros((E, 3))
+        off = _mass(model).no_offset
     else:
         try:
             off = np.broadcast_to(np.asarray(payload_com, dtype=np.float64), (E, 3)).copy()
@@ -217,31 +237,22 @@ def gravity_torques(
     """
     arr = model.check_q(q)
     lead = arr.shape[:-1]
-    q2 = arr.reshape(math.prod(lead), model.dof)
-    g = _gravity(gravity)
-    T, p_link, p_pay, m_pay, mp = _mass_points(model, q2, payload_kg, payload_com)
     n = model.dof
-    if n == 0:
-        return np.zeros((*lead, 0))
-    mask = model.ee_mask.astype(np.float64)  # (E, n): the joints that carry each payload
-    M_j = mp.joint_carries @ mp.mass + m_pay @ mask  # (n,)
-    C_j = np.einsum("jl,l,bli->bji", mp.joint_carries, mp.mass, p_link) + np.einsum(
-        "ej,e,bei->bji", mask, m_pay, p_pay
-    )  # (B, n, 3): sum of m_k p_k
-    Tj = T[:, mp.joint_node]  # (B, n, 4, 4) frame of the node each joint moves
-    S = model.node_screw[mp.joint_node]  # (n, 6) in that frame
-    w_loc, v_loc = S[:, :3], S[:, 3:]
-    R, t = Tj[..., :3, :3], Tj[..., :3, 3]
-    w = np.einsum("bjik,jk->bji", R, w_loc)
-    revolute = np.einsum("ij,ij->i", w_loc, w_loc) > 0.5
-    o_loc = np.cross(w_loc, v_loc)  # the axis point closest to the frame origin (|w| = 1)
-    o = np.einsum("bjik,jk->bji", R, o_loc) + t
-    moment = np.cross(C_j - M_j[None, :, None] * o, g)  # (B, n, 3) sum (p_k - o) x m_k g
-    tau_rev = -np.einsum("bji,bji->bj", w, moment)
-    axis = np.einsum("bjik,jk->bji", R, v_loc)
-    tau_pri = -M_j[None, :] * (axis @ g)
-    tau = np.where(revolute[None, :], tau_rev, tau_pri)
-    return tau.reshape(*lead, n)
+    q2 = np.ascontiguousarray(arr.reshape(math.prod(lead), n))
+    mp = _mass(model)
+    if isinstance(payload_kg, int | float) and payload_kg == 0.0 and payload_com is None:
+        m_pay, off = mp.no_payload, mp.no_offset  # the control loop's call: skip the checks
+    else:
+        m_pay, off = _payload(model, payload_kg, payload_com)
+    g = GRAVITY_ARRAY if gravity is GRAVITY else _gravity(gravity)
+    out = np.empty((len(q2), n))
+    if n:
+        from modman.statics._kernel import gravity as kernel
+
+        tree = model.tree
+        kernel(q2, tree.idx, tree.Cs, mp.link_parent, mp.C_link, mp.mass, mp.com, mp.joint_carries_mask,
+               model.ee_mask, m_pay, off, g, out)  # fmt: skip
+    return out.reshape(*lead, n)
 
 
 @dataclass(frozen=True, eq=False)
