@@ -91,3 +91,16 @@ def test_generic_actuator_from_joint_limits() -> None:
     np.testing.assert_allclose(act.rated_torque, [10.0, 10.0])
     np.testing.assert_allclose(act.peak_torque, [20.0, 20.0])
     np.testing.assert_allclose(act.rated_speed, [2.0, 2.0])
+
+
+def test_compiled_single_configuration_matches_the_batched_model(act: ActuatorModel) -> None:
+    rng = np.random.default_rng(3)
+    pwm = rng.uniform(-1.5, 1.5, (50, 7))
+    qd = rng.uniform(-6.0, 6.0, (50, 7))
+    batched = act.torque(pwm, qd)  # the numpy path
+    for k in range(50):
+        np.testing.assert_allclose(act.torque(pwm[k], qd[k]), batched[k], rtol=1e-13, atol=1e-12)
+        np.testing.assert_allclose(
+            act.torque(pwm[k], qd[k], friction=False),
+            act.torque(pwm[k : k + 1], qd[k : k + 1], friction=False)[0],
+        )
