@@ -180,6 +180,32 @@ def test_gravity_compensation_takes_the_load_off_the_integral() -> None:
     assert sag_comp < 0.2 * sag_plain
 
 
+def test_reset_with_the_integrals_that_hold_the_arm() -> None:
+    # a second controller takes over the loaded arm from the first, with its integrals: no sag
+    traj = plan_joint_move(Q_HOME, Q_HOME, model=MODEL)
+    first = JointController.for_model(MODEL)
+    run_arm(first, traj, 1.0)
+    held = first.pid.integral
+    assert np.abs(held).max() > 0.05
+    act = ActuatorModel.for_model(MODEL)
+    for integral, max_sag in ((held, 2e-4), (None, None)):
+        ctrl = JointController.for_model(MODEL)
+        ctrl.reset(Q_HOME, integral=integral)
+        assert ctrl.state == "idle" and np.array_equal(
+            ctrl.pid.integral, held if integral is not None else 0 * held
+        )
+        arm = PinocchioArm(MODEL, act)
+        arm.q = Q_HOME.copy()
+        sag = 0.0
+        for k in range(300):
+            arm.advance(ctrl.step(k * DT, arm.q), DT)
+            sag = max(sag, float(np.abs(arm.q - Q_HOME).max()))
+        if max_sag is not None:
+            assert sag < max_sag
+        else:
+            assert sag > 5 * 2e-4  # without them the arm sags before the integrators catch up
+
+
 def test_errors() -> None:
     ctrl = JointController.for_model(MODEL)
     with pytest.raises(ConfigurationError, match=r"q_meas must have shape \(7,\)"):

@@ -221,6 +221,29 @@ class JointController:
             self._state = "idle"
         self._target = self._ref.copy()
 
+    def reset(self, q_meas: ArrayLike, *, integral: ArrayLike | None = None) -> None:
+        """Start holding at ``q_meas`` from rest, optionally with given PID integrals.
+
+        A controller taking over an arm that is already holding a pose (a rebuilt model after a
+        hot plug, say) passes the integral terms that carried the load, so the arm does not sag
+        while they wind up again. Clears the e-stop and faults; the watchdog starts now.
+
+        Args:
+            q_meas: ``(n,)`` measured angles.
+            integral: ``(n,)`` integral terms (duty), zero by default.
+        """
+        y = joint_vector(q_meas, self.dof, "q_meas")
+        self.pid.reset(y, integral=integral)
+        self._ref = np.clip(y, self.lower, self.upper)
+        self._ref_v = np.zeros(self.dof)
+        self._target = self._ref.copy()
+        self._prev_target = self._ref.copy()
+        self._started = True
+        self._last_command = -math.inf
+        self._estop_requested = False
+        self._fault = None
+        self._state = "idle"
+
     # --- the control period ----------------------------------------------------------------
 
     def step(self, t: float, q_meas: ArrayLike, q_ref: ArrayLike | None = None) -> Array:

@@ -200,11 +200,21 @@ class JointPID:
         """``(n,)`` last output duty."""
         return self._u.copy()
 
-    def reset(self, q_meas: ArrayLike) -> None:
-        """Start from rest at the measured position: zero integral and speed estimate."""
+    def reset(self, q_meas: ArrayLike, *, integral: ArrayLike | None = None) -> None:
+        """Start from rest at the measured position, with a zero speed estimate.
+
+        Args:
+            q_meas: ``(n,)`` measured angles.
+            integral: ``(n,)`` initial integral terms (duty, clipped to ``i_limit``), e.g. the
+                duty that holds gravity when a controller takes over a loaded arm; zero by default.
+        """
         self._q_prev = self._vector(q_meas, "q_meas").copy()
         self._v[:] = 0.0
-        self._I[:] = 0.0
+        if integral is None:
+            self._I[:] = 0.0
+        else:
+            limit = self.gains.i_limit
+            self._I[:] = np.clip(self._vector(integral, "integral"), -limit, limit)
         self._u[:] = 0.0
         self._started = True
 
