@@ -33,14 +33,17 @@ def random_rotations(rng: np.random.Generator, B: int) -> np.ndarray:
 def test_random_starts_are_uniform_within_limits_and_reproducible() -> None:
     model = build_model(PAPER_7DOF)
     joint = joint_table(model)
-    attempts = np.arange(20000)
+    attempts = np.arange(40000)
     q = reference.random_start(3, attempts, joint)
     assert np.all((q >= model.lower) & (q <= model.upper))
     u = (q - model.lower) / (model.upper - model.lower)
-    # uniform: every decile holds about a tenth of the draws, for every joint
-    counts = np.stack([np.histogram(u[:, j], bins=10, range=(0, 1))[0] for j in range(7)])
-    assert np.abs(counts / 20000 - 0.1).max() < 0.015
-    assert abs(np.corrcoef(u[:, 0], u[:, 1])[0, 1]) < 0.03
+    # odd attempts: uniform over each range; even ones: uniform over its middle half
+    for rows, lo, hi in ((attempts % 2 == 1, 0.0, 1.0), (attempts % 2 == 0, 0.25, 0.75)):
+        v = (u[rows] - lo) / (hi - lo)
+        assert v.min() >= 0.0 and v.max() <= 1.0
+        counts = np.stack([np.histogram(v[:, j], bins=10, range=(0, 1))[0] for j in range(7)])
+        assert np.abs(counts / rows.sum() - 0.1).max() < 0.015
+        assert abs(np.corrcoef(v[:, 0], v[:, 1])[0, 1]) < 0.03
     row = np.empty(7)
     for a in (0, 1, 777):
         compiled.random_start(3, a, joint, row)

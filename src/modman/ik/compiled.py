@@ -45,6 +45,7 @@ from modman.ik.layout import (
     RESTARTS,
     REVOLUTE,
     SEED,
+    START_SPREAD,
     STEP_MAX,
     TOL_O,
     TOL_P,
@@ -53,6 +54,7 @@ from modman.ik.layout import (
 from modman.kinematics.compiled import one_config
 
 __all__ = [
+    "at_limit",
     "axis_error",
     "chol_solve",
     "dls_step",
@@ -74,7 +76,7 @@ _M2 = np.uint64(0x94D049BB133111EB)
 _TWO_PI = 2.0 * math.pi
 
 
-@njit(cache=True)
+@njit(cache=True, boundscheck=False, inline="always")
 def _mix(x):  # type: ignore[no-untyped-def]
     """The splitmix64 finalizer (a bijective 64-bit hash)."""
     x = (x ^ (x >> np.uint64(30))) * _M1
@@ -82,7 +84,7 @@ def _mix(x):  # type: ignore[no-untyped-def]
     return x ^ (x >> np.uint64(31))
 
 
-@njit(cache=True)
+@njit(cache=True, boundscheck=False, inline="always")
 def random_unit(seed, attempt, j):  # type: ignore[no-untyped-def]
     """A uniform number in [0, 1) that depends only on (seed, attempt, joint).
 
@@ -95,15 +97,22 @@ def random_unit(seed, attempt, j):  # type: ignore[no-untyped-def]
     return float(x >> np.uint64(11)) * (1.0 / 9007199254740992.0)
 
 
-@njit(cache=True)
+@njit(cache=True, boundscheck=False, inline="always")
 def random_start(seed, attempt, joint, q):  # type: ignore[no-untyped-def]
-    """Fill ``q (n,)`` with a uniform random configuration within the limits."""
+    """Fill ``q (n,)`` with a uniform random configuration for attempt ``attempt``.
+
+    Even attempts draw from the middle half of each joint range, odd ones from the whole range:
+    starts away from the limits are clamped less often on their way, so more of them converge,
+    while the odd ones still reach targets whose solutions lie near a limit.
+    """
+    f = START_SPREAD if attempt % 2 == 0 else 1.0
     for j in range(q.shape[0]):
         lo = joint[LOWER, j]
-        q[j] = lo + random_unit(seed, attempt, j) * (joint[UPPER, j] - lo)
+        hi = joint[UPPER, j]
+        q[j] = 0.5 * (lo + hi) + (random_unit(seed, attempt, j) - 0.5) * f * (hi - lo)
 
 
-@njit(cache=True)
+@njit(cache=True, boundscheck=False, inline="always")
 def project(q, joint, clamp):  # type: ignore[no-untyped-def]
     """Wrap revolute joints to the turn nearest the middle of their range; clamp if asked.
 
@@ -125,7 +134,16 @@ def project(q, joint, clamp):  # type: ignore[no-untyped-def]
     return inside
 
 
-@njit(cache=True)
+@njit(cache=True, boundscheck=False, inline="always")
+def at_limit(q, joint):  # type: ignore[no-untyped-def]
+    """True when some joint of ``q`` is at (or beyond) one of its limits."""
+    for j in range(q.shape[0]):  # noqa: SIM110  (numba compiles loops, not generator expressions)
+        if q[j] <= joint[LOWER, j] or q[j] >= joint[UPPER, j]:
+            return True
+    return False
+
+
+@njit(cache=True, boundscheck=False, inline="always")
 def rotation_log(r00, r01, r02, r10, r11, r12, r20, r21, r22):  # type: ignore[no-untyped-def]
     """Rotation vector and angle of a rotation matrix, as :func:`modman.so3.log`."""
     cos = min(max(0.5 * (r00 + r11 + r22 - 1.0), -1.0), 1.0)
@@ -151,7 +169,7 @@ def rotation_log(r00, r01, r02, r10, r11, r12, r20, r21, r22):  # type: ignore[n
     return scale * vx, scale * vy, scale * vz, th
 
 
-@njit(cache=True)
+@njit(cache=True, boundscheck=False, inline="always")
 def axis_error(ax, ay, az, tx, ty, tz, ux, uy, uz):  # type: ignore[no-untyped-def]
     """Rotation vector turning unit axis ``a`` onto unit axis ``t`` about ``a x t``, and its angle.
 
@@ -171,7 +189,7 @@ def axis_error(ax, ay, az, tx, ty, tz, ux, uy, uz):  # type: ignore[no-untyped-d
     return 0.0, 0.0, 0.0, th
 
 
-@njit(cache=True, boundscheck=False)
+@njit(cache=True, boundscheck=False, inline="always")
 def residual(T, J, target, ee, kind, frame, e, A):  # type: ignore[no-untyped-def]
     """Task residual ``e (m,)`` and its Jacobian rows ``A (m, n)``, both in end-effector frames.
 
@@ -238,11 +256,13 @@ def residual(T, J, target, ee, kind, frame, e, A):  # type: ignore[no-untyped-de
     return sq, pmax, omax
 
 
-@njit(cache=True, boundscheck=False)
+@njit(cache=True, boundscheck=False, inline="always")
 def chol_solve(G, d, y):  # type: ignore[no-untyped-def]
     """Solve ``G[:d, :d] x = y[:d]`` in place (``y`` becomes ``x``) for symmetric positive ``G``.
 
-    ``G`` is overwritten by its Cholesky factor. Returns False if ``G`` is not positive definite.
+    ``G``'s lower triangle is overwritten by the Cholesky factor, with the reciprocals of its
+    diagonal on the diagonal (one division per column instead of one per entry). Returns False
+    if ``G`` is not positive definite.
     """
     for j in range(d):
         s = G[j, j]
@@ -250,27 +270,27 @@ def chol_solve(G, d, y):  # type: ignore[no-untyped-def]
             s -= G[j, k] * G[j, k]
         if not s > 0.0:
             return False
-        s = math.sqrt(s)
-        G[j, j] = s
+        inv = 1.0 / math.sqrt(s)
+        G[j, j] = inv
         for i in range(j + 1, d):
             t = G[i, j]
             for k in range(j):
                 t -= G[i, k] * G[j, k]
-            G[i, j] = t / s
+            G[i, j] = t * inv
     for i in range(d):
         t = y[i]
         for k in range(i):
             t -= G[i, k] * y[k]
-        y[i] = t / G[i, i]
+        y[i] = t * G[i, i]
     for i in range(d - 1, -1, -1):
         t = y[i]
         for k in range(i + 1, d):
             t -= G[k, i] * y[k]
-        y[i] = t / G[i, i]
+        y[i] = t * G[i, i]
     return True
 
 
-@njit(cache=True, boundscheck=False)
+@njit(cache=True, boundscheck=False, inline="always")
 def step(A, e, m, lam, z, G, y, dq):  # type: ignore[no-untyped-def]
     """Damped least-squares step ``dq = z + A^T (A A^T + lam I)^-1 (e - A z)`` over ``m`` rows.
 
@@ -294,10 +314,11 @@ def step(A, e, m, lam, z, G, y, dq):  # type: ignore[no-untyped-def]
         if not chol_solve(G, m, y):
             return False
         for c in range(n):
-            s = z[c]
-            for i in range(m):
-                s += A[i, c] * y[i]
-            dq[c] = s
+            dq[c] = z[c]
+        for i in range(m):
+            yi = y[i]
+            for c in range(n):
+                dq[c] += A[i, c] * yi
     else:
         for c in range(n):
             s = 0.0
@@ -318,14 +339,14 @@ def step(A, e, m, lam, z, G, y, dq):  # type: ignore[no-untyped-def]
     return True
 
 
-@njit(cache=True, boundscheck=False)
+@njit(cache=True, boundscheck=False, inline="always")
 def posture(q, joint, fp, ip, z):  # type: ignore[no-untyped-def]
     """Fill ``z (n,)`` with the posture motion ``gain * (rest - q)``, zero without a rest posture."""
     for j in range(q.shape[0]):
         z[j] = fp[NULL_GAIN] * (joint[REST, j] - q[j]) if ip[HAS_REST] else 0.0
 
 
-@njit(cache=True, boundscheck=False)
+@njit(cache=True, boundscheck=False, inline="always")
 def dls_step(q, A, e, m, sq, z, joint, fp, G, y, dq):  # type: ignore[no-untyped-def]
     """The damped least-squares update ``dq (n,)`` at ``q``; ``A`` and ``z`` are modified.
 
@@ -445,7 +466,7 @@ def _solve_one(  # type: ignore[no-untyped-def]
                 stalled = 0
             else:
                 stalled += 1
-                if stalled >= ip[PATIENCE]:
+                if stalled >= ip[PATIENCE] and (stalled >= 3 * ip[PATIENCE] or at_limit(q, joint)):
                     break
             total += 1
             posture(q, joint, fp, ip, z)

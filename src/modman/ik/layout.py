@@ -17,5 +17,7 @@ METHOD, MAX_ITER, RESTARTS, SEED, PATIENCE, HAS_Q0, HAS_REST = range(7)
 N_IP = 7
 # joint table rows joint[...]: lower, upper, rest, revolute (1.0) or prismatic (0.0)
 LOWER, UPPER, REST, REVOLUTE = range(4)
+# even attempts start in this middle share of each joint range, odd ones anywhere in it
+START_SPREAD = 0.5
 # pseudo-inverse cut-off of the Newton-Raphson step (relative to the largest singular value)
 PINV_RCOND = 1e-12

@@ -46,7 +46,8 @@ class SolverOptions:
         nullspace_gain: Gain of the posture motion ``gain * (rest - q)`` projected into the null
             space of the task (used only with a rest posture).
         stall_iterations: ``dls``: an attempt whose ``|e|^2`` has not fallen below
-            ``stall_ratio`` times its best for this many steps is abandoned for a restart.
+            ``stall_ratio`` times its best for this many steps while a joint is held at a limit
+            (three times as many when none is) is abandoned for a restart.
         stall_ratio: See ``stall_iterations``.
     """
 
@@ -60,7 +61,7 @@ class SolverOptions:
     damping_scale: float = 0.1
     max_step: float = 1.0
     nullspace_gain: float = 0.5
-    stall_iterations: int = 3
+    stall_iterations: int = 2
     stall_ratio: float = 0.5
 
     def __post_init__(self) -> None:

@@ -10,8 +10,9 @@ over the whole batch (each round evaluates every unfinished target once):
    (:func:`residual`). The target is solved when every position and orientation error is within
    tolerance and ``q`` is within limits.
 3. Otherwise the attempt ends after ``max_iterations`` steps or, for ``dls``, when ``|e|^2`` has not
-   fallen below ``stall_ratio`` times its best for ``stall_iterations`` steps; else it steps
-   (:func:`dls_step` or :func:`nr_step`) with the posture motion ``z`` (:func:`posture`).
+   fallen below ``stall_ratio`` times its best for ``stall_iterations`` steps while a joint is
+   held at a limit (three times as many steps when none is); else it steps (:func:`dls_step` or
+   :func:`nr_step`) with the posture motion ``z`` (:func:`posture`).
 4. When every attempt fails, the best configuration seen is returned (within limits first, then
    the smallest ``|e|^2``).
 
@@ -44,6 +45,7 @@ from modman.ik.layout import (
     RESTARTS,
     REVOLUTE,
     SEED,
+    START_SPREAD,
     STEP_MAX,
     TOL_O,
     TOL_P,
@@ -53,6 +55,7 @@ from modman.kinematics import fk_and_jacobian
 from modman.model import Model
 
 __all__ = [
+    "at_limit",
     "axis_error",
     "dls_step",
     "nr_step",
@@ -96,10 +99,21 @@ def random_unit(seed: int, attempt: IntArray, j: IntArray) -> Array:
 
 
 def random_start(seed: int, attempt: IntArray, joint: Array) -> Array:
-    """``(R, n)`` uniform random configurations within the limits, one per ``attempt (R,)``."""
+    """``(R, n)`` uniform random configurations, one per ``attempt (R,)``.
+
+    Even attempts draw from the middle half of each joint range (starts away from the limits
+    converge more often), odd ones from the whole range (targets near a limit).
+    """
     n = joint.shape[1]
     u = random_unit(seed, attempt[:, None], np.arange(n)[None, :])
-    return joint[LOWER] + u * (joint[UPPER] - joint[LOWER])  # type: ignore[no-any-return]
+    spread = np.where(attempt % 2 == 0, START_SPREAD, 1.0)[:, None]
+    lo, hi = joint[LOWER], joint[UPPER]
+    return 0.5 * (lo + hi) + (u - 0.5) * spread * (hi - lo)  # type: ignore[no-any-return]
+
+
+def at_limit(q: Array, joint: Array) -> BoolArray:
+    """``(R,)`` True where some joint of ``q (R, n)`` is at (or beyond) one of its limits."""
+    return np.any((q <= joint[LOWER]) | (q >= joint[UPPER]), axis=1)  # type: ignore[no-any-return]
 
 
 def project(q: Array, joint: Array, clamp: bool) -> tuple[Array, BoolArray]:
@@ -308,7 +322,9 @@ def solve(
         stall_sq[act[reset]] = sq[reset]
         stalled[act[reset]] = 0
         stalled[act[worse]] += 1
-        end |= worse & (stalled[act] >= ip[PATIENCE])
+        # stalled at a limit: give up soon; stalled elsewhere (a slow valley): later
+        held = at_limit(q[act], joint)
+        end |= worse & (stalled[act] >= ip[PATIENCE]) & (held | (stalled[act] >= 3 * ip[PATIENCE]))
 
         move = going & ~end
         r = act[move]

@@ -40,7 +40,7 @@ def _compiled() -> Any:
 
 def solve(
     model: Model,
-    targets: ArrayLike | Mapping[str | int, ArrayLike] | Sequence[ArrayLike],
+    targets: ArrayLike | Mapping[Any, ArrayLike] | Sequence[ArrayLike],
     *,
     ee: str | int | Sequence[str | int] | None = None,
     q0: ArrayLike | None = None,
@@ -50,7 +50,7 @@ def solve(
     max_iterations: int = 30,
     restarts: int = 100,
     seed: int = 0,
-    mask: str | TaskMask | Mapping[str | int, str | TaskMask] | None = None,
+    mask: str | TaskMask | Mapping[Any, str | TaskMask] | None = None,
     rest: ArrayLike | None = None,
     nullspace_gain: float = 0.5,
     damping: float = 1e-9,

@@ -165,10 +165,10 @@ def _packed_masks(masks: tuple[TaskMask, ...]) -> tuple[NDArray[np.int64], Array
 
 def build_task(
     model: Model,
-    targets: ArrayLike | Mapping[str | int, ArrayLike] | Sequence[ArrayLike],
+    targets: ArrayLike | Mapping[Any, ArrayLike] | Sequence[ArrayLike],
     *,
     ee: str | int | Sequence[str | int] | None = None,
-    mask: str | TaskMask | Mapping[str | int, str | TaskMask] | None = None,
+    mask: str | TaskMask | Mapping[Any, str | TaskMask] | None = None,
 ) -> Task:
     """Validate and pack IK targets.
 
