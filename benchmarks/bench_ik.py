@@ -186,7 +186,10 @@ def run(quick: bool = False) -> list[dict[str, Any]]:
         for name in peers:
             peer_med = statistics.median(times[name])
             peer_mean = statistics.fmean(times[name])
-            success = f"modman {rate['modman']:.1%}, {name.split()[-1]} {rate[name]:.1%}"
+            short = {"roboticstoolbox ik_LM": "ik_LM", "roboticstoolbox ik_NR": "ik_NR"}.get(
+                name, "pinocchio"
+            )
+            success = f"modman {rate['modman']:.1%}, {short} {rate[name]:.1%}"
             extra = {"modman_success": rate["modman"], "peer_success": rate[name], "targets": B}
             rows.append(
                 row(
