@@ -41,7 +41,7 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "stream-serve": ("modman.cli.stream", "stream_serve_cmd", "Serve a scripted robot on the TCP stream."),
     "stream-check": ("modman.cli.stream", "stream_check_cmd", "Measure the stream timing and losses."),
     # --- assembly search (issue 6) ---
-    "design": ("modman.cli.design", "design_cmd", "Search an inventory for the assemblies that best do a task."),
+    "design": ("modman.cli.design", "design_cmd", "Find the assemblies of an inventory that best do a task."),
 }
 
 
