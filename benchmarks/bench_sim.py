@@ -2,9 +2,11 @@
 
 Rows give microseconds of wall time per simulated control period (1 ms). The closed-loop rows use
 "real time" (1000 us per period) as the peer, so their ratio is the real-time factor; the target of
-issue 4 is 20x on one core. The parts rows time each call of the loop alone (the controller is
-``modman.control.JointController``, the encoder and actuator models are ``modman.control``'s); the
-MuJoCo row's peer is ``mujoco.mj_step`` on the same compiled model with nothing around it.
+issue 4 is 20x on one core. The closed loop (``modman.sim.run`` on ``SimulatedHardware``) is one
+compiled call (encoder, controller, actuator) and one ``mj_step`` per period (``modman.sim.fused``);
+the master cycle goes through the bus boundary (process image, slaves, brakes) with
+``JointController.step``. The parts rows time each call alone; the MuJoCo row's peer is
+``mujoco.mj_step`` on the same compiled model with nothing around it.
 """
 
 from __future__ import annotations
@@ -37,17 +39,42 @@ def _loop_us(config: SimConfig, seconds: float, repeats: int) -> float:
     return statistics.median(out)
 
 
-def _master_us(seconds: float) -> float:
+def _master_us(codes: str, seconds: float, repeats: int) -> float:
+    """Median wall microseconds per master cycle of a move plus holding (first run: a warm-up)."""
     from modman.bus import Master, SimulatedBus
 
-    bus = SimulatedBus.from_codes(PAPER_6DOF, seed=0)
-    master = Master(bus)
-    steps = round(seconds / bus.period)
-    t0 = time.perf_counter()
-    master.move_to(np.array([0.5, 0.6, -0.4, 0.8, 0.3, -0.5]), settle=0.0)
-    master.hold(max(0.0, seconds - master.time()))
-    wall = time.perf_counter() - t0
-    return wall / max(steps, round(master.time() / bus.period)) * 1e6
+    out = []
+    for k in range(repeats + 1):
+        bus = SimulatedBus.from_codes(codes, seed=0)
+        master = Master(bus)
+        t0 = time.perf_counter()
+        master.move_to(Q_GOAL[: master.model.dof], settle=0.0)
+        master.hold(max(0.0, seconds - master.time()))
+        wall = time.perf_counter() - t0
+        if k:
+            out.append(wall / round(master.time() / bus.period) * 1e6)
+    return statistics.median(out)
+
+
+def _fused_part(hw: SimulatedHardware, ctrl: JointController, calls: int, reps: int) -> dict[str, Any]:
+    """One fused compiled call (encoder, controller, actuator, logging) without the physics step."""
+    from modman.sim import fused
+    from modman.sim._kernels import fused_period
+
+    n = hw.model.dof
+    p, pid = hw.physics, ctrl.pid
+    idx = np.ascontiguousarray([p._qadr, p._vadr, p._rvadr, p._act], dtype=np.int64)
+    par = fused._parameters(hw, ctrl)
+    cmd, noise, log = np.zeros((1, n)), np.zeros((1, n)), np.zeros((5, 1, n))
+    state = (ctrl._target, ctrl._prev_target, ctrl._ref, ctrl._ref_v, pid._q_prev, pid._v, pid._I, pid._u)
+    d, tau = p.mj_data, np.zeros(n)
+
+    def call() -> None:
+        fused_period(0, True, True, False, False, d.qpos, d.qvel, d.ctrl, idx, noise, 0, True, par, cmd, 1e-3,
+                     *state, hw._pwm, tau, log)  # fmt: skip
+
+    us = statistics.median(per_call_us(call, calls=calls, repeats=reps + 2))
+    return row("part: fused encoder + controller + actuator (one compiled call)", 1, us, "", None)
 
 
 def run(quick: bool = False) -> list[dict[str, Any]]:
@@ -63,9 +90,9 @@ def run(quick: bool = False) -> list[dict[str, Any]]:
     ):
         us = _loop_us(config, seconds, reps)
         rows.append(row(f"closed loop 7-DOF, PID at 1 kHz, {label}", 1, us, "real time", 1000.0))
-    rows.append(
-        row("master cycle, 6-DOF bus (scan, PID, process image)", 1, _master_us(seconds), "real time", 1000.0)
-    )
+    for dof, codes in ((6, PAPER_6DOF), (7, PAPER_7DOF)):
+        us = _master_us(codes, seconds, reps)
+        rows.append(row(f"master cycle, {dof}-DOF bus (PID, process image)", 1, us, "real time", 1000.0))
 
     # the parts of one period
     model = build_model(PAPER_7DOF)
@@ -90,7 +117,7 @@ def run(quick: bool = False) -> list[dict[str, Any]]:
     )
     rows.append(
         row(
-            "part: encoder read (modman.control.Encoder)",
+            "part: encoder read (SimulatedHardware.read_encoders, compiled)",
             1,
             statistics.median(per_call_us(hw.read_encoders, calls=calls, repeats=reps + 2)),
             "",
@@ -110,6 +137,7 @@ def run(quick: bool = False) -> list[dict[str, Any]]:
             None,
         )
     )
+    rows.append(_fused_part(hw, ctrl, calls, reps))
     m, d = hw.physics.mj_model, hw.physics.mj_data
     tau = np.zeros(model.dof)
     ours = statistics.median(per_call_us(lambda: hw.physics.step(tau, 2), calls=calls, repeats=reps + 2))

@@ -124,6 +124,9 @@ class Master:
         self.events: list[BusEvent] = []
         self._on_event = on_event
         self._factory = controller or _default_controller
+        from modman.bus import _kernels  # numba, compiled (or loaded) when a master is made
+
+        self._k = _kernels
         self._version = 0
         self._fault: str | None = None
         self._rejected: tuple[int, int] | None = None  # (image size, slaves) of an unmodelled layout
@@ -211,9 +214,8 @@ class Master:
             self.bus.wait()
             return self._q.copy()
         q = inputs.encoders[self._topology.image_index]
-        answered = inputs.answered
-        self._misses = np.where(answered, 0, self._misses + 1)
-        if self._fault is None and self._misses.max(initial=0) >= self.lost_after:
+        lost = self._k.count_misses(inputs.answered, self._misses, self.lost_after)
+        if self._fault is None and lost:
             lost = [self._topology.serials[k] for k in np.flatnonzero(self._misses >= self.lost_after)]
             self._fail("lost", f"slave{'s' if len(lost) > 1 else ''} {', '.join(lost)} stopped answering")
         t = self.bus.time()

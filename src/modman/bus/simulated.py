@@ -97,6 +97,11 @@ class SimulatedBus:
         self._answered = np.zeros(0, dtype=bool)
         self._io_joints = self._io_slots = self._io_slave_pos = np.zeros(0, dtype=np.int64)
         self.hardware: SimulatedHardware
+        from modman.bus import _kernels  # numba, compiled (or loaded) when a bus is made
+
+        self._k = _kernels
+        self._pwm_phys = np.zeros(0)
+        self._brakes = np.zeros(0, dtype=bool)
         self._rebuild(initial=True)
 
     @classmethod
@@ -300,20 +305,33 @@ class SimulatedBus:
 
     def write(self, pwm: ArrayLike, enable: ArrayLike) -> None:
         """PWM per image value and enable per slave (layout of the last scan) for this cycle."""
-        u = np.asarray(pwm, dtype=np.float64)
-        en = np.asarray(enable, dtype=bool)
+        u = pwm if type(pwm) is np.ndarray and pwm.dtype == np.float64 else np.asarray(pwm, dtype=np.float64)
+        en = (
+            enable
+            if type(enable) is np.ndarray and enable.dtype == np.bool_
+            else np.asarray(enable, dtype=bool)
+        )
         if u.shape != self._image_enc.shape or en.shape != (len(self._layout),):
             raise ConfigurationError(
                 f"bus write needs {len(self._image_enc)} PWM values and {len(self._layout)} enable flags, "
                 f"got shapes {u.shape} and {en.shape}"
             )
-        driven = np.zeros(self.hardware.model.dof, dtype=bool)
-        pwm_phys = np.zeros(self.hardware.model.dof)
-        if len(self._io_joints):
-            on = en[self._io_slave_pos] & self._answered[self._io_slave_pos]
-            driven[self._io_joints] = on
-            pwm_phys[self._io_joints] = np.where(on, u[self._io_slots], 0.0)
-        self._apply(pwm_phys, ~driven)
+        applied = self._brakes_applied
+        changed = self._k.route_pwm(
+            u,
+            en,
+            self._answered,
+            self._io_joints,
+            self._io_slots,
+            self._io_slave_pos,
+            self._pwm_phys,
+            self._brakes,
+            applied if applied is not None else self._brakes,
+        )
+        if changed or applied is None:
+            self.hardware.set_brakes(self._brakes)
+            self._brakes_applied = self._brakes.copy()
+        self.hardware.write_pwm(self._pwm_phys)
         self._written = True
 
     def wait(self) -> None:
@@ -446,6 +464,8 @@ class SimulatedBus:
                         new[k] = prev[old_index[key]]
             hw.reset(q0, state=JointState(*fields))
         self.hardware = hw
+        self._pwm_phys = np.zeros(model.dof)
+        self._brakes = np.ones(model.dof, dtype=bool)
         self._keys = keys
         self._serials_phys = serials
         self._brakes_applied = None

@@ -4,7 +4,9 @@ Every control period :func:`run` reads the encoders, steps the controller with t
 position at that time as the command, writes the PWM duty and waits for the next period. Before
 the trajectory starts and after it ends the command is its end point. On simulated hardware it
 also logs the true state and the applied torques, so :class:`RunLog` reports tracking error,
-torques and saturation (``modman simulate``).
+torques and saturation (``modman simulate``). On :class:`~modman.sim.simulated.SimulatedHardware`
+with a plain :class:`~modman.control.JointController` each period is one compiled call and one
+MuJoCo step (:mod:`modman.sim.fused`), with the same results as the generic loop.
 """
 
 from __future__ import annotations
@@ -170,6 +172,23 @@ def run(
         q_ref, qd_ref = np.asarray(q_ref, dtype=np.float64), np.asarray(qd_ref, dtype=np.float64)
         if q_ref.shape != (steps, n):
             raise ConfigurationError(f"trajectory gives {q_ref.shape[-1]} joints, the robot has {n}")
+    from modman.sim import fused
+
+    if fused.supports(hardware, controller):
+        t_log, log, wall = fused.run_fused(hardware, controller, q_ref, realtime=realtime)  # type: ignore[arg-type]
+        return RunLog(
+            joint_names=hardware.model.joint_names,
+            period=period,
+            t=t_log,
+            q_ref=q_ref,
+            qd_ref=qd_ref,
+            q_meas=log[0],
+            pwm=log[1],
+            q=log[2],
+            qd=log[3],
+            tau=log[4],
+            wall_time=wall,
+        )
     sim = hardware if isinstance(hardware, Instrumented) else None
     t_log = np.empty(steps)
     q_meas, pwm = np.empty((steps, n)), np.empty((steps, n))

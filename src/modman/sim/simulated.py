@@ -132,6 +132,7 @@ class SimulatedHardware:
         self._ticks = 0
         self._pwm = np.zeros(model.dof)
         self._tau = np.zeros(model.dof)
+        self._io = _FastIO(self) if _FastIO.applies(self) else None
         self.reset(model.zero() if q0 is None else q0)
 
     # --- the Hardware boundary -----------------------------------------------------------------
@@ -152,19 +153,33 @@ class SimulatedHardware:
 
     def read_encoders(self) -> Array:
         """``(n,)`` encoder readings of the true link angles (noise, then quantisation)."""
-        return self.encoder.read(self.physics.q)
+        fast = self._io
+        if fast is None:
+            return self.encoder.read(self.physics.q)
+        return fast.read()
 
     def write_pwm(self, duty: ArrayLike) -> None:
         """Set the PWM duty ``(n,)`` (clipped to ``[-1, 1]`` like the driver) until the next write."""
-        u = np.asarray(duty, dtype=np.float64)
-        if u.shape != self._pwm.shape or not np.all(np.isfinite(u)):
+        u = (
+            duty
+            if type(duty) is np.ndarray and duty.dtype == np.float64
+            else np.asarray(duty, dtype=np.float64)
+        )
+        fast = self._io
+        ok = u.shape == self._pwm.shape and (fast.clip(u) if fast is not None else bool(np.isfinite(u).all()))
+        if not ok:
             raise ConfigurationError(f"PWM duty must be {self.model.dof} finite values, got shape {u.shape}")
-        np.clip(u, -1.0, 1.0, out=self._pwm)
+        if fast is None:
+            np.clip(u, -1.0, 1.0, out=self._pwm)
 
     def wait(self) -> None:
         """Advance the physics by one control period with the held PWM duty."""
-        self._tau = self.actuator.torque(self._pwm, self.physics.rotor_qd, friction=False)
-        self.physics.step(self._tau, self._substeps)
+        fast = self._io
+        if fast is None:
+            self._tau = self.actuator.torque(self._pwm, self.physics.rotor_qd, friction=False)
+            self.physics.step(self._tau, self._substeps)
+        else:
+            fast.step()
         self._ticks += 1
 
     # --- beyond the boundary (simulation only) -------------------------------------------------
@@ -210,3 +225,61 @@ class SimulatedHardware:
     def ee_poses(self) -> Array:
         """``(n_ee, 4, 4)`` true end-effector poses (MuJoCo sites)."""
         return self.physics.ee_poses()
+
+
+class _FastIO:
+    """The boundary's per-period calls compiled: no validation beyond the driver's, no allocation.
+
+    Used when the encoder and actuator models are :mod:`modman.control`'s own (not subclasses);
+    the arithmetic is theirs, operation for operation (:mod:`modman.sim._kernels`), and the noise
+    comes from the encoder's generator in the same sequence.
+    """
+
+    def __init__(self, hw: SimulatedHardware) -> None:
+        from modman.sim import _kernels
+
+        p = hw.physics
+        act, enc = hw.actuator, hw.encoder
+        d = p.mj_data
+        self._k = _kernels
+        self._mj_step = p._mujoco.mj_step
+        self._m, self._d = p.mj_model, d
+        self._qpos, self._qvel, self._ctrl = d.qpos, d.qvel, d.ctrl
+        self._qadr, self._rvadr = p._qadr.copy(), p._rvadr.copy()
+        self._act = p._act.copy()
+        self._nsub = hw._substeps
+        self._rng = enc.rng
+        self._noisy = bool(np.any(enc.noise_std > 0))
+        self._noise = np.zeros(hw.model.dof)
+        self._resolution, self._noise_std = enc.resolution, enc.noise_std
+        gain, k_e, supply, resistance, i_max = act._fast  # type: ignore[attr-defined]
+        self._act_par = (gain, k_e, supply, resistance, i_max, act.coulomb_friction, act.viscous_friction)
+        self._hw = hw
+
+    @staticmethod
+    def applies(hw: SimulatedHardware) -> bool:
+        n = hw.physics.model.dof
+        return (
+            type(hw.encoder) is Encoder
+            and type(hw.actuator) is ActuatorModel
+            and hw.encoder.resolution.shape == (n,)
+            and hw.actuator.dof == n
+        )
+
+    def read(self) -> Array:
+        if self._noisy:
+            self._rng.standard_normal(out=self._noise)
+        out = np.empty(len(self._noise))
+        self._k.quantise(
+            self._qpos, self._qadr, self._noise, self._noisy, self._resolution, self._noise_std, out
+        )
+        return out
+
+    def clip(self, u: Array) -> bool:
+        ok: bool = self._k.clip_into(u, self._hw._pwm)
+        return ok
+
+    def step(self) -> None:
+        hw = self._hw
+        self._k.torque_into(hw._pwm, self._qvel, self._rvadr, self._act, *self._act_par, hw._tau, self._ctrl)
+        self._mj_step(self._m, self._d, self._nsub)
