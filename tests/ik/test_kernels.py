@@ -11,11 +11,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from modman import PAPER_7DOF, build_model, fk_and_jacobian, so3
+from modman import PAPER_6DOF, PAPER_7DOF, build_model, fk_and_jacobian, forward_kinematics, so3
 from modman.catalog import load_catalog
+from modman.errors import UnknownNameError
 from modman.ik import compiled, reference, solve
 from modman.ik.layout import LOWER, REVOLUTE, UPPER
 from modman.ik.options import SolverOptions
+from modman.ik.seeds import ORIENTATION_WEIGHT, cell_keys, seed_table
 from modman.ik.solver import joint_table
 from modman.ik.task import build_task
 from tests.conftest import DATA
@@ -189,10 +191,9 @@ def test_locked_joints_do_not_move_and_steps_are_limited() -> None:
     assert pushed.sum() > 20 and np.all(dq[pushed, 1] == 0.0)
 
 
-@pytest.mark.parametrize("method", ["dls", "nr"])
 @settings(max_examples=15)
 @given(data=st.data())
-def test_whole_solves_agree(method: str, data: st.DataObject) -> None:
+def test_whole_solves_agree(data: st.DataObject) -> None:
     model = build_model(data.draw(assemblies(TEST_CATALOG, max_modules=6)))
     rng = np.random.default_rng(data.draw(st.integers(0, 2**31)))
     mask = data.draw(st.sampled_from(["pose", "position", "axis"]))
@@ -201,7 +202,7 @@ def test_whole_solves_agree(method: str, data: st.DataObject) -> None:
     targets = {name: T[:, e] for e, name in enumerate(model.end_effectors)}
     targets["ee0"] = targets["ee0"].copy()
     targets["ee0"][:3, :3, 3] += 0.5  # some unreachable ones too
-    kw = dict(method=method, mask=mask, restarts=4, max_iterations=15)
+    kw = dict(mask=mask, restarts=4, max_iterations=15)
     fast = solve(model, targets, **kw)  # type: ignore[arg-type]
     slow = solve(model, targets, backend="numpy", **kw)  # type: ignore[arg-type]
     # the same answer, target by target, up to rounding differences that a few chaotic
@@ -209,3 +210,78 @@ def test_whole_solves_agree(method: str, data: st.DataObject) -> None:
     same = (fast.success == slow.success) & (fast.iterations == slow.iterations)
     same &= np.abs(fast.q - slow.q).max(axis=1, initial=0.0) < 1e-6
     assert same.mean() >= 0.8, (model.codes, same)
+
+
+@settings(max_examples=15)
+@given(data=st.data())
+def test_whole_newton_raphson_solves_agree_near_a_solution(data: st.DataObject) -> None:
+    # undamped Newton steps amplify rounding far from a solution (the two pseudo-inverses come
+    # from different LAPACK builds), so the comparison runs where Newton converges: near one
+    model = build_model(data.draw(assemblies(TEST_CATALOG, max_modules=6)))
+    rng = np.random.default_rng(data.draw(st.integers(0, 2**31)))
+    q = rng.uniform(model.lower, model.upper, (10, model.dof))
+    T, _ = fk_and_jacobian(model, q)
+    targets = {name: T[:, e] for e, name in enumerate(model.end_effectors)}
+    q0 = q + rng.normal(0.0, 0.01, q.shape)
+    kw = dict(method="nr", q0=q0, restarts=0, max_iterations=10)
+    fast = solve(model, targets, **kw)  # type: ignore[arg-type]
+    slow = solve(model, targets, backend="numpy", **kw)  # type: ignore[arg-type]
+    np.testing.assert_array_equal(fast.success, slow.success)
+    np.testing.assert_array_equal(fast.iterations, slow.iterations)
+    np.testing.assert_allclose(fast.q, slow.q, atol=1e-8)
+
+
+@settings(max_examples=15)
+@given(data=st.data())
+def test_seed_lookup_agrees_and_picks_the_nearest_in_the_cell(data: st.DataObject) -> None:
+    model = build_model(data.draw(assemblies(TEST_CATALOG, max_modules=6)))
+    rng = np.random.default_rng(data.draw(st.integers(0, 2**31)))
+    table = seed_table(model)
+    # the table: configurations within limits, their FK poses, keys sorted per end effector
+    assert model.within_limits(table.q).all()
+    T = forward_kinematics(model, table.q)
+    np.testing.assert_allclose(table.poses, T[:, :, :3, :].reshape(len(table.q), -1, 12), atol=1e-12)
+    assert np.all(np.diff(table.keys, axis=1) >= 0)
+    np.testing.assert_array_equal(
+        table.keys, cell_keys(T[:, :, :3, 3], table.cell).T[np.arange(len(table.keys))[:, None], table.order]
+    )
+    masks = {name: data.draw(st.sampled_from(["pose", "position", "axis"])) for name in model.end_effectors}
+    T_goal = forward_kinematics(model, rng.uniform(model.lower, model.upper, (20, model.dof)))
+    task = build_task(model, {name: T_goal[:, e] for e, name in enumerate(model.end_effectors)}, mask=masks)
+    q_ref, found = reference.seed_start(task.T_world_target, task.ee, task.kinds, task.frames, table.packed())
+    k = len(task.ee)
+    for b in range(20):
+        q = np.zeros(model.dof)
+        hit = compiled.seed_start(
+            task.T_world_target[b].reshape(k, 16), task.ee, task.kinds, task.frames, table.packed(), q
+        )
+        assert hit == found[b]
+        if hit:
+            np.testing.assert_array_equal(q, q_ref[b])
+            # brute force over the entries in the same cell: none is nearer
+            e0 = task.ee[0]
+            same = cell_keys(T[:, e0, :3, 3], table.cell) == cell_keys(
+                task.T_world_target[b, 0, :3, 3], table.cell
+            )
+            assert same[np.flatnonzero((table.q == q).all(axis=1))[0]]
+            d = np.zeros(len(table.q))
+            for i, e in enumerate(task.ee):
+                G = task.T_world_target[b, i]
+                d += np.sum((T[:, e, :3, 3] - G[:3, 3]) ** 2, axis=1)
+                if task.kinds[i] == 0:
+                    d += ORIENTATION_WEIGHT * (3 - np.einsum("kij,ij->k", T[:, e, :3, :3], G[:3, :3]))
+                elif task.kinds[i] == 2:
+                    a = task.frames[i, 0]
+                    d += ORIENTATION_WEIGHT * 2 * (1 - (T[:, e, :3, :3] @ a) @ (G[:3, :3] @ a))
+            assert d[(table.q == q).all(axis=1)].min() <= d[same].min() + 1e-12
+
+
+def test_nearest_starts_save_work_over_random_ones() -> None:
+    model = build_model(PAPER_6DOF)
+    T = forward_kinematics(model, np.random.default_rng(4).uniform(model.lower, model.upper, (300, 6)))[:, 0]
+    nearest = solve(model, T)
+    random = solve(model, T, start="random")
+    assert nearest.success.all() and random.success.all()
+    assert nearest.iterations.mean() < 0.8 * random.iterations.mean()
+    with pytest.raises(UnknownNameError, match="unknown IK start 'best', one of: nearest, random"):
+        solve(model, T[0], start="best")  # type: ignore[arg-type]

@@ -13,6 +13,8 @@ Packed arguments (built by :func:`modman.ik.solver.solve`), so a single-target c
 - ``ee (k,)``, ``kind (k,)``: end-effector index and task kind (0 pose, 1 position, 2 position +
   axis) of each target; ``frame (k, 3, 3)``: per target the tool-frame axis ``a`` and two unit
   vectors ``u, v`` completing it to an orthonormal basis (rows).
+- ``seeds``: the seed table ``(q, poses, keys, order, cell)`` of :mod:`modman.ik.seeds` for the
+  first attempt without ``q0`` (empty arrays for random starts only).
 - ``joint (4, n)``: lower limits, upper limits, rest posture, 1.0 for revolute joints.
 - ``fp``, ``ip``: float and integer options, indexed by the constants of :mod:`modman.ik.layout`.
 - outputs ``q_out (B, n)``, ``err_out (B, 3)`` (position error, orientation error, squared task
@@ -27,6 +29,7 @@ import numpy as np
 from numba import njit, prange
 
 from modman.ik.layout import (
+    CELL_BITS,
     DLS,
     HAS_Q0,
     HAS_REST,
@@ -45,6 +48,7 @@ from modman.ik.layout import (
     RESTARTS,
     REVOLUTE,
     SEED,
+    SEED_WEIGHT,
     START_SPREAD,
     STEP_MAX,
     TOL_O,
@@ -65,6 +69,7 @@ __all__ = [
     "random_unit",
     "residual",
     "rotation_log",
+    "seed_start",
     "solve_batch",
     "solve_batch_parallel",
     "step",
@@ -74,6 +79,8 @@ _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
 _M2 = np.uint64(0x94D049BB133111EB)
 _TWO_PI = 2.0 * math.pi
+_CELL_BITS = CELL_BITS
+_CELL_OFFSET = 1 << (CELL_BITS - 1)
 
 
 @njit(cache=True, boundscheck=False, inline="always")
@@ -392,6 +399,68 @@ def nr_step(A, e, m, z, dq):  # type: ignore[no-untyped-def]
         dq[c] = s
 
 
+@njit(cache=True, boundscheck=False, inline="always")
+def seed_start(target, ee, kind, frame, seeds, q):  # type: ignore[no-untyped-def]
+    """Fill ``q`` with the seed-table entry nearest the targets; False if none shares the cell.
+
+    ``seeds = (q (K, n), poses (K, n_ee, 12), keys (n_ee, K), order (n_ee, K), cell)``, see
+    :mod:`modman.ik.seeds`; an empty table (``K = 0``) never matches.
+    """
+    sq_table, poses, keys, order, cell = seeds
+    K = sq_table.shape[0]
+    if K == 0:
+        return False
+    g0 = target[0]
+    e0 = ee[0]
+    key = np.int64(0)
+    for r in range(3):
+        i = min(max(math.floor(g0[4 * r + 3] / cell), -_CELL_OFFSET + 1), _CELL_OFFSET - 1) + _CELL_OFFSET
+        key = (key << _CELL_BITS) | np.int64(i)
+    row = keys[e0]
+    lo, hi = 0, K  # first index with row[lo] >= key
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if row[mid] < key:
+            lo = mid + 1
+        else:
+            hi = mid
+    best = np.inf
+    pick = -1
+    k = lo
+    while k < K and row[k] == key:
+        c = order[e0, k]
+        d = 0.0
+        for i in range(ee.shape[0]):
+            t = poses[c, ee[i]]
+            g = target[i]
+            for r in range(3):
+                dr = t[4 * r + 3] - g[4 * r + 3]
+                d += dr * dr
+            if kind[i] == POSE:
+                tr = 0.0
+                for r in range(3):
+                    for col in range(3):
+                        tr += t[4 * r + col] * g[4 * r + col]
+                d += SEED_WEIGHT * (3.0 - tr)
+            elif kind[i] != POSITION:
+                a = frame[i, 0]
+                dot = 0.0
+                for r in range(3):
+                    ta = t[4 * r] * a[0] + t[4 * r + 1] * a[1] + t[4 * r + 2] * a[2]
+                    ga = g[4 * r] * a[0] + g[4 * r + 1] * a[1] + g[4 * r + 2] * a[2]
+                    dot += ta * ga
+                d += SEED_WEIGHT * 2.0 * (1.0 - dot)
+        if d < best:
+            best = d
+            pick = c
+        k += 1
+    if pick < 0:
+        return False
+    for j in range(q.shape[0]):
+        q[j] = sq_table[pick, j]
+    return True
+
+
 @njit(cache=True, boundscheck=False)
 def _solve_one(  # type: ignore[no-untyped-def]
     b,
@@ -400,6 +469,7 @@ def _solve_one(  # type: ignore[no-untyped-def]
     ee,
     kind,
     frame,
+    seeds,
     idx,
     Cs,
     joint,
@@ -420,7 +490,8 @@ def _solve_one(  # type: ignore[no-untyped-def]
     out_f,
     out_i,
 ):
-    """Solve target ``b``: attempts from ``q0``, then from random starts, until one converges.
+    """Solve target ``b``: attempts from ``q0`` or the seed table, then from random starts, until
+    one converges.
 
     Keeps the best configuration seen (within limits first, then smallest residual) for a target
     that no attempt reaches.
@@ -440,7 +511,7 @@ def _solve_one(  # type: ignore[no-untyped-def]
             row = q0[b if q0.shape[0] > 1 else 0]
             for j in range(n):
                 q[j] = row[j]
-        else:
+        elif attempt > 0 or not seed_start(target, ee, kind, frame, seeds, q):
             random_start(ip[SEED], attempt, joint, q)
         inside = project(q, joint, dls)
         stall_sq = np.inf
@@ -484,7 +555,9 @@ def _solve_one(  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True, boundscheck=False)
-def _solve_range(lo, hi, targets, q0, ee, kind, frame, idx, Cs, joint, fp, ip, n_ee, out_q, out_f, out_i):  # type: ignore[no-untyped-def]
+def _solve_range(  # type: ignore[no-untyped-def]
+    lo, hi, targets, q0, ee, kind, frame, seeds, idx, Cs, joint, fp, ip, n_ee, out_q, out_f, out_i
+):
     """Targets ``lo .. hi-1``, with scratch arrays allocated once for them."""
     n = out_q.shape[1]
     m = 0
@@ -504,26 +577,44 @@ def _solve_range(lo, hi, targets, q0, ee, kind, frame, idx, Cs, joint, fp, ip, n
     qbest = np.empty(n)
     for b in range(lo, hi):
         _solve_one(
-            b, targets[b], q0, ee, kind, frame, idx, Cs, joint, fp, ip, M, T, J, e, A, G, y, z, dq, q, qbest,
-            out_q, out_f, out_i,
+            b, targets[b], q0, ee, kind, frame, seeds, idx, Cs, joint, fp, ip, M, T, J, e, A, G, y, z, dq, q,
+            qbest, out_q, out_f, out_i,
         )  # fmt: skip
 
 
 @njit(cache=True, boundscheck=False)
-def solve_batch(targets, q0, ee, kind, frame, idx, Cs, joint, fp, ip, n_ee, out_q, out_f, out_i):  # type: ignore[no-untyped-def]
+def solve_batch(targets, q0, ee, kind, frame, seeds, idx, Cs, joint, fp, ip, n_ee, out_q, out_f, out_i):  # type: ignore[no-untyped-def]
     """Solve every target of the batch in turn (arguments: see the module docstring)."""
     _solve_range(
-        0, targets.shape[0], targets, q0, ee, kind, frame, idx, Cs, joint, fp, ip, n_ee, out_q, out_f, out_i
+        0,
+        targets.shape[0],
+        targets,
+        q0,
+        ee,
+        kind,
+        frame,
+        seeds,
+        idx,
+        Cs,
+        joint,
+        fp,
+        ip,
+        n_ee,
+        out_q,
+        out_f,
+        out_i,
     )
 
 
 @njit(cache=True, boundscheck=False, parallel=True)
 def solve_batch_parallel(  # type: ignore[no-untyped-def]
-    targets, q0, ee, kind, frame, idx, Cs, joint, fp, ip, n_ee, out_q, out_f, out_i, chunks
+    targets, q0, ee, kind, frame, seeds, idx, Cs, joint, fp, ip, n_ee, out_q, out_f, out_i, chunks
 ):
     """As :func:`solve_batch`, the batch split into ``chunks`` contiguous parts run in parallel."""
     B = targets.shape[0]
     for k in prange(chunks):
         lo = k * B // chunks
         hi = (k + 1) * B // chunks
-        _solve_range(lo, hi, targets, q0, ee, kind, frame, idx, Cs, joint, fp, ip, n_ee, out_q, out_f, out_i)
+        _solve_range(
+            lo, hi, targets, q0, ee, kind, frame, seeds, idx, Cs, joint, fp, ip, n_ee, out_q, out_f, out_i
+        )

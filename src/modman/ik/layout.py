@@ -19,5 +19,8 @@ N_IP = 7
 LOWER, UPPER, REST, REVOLUTE = range(4)
 # even attempts start in this middle share of each joint range, odd ones anywhere in it
 START_SPREAD = 0.5
+# seed table lookup (modman.ik.seeds): m^2 per unit of the orientation term; bits per cell axis
+SEED_WEIGHT = 0.1
+CELL_BITS = 21
 # pseudo-inverse cut-off of the Newton-Raphson step (relative to the largest singular value)
 PINV_RCOND = 1e-12

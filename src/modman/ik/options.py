@@ -17,10 +17,12 @@ from numpy.typing import NDArray
 from modman.errors import ConfigurationError, UnknownNameError, one_of
 from modman.ik import layout
 
-__all__ = ["Method", "SolverOptions"]
+__all__ = ["Method", "SolverOptions", "Start"]
 
 Method = Literal["dls", "nr"]
+Start = Literal["nearest", "random"]
 METHODS: tuple[str, ...] = ("dls", "nr")
+STARTS: tuple[str, ...] = ("nearest", "random")
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -38,6 +40,8 @@ class SolverOptions:
         tol_orientation: Success threshold on the orientation error of every target, rad.
         max_iterations: Steps per attempt.
         restarts: Attempts after the first, each from a random configuration within limits.
+        start: First attempt without ``q0``: ``nearest``, from the configuration of the model's
+            seed table (:mod:`modman.ik.seeds`) whose poses are nearest the targets, or ``random``.
         seed: Seed of the random restarts; the k-th restart depends on ``seed`` and ``k`` only,
             so a target gets the same answer alone or anywhere in a batch.
         damping: ``dls``: the damping floor ``lambda_min``.
@@ -56,6 +60,7 @@ class SolverOptions:
     tol_orientation: float = 1e-6
     max_iterations: int = 30
     restarts: int = 100
+    start: Start = "nearest"
     seed: int = 0
     damping: float = 1e-9
     damping_scale: float = 0.1
@@ -67,6 +72,8 @@ class SolverOptions:
     def __post_init__(self) -> None:
         if self.method not in METHODS:
             raise UnknownNameError(f"unknown IK method {self.method!r}, {one_of(METHODS)}")
+        if self.start not in STARTS:
+            raise UnknownNameError(f"unknown IK start {self.start!r}, {one_of(STARTS)}")
         for name in ("tol_position", "tol_orientation", "damping", "max_step"):
             _positive(name, getattr(self, name))
         for name in ("damping_scale", "nullspace_gain"):

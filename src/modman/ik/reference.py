@@ -3,9 +3,10 @@
 Every target runs the same loop as :mod:`modman.ik.compiled`, written here as one state machine
 over the whole batch (each round evaluates every unfinished target once):
 
-1. An attempt starts from ``q0`` (first attempt, when given) or from a random configuration within
-   the limits (:func:`random_start`), wrapped by whole turns and, for ``dls``, clamped into the
-   limits (:func:`project`).
+1. An attempt starts from ``q0`` (first attempt, when given), else from the seed-table entry
+   nearest the targets (first attempt, :func:`seed_start`), else from a random configuration
+   (:func:`random_start`); it is wrapped by whole turns and, for ``dls``, clamped into the limits
+   (:func:`project`).
 2. Each iteration evaluates FK and the body Jacobian, the task residual ``e`` and its rows ``A``
    (:func:`residual`). The target is solved when every position and orientation error is within
    tolerance and ``q`` is within limits.
@@ -45,12 +46,14 @@ from modman.ik.layout import (
     RESTARTS,
     REVOLUTE,
     SEED,
+    SEED_WEIGHT,
     START_SPREAD,
     STEP_MAX,
     TOL_O,
     TOL_P,
     UPPER,
 )
+from modman.ik.seeds import cell_keys
 from modman.kinematics import fk_and_jacobian
 from modman.model import Model
 
@@ -65,6 +68,7 @@ __all__ = [
     "random_unit",
     "residual",
     "rotation_log",
+    "seed_start",
     "solve",
     "step",
 ]
@@ -109,6 +113,45 @@ def random_start(seed: int, attempt: IntArray, joint: Array) -> Array:
     spread = np.where(attempt % 2 == 0, START_SPREAD, 1.0)[:, None]
     lo, hi = joint[LOWER], joint[UPPER]
     return 0.5 * (lo + hi) + (u - 0.5) * spread * (hi - lo)  # type: ignore[no-any-return]
+
+
+def seed_start(
+    target: Array,
+    ee: IntArray,
+    kind: IntArray,
+    frame: Array,
+    seeds: tuple[Array, Array, IntArray, IntArray, float],
+) -> tuple[Array, BoolArray]:
+    """First guesses from the seed table for targets ``(R, k, 4, 4)`` (see :mod:`modman.ik.seeds`).
+
+    Returns ``q (R, n)`` and whether each row found an entry in its cell (else its ``q`` is 0).
+    """
+    table_q, poses, keys, order, cell = seeds
+    out = np.zeros((len(target), table_q.shape[1]))
+    found = np.zeros(len(target), dtype=bool)
+    if len(table_q) == 0:
+        return out, found
+    key = cell_keys(target[:, 0, :3, 3], cell)
+    lo = np.searchsorted(keys[ee[0]], key, side="left")
+    hi = np.searchsorted(keys[ee[0]], key, side="right")
+    for b in range(len(target)):
+        rows = order[ee[0], lo[b] : hi[b]]
+        if len(rows) == 0:
+            continue
+        d = np.zeros(len(rows))
+        for i in range(len(ee)):
+            R_c = poses[rows, ee[i]].reshape(-1, 3, 4)[:, :, :3]
+            p_c = poses[rows, ee[i]].reshape(-1, 3, 4)[:, :, 3]
+            G = target[b, i]
+            d += np.sum((p_c - G[:3, 3]) ** 2, axis=1)
+            if kind[i] == POSE:
+                d += SEED_WEIGHT * (3.0 - np.einsum("kij,ij->k", R_c, G[:3, :3]))
+            elif kind[i] != POSITION:
+                a = frame[i, 0]
+                d += SEED_WEIGHT * 2.0 * (1.0 - (R_c @ a) @ (G[:3, :3] @ a))
+        out[b] = table_q[rows[np.argmin(d)]]
+        found[b] = True
+    return out, found
 
 
 def at_limit(q: Array, joint: Array) -> BoolArray:
@@ -259,6 +302,7 @@ def solve(
     ee: IntArray,
     kind: IntArray,
     frame: Array,
+    seeds: tuple[Array, Array, IntArray, IntArray, float],
     joint: Array,
     fp: Array,
     ip: IntArray,
@@ -287,10 +331,14 @@ def solve(
     done = np.zeros(B, dtype=bool)
 
     def start(rows: IntArray) -> None:
-        first = (attempt[rows] == 0) & bool(ip[HAS_Q0])
+        first = attempt[rows] == 0
         q_start = random_start(int(ip[SEED]), attempt[rows], joint)
-        if first.any():
+        if first.any() and ip[HAS_Q0]:
             q_start[first] = q0[rows[first]] if len(q0) > 1 else q0[0]
+        elif first.any():
+            seeded, found = seed_start(targets[rows[first]], ee, kind, frame, seeds)
+            pick = np.flatnonzero(first)[found]
+            q_start[pick] = seeded[found]
         q[rows], inside[rows] = project(q_start, joint, dls)
         it[rows] = 0
         stall_sq[rows] = np.inf

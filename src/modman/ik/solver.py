@@ -15,8 +15,9 @@ from numpy.typing import ArrayLike, NDArray
 import modman.kinematics as kinematics
 from modman.errors import ConfigurationError, UnknownNameError, one_of
 from modman.ik.layout import LOWER, REST, REVOLUTE, UPPER
-from modman.ik.options import Method, SolverOptions
+from modman.ik.options import Method, SolverOptions, Start
 from modman.ik.result import IKResult
+from modman.ik.seeds import empty_table, seed_table
 from modman.ik.task import Task, TaskMask, build_task
 from modman.model import Model
 
@@ -50,6 +51,7 @@ def solve(
     max_iterations: int = 30,
     restarts: int = 100,
     seed: int = 0,
+    start: Start = "nearest",
     mask: str | TaskMask | Mapping[Any, str | TaskMask] | None = None,
     rest: ArrayLike | None = None,
     nullspace_gain: float = 0.5,
@@ -74,6 +76,8 @@ def solve(
         tol_orientation: Success threshold, rad.
         max_iterations: Steps per attempt.
         restarts: Attempts after the first, from random configurations within the limits.
+        start: First attempt without ``q0``: ``nearest`` (default), from the configuration of a
+            table sampled once per model whose poses are nearest the targets, or ``random``.
         seed: Seed of the random starts (the same for every target: a target's answer does not
             depend on the batch it is in).
         mask: ``pose`` (default), ``position``, ``axis`` (position + approach axis ``z``) or a
@@ -92,7 +96,7 @@ def solve(
         UnknownNameError: Unknown end effector, mask, method or backend.
         ConfigurationError: Malformed targets, ``q0`` or ``rest``, or options out of range.
     """
-    args = (method, tol_position, tol_orientation, max_iterations, restarts, seed, damping, max_step)
+    args = (method, tol_position, tol_orientation, max_iterations, restarts, start, seed, damping, max_step)
     try:
         opts = _options(*args, nullspace_gain)
     except TypeError:  # unhashable arguments: validate without the cache (and say what is wrong)
@@ -104,16 +108,18 @@ def solve(
     rest_q = None if rest is None else _posture(model, rest)
     joint = joint_table(model, rest_q)
     fp, ip = _packed(opts, q_first is not None, rest_q is not None)
+    nearest = opts.start == "nearest" and q_first is None
+    seeds = (seed_table(model) if nearest else empty_table(model)).packed()
     q_in = q_first if q_first is not None else np.zeros((1, model.dof))
     if task.batch == 0:
         return _empty(model, task, opts)
     if (backend == "auto" and _HAVE_NUMBA) or backend == "numba":
-        out_q, out_f, out_i = _run_compiled(model, task, q_in, joint, fp, ip)
+        out_q, out_f, out_i = _run_compiled(model, task, q_in, seeds, joint, fp, ip)
     else:
         from modman.ik import reference
 
         out_q, out_f, out_i = reference.solve(
-            model, task.T_world_target, q_in, task.ee, task.kinds, task.frames, joint, fp, ip
+            model, task.T_world_target, q_in, task.ee, task.kinds, task.frames, seeds, joint, fp, ip
         )
     lead = task.lead
     return IKResult(
@@ -158,6 +164,7 @@ def _options(
     tol_orientation: float,
     max_iterations: int,
     restarts: int,
+    start: Start,
     seed: int,
     damping: float,
     max_step: float,
@@ -169,6 +176,7 @@ def _options(
         tol_orientation=tol_orientation,
         max_iterations=max_iterations,
         restarts=restarts,
+        start=start,
         seed=seed,
         damping=damping,
         max_step=max_step,
@@ -185,7 +193,7 @@ def _packed(opts: SolverOptions, has_q0: bool, has_rest: bool) -> tuple[Array, N
 
 
 def _run_compiled(
-    model: Model, task: Task, q_in: Array, joint: Array, fp: Array, ip: NDArray[np.int64]
+    model: Model, task: Task, q_in: Array, seeds: Any, joint: Array, fp: Array, ip: NDArray[np.int64]
 ) -> tuple[Array, Array, NDArray[np.int64]]:
     kernels = _kernels or _compiled()
     B, n = task.batch, model.dof
@@ -199,6 +207,7 @@ def _run_compiled(
         task.ee,
         task.kinds,
         task.frames,
+        seeds,
         model.tree.idx,
         model.tree.Cs,
         joint,
