@@ -8,7 +8,9 @@ of section III, and joint readings go to the viewer.
 
 Topology changes (hot plug): when the bus generation changes the master rescans, joins the codes in
 topology order and rebuilds the model (:func:`modman.bus.topology.collect`) and the controller,
-which holds the joints where they are; :attr:`Master.topology_version` increments. A change while
+which holds the joints where they are, starting from the old controller's integral terms
+corrected for the change of load (:mod:`modman.bus.handover`), so the joints that stay do not
+sag; :attr:`Master.topology_version` increments. A change while
 a motion runs is unexpected: the motion is aborted and the master faults. A slave that misses
 ``lost_after`` cycles in a row is lost: the master faults. A fault stops motion the safe way, a
 category-2 stop: the controller's e-stop brakes the reference to rest at its acceleration limit
@@ -31,6 +33,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from modman.bus.errors import BusError
+from modman.bus.handover import Handover
 from modman.bus.interface import Bus
 from modman.bus.topology import Topology, collect
 from modman.catalog import Catalog, builtin_catalog
@@ -102,6 +105,9 @@ class Master:
         controller: ``f(model, dt) -> JointController`` (default: the catalog gains, no
             feed-forward).
         on_event: Called with every :class:`BusEvent` (from the master's thread).
+        handover: Start the controller of a new topology with the old one's integrals, corrected
+            for the change of load (:mod:`modman.bus.handover`); False restarts them from zero
+            (the joints sag while they wind up again).
 
     Raises:
         BusError: The first scan is rejected (bad codes, no base).
@@ -115,6 +121,7 @@ class Master:
         lost_after: int = 3,
         controller: ControllerFactory | None = None,
         on_event: Callable[[BusEvent], None] | None = None,
+        handover: bool = True,
     ) -> None:
         if isinstance(lost_after, bool) or not isinstance(lost_after, int) or lost_after < 1:
             raise ConfigurationError(f"lost_after must be a positive number of cycles, got {lost_after!r}")
@@ -124,6 +131,8 @@ class Master:
         self.events: list[BusEvent] = []
         self._on_event = on_event
         self._factory = controller or _default_controller
+        self._handover_on = bool(handover)
+        self._handover: Handover | None = None
         from modman.bus import _kernels  # numba, compiled (or loaded) when a master is made
 
         self._k = _kernels
@@ -218,6 +227,11 @@ class Master:
         if self._fault is None and lost:
             lost = [self._topology.serials[k] for k in np.flatnonzero(self._misses >= self.lost_after)]
             self._fail("lost", f"slave{'s' if len(lost) > 1 else ''} {', '.join(lost)} stopped answering")
+        if self._handover is not None:
+            self._handover.start(self._controller, self.model, self._topology.joint_keys(), q)
+            self._handover = None
+            if self._fault is not None:
+                self._controller.estop()
         t = self.bus.time()
         cmd = None if self._fault is not None or command is None else command
         u = self._controller.step(t, q, cmd)
@@ -324,6 +338,7 @@ class Master:
         self._topology = topology
         self._controller = self._factory(topology.model, self.bus.period)
         self._stepped = False
+        self._handover = None
         self._misses = np.zeros(len(topology.reports), dtype=np.int64)
         self._pwm_image = np.zeros(topology.image_size)
         self._enable = np.ones(len(topology.reports), dtype=bool)
@@ -365,12 +380,16 @@ class Master:
             if self._moving:
                 self._event("aborted", f"motion aborted: {self._fault}")
             return
+        handover = None
+        if self._handover_on and self._fault is None and self._rejected is None and self._stepped:
+            handover = Handover.take(self._controller, old.model, old.joint_keys(), self._q)
         self._rejected = None
         before, after = set(old.serials), set(topology.serials)
         added = [s for s in topology.serials if s not in before]
         removed = [s for s in old.serials if s not in after]
         moving = self._moving
         self._install(topology)
+        self._handover = handover
         self._version += 1
         modules = {r.serial: code for r in topology.reports for _, code in r.codes[:1]}
         if added:
