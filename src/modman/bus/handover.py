@@ -61,9 +61,7 @@ class Handover:
             load={k: float(load[i]) for i, k in enumerate(keys)},
         )
 
-    def integrals(
-        self, controller: JointController, model: Model, keys: tuple[Key, ...], q: Array
-    ) -> Array:
+    def integrals(self, controller: JointController, model: Model, keys: tuple[Key, ...], q: Array) -> Array:
         """``(n,)`` initial integrals of the new controller at its first reading ``q``."""
         if controller.feedforward is not None:
             return np.array([self.integral.get(k, 0.0) for k in keys])
