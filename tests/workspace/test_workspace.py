@@ -153,6 +153,28 @@ def test_accumulator_memory_is_bounded_by_the_voxels() -> None:
     assert grid.boundary().sum() == 1000 - 8**3
 
 
+def test_memory_does_not_grow_with_the_samples() -> None:
+    import tracemalloc
+
+    model = build_model(PAPER_7DOF)
+    peaks = []
+    for samples in (1 << 17, 1 << 19):
+        analyze(model, samples=1000)
+        tracemalloc.start()
+        analyze(model, samples=samples, chunk=8192)
+        peaks.append(tracemalloc.get_traced_memory()[1])
+        tracemalloc.stop()
+    # four times the samples, about the same peak: chunks, voxels and a bounded median buffer
+    assert peaks[1] < 1.3 * peaks[0], peaks
+    assert peaks[1] < 40e6
+
+
+def test_progress_bar_runs(capsys: pytest.CaptureFixture[str]) -> None:
+    ws = analyze(build_model(PAPER_6DOF), samples=5000, progress=True)
+    assert ws.samples == 5000
+    assert capsys.readouterr().out == ""  # the bar is drawn on stderr
+
+
 @settings(max_examples=20)
 @given(data=st.data())
 def test_compiled_metrics_match_the_numpy_reference(data: st.DataObject) -> None:

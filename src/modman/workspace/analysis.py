@@ -37,7 +37,7 @@ DEFAULT_VOXEL = 0.1
 """Voxel edge of :func:`analyze`, m."""
 CHUNK = 65_536
 _FLAT = 1e-9  # m: principal spreads below this are no dimension of the workspace
-_MEDIAN_SAMPLES = 1 << 20  # dexterity medians over the first ~1M samples (uniform draws)
+_MEDIAN_SAMPLES = 1 << 17  # dexterity medians over the first 131,072 samples (uniform draws)
 
 
 def analyze(

@@ -52,8 +52,9 @@ class Workspace:
             ``samples`` samples, doubling up to all of them.
         grid: Occupied voxels with per-voxel dexterity.
         profile: Reach against height.
-        manipulability_median: Median manipulability over all samples.
-        condition_median: Median condition number over all samples.
+        manipulability_median: Median manipulability over the samples (the first 131,072: they
+            are uniform draws, and a bounded buffer keeps the memory bounded).
+        condition_median: Median condition number over the same samples.
         axes: Jacobian rows the dexterity uses (``all``, ``translation``, ``rotation``).
         elapsed_s: Wall time of the analysis, s.
     """
