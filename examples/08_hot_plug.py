@@ -2,7 +2,7 @@
 
 Each module is a slave that reports its five-digit code; the master collects them in topology
 order, builds the model with the core algorithm, runs PID on every joint and publishes
-`snapshot()` = (topology version, codes, t, q) for the live viewer. Plugging a connector makes the
+`snapshot()` = (topology version, codes, t, q, q_ref) for the live viewer. Plugging a connector makes the
 master remodel; a slave that stops answering makes it stop the arm and hold.
 """
 
@@ -25,7 +25,7 @@ joint = bus.plug("111", parent="S1", parent_port=1)
 master.hold(0.05)
 bus.attach("S2", parent=joint, parent_port=1, offset=90)
 master.hold(0.3)
-version, codes, t, q = master.snapshot()
+version, codes, t, q, q_ref = master.snapshot()
 print(f"topology version {version}: {codes} ({len(q)} DOF), == PAPER_7DOF: {codes == modman.PAPER_7DOF}")
 print("7-DOF move:", master.move_to(np.array([0.3, 0.5, 0.6, 0.0, 0.8, 0.0, 0.4])))
 

@@ -45,13 +45,14 @@ def test_master_models_the_bus_and_streams_snapshots() -> None:
     bus = SimulatedBus.from_codes(PAPER_6DOF, seed=0)
     master = Master(bus)
     same_model(master.model, build_model(PAPER_6DOF))
-    version, codes, t, q = master.snapshot()
-    assert (version, codes, t) == (0, PAPER_6DOF, 0.0) and q.shape == (6,)
+    version, codes, t, q, q_ref = master.snapshot()
+    assert (version, codes, t) == (0, PAPER_6DOF, 0.0) and q.shape == (6,) and q_ref is None
     motion = master.move_to(Q_GOAL)
     assert motion.completed and motion.final_error < 2e-3
-    version, codes, t, q = master.snapshot()
+    version, codes, t, q, q_ref = master.snapshot()
     assert version == 0 and t == pytest.approx(motion.t_end - 1e-3)
     np.testing.assert_allclose(q, bus.hardware.q_true, atol=1e-4)  # encoder readings of the truth
+    np.testing.assert_array_equal(q_ref, Q_GOAL)  # the reference reached the goal exactly
     assert [e.kind for e in master.events] == ["scan"]
 
 
@@ -161,7 +162,7 @@ def test_a_bad_first_scan_is_an_error_not_a_crash() -> None:
 def test_snapshot_from_another_thread() -> None:
     bus = SimulatedBus.from_codes(PAPER_6DOF, seed=5)
     master = Master(bus)
-    seen: list[tuple[int, str, float, np.ndarray]] = []
+    seen: list[tuple[int, str, float, np.ndarray, np.ndarray | None]] = []
     stop = threading.Event()
 
     def reader() -> None:
@@ -174,6 +175,10 @@ def test_snapshot_from_another_thread() -> None:
     master.move_to(Q_GOAL, settle=0.05)
     stop.set()
     thread.join()
-    assert seen and all(len(s) == 4 and s[3].shape == (6,) for s in seen)
+    assert seen and all(len(s) == 5 and s[3].shape == (6,) for s in seen)
+    # q_ref: None until the master's first cycle, then the controller's reference every cycle
+    refs = [s[4] is not None for s in seen]
+    assert refs[-1] and all(refs[refs.index(True) :])
+    assert all(s[4].shape == (6,) for s in seen if s[4] is not None)
     times = [s[2] for s in seen]
     assert times == sorted(times)  # a consistent, monotonic stream

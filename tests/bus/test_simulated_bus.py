@@ -66,6 +66,6 @@ def test_the_master_is_a_stream_source() -> None:
 
     master = Master(SimulatedBus.from_codes(PAPER_6DOF))
     assert isinstance(master, StreamSource)
-    version, codes, t, q = master.snapshot()
-    assert q.shape == (6,)
+    version, codes, t, q, q_ref = master.snapshot()
+    assert q.shape == (6,) and q_ref is None  # nothing controlled before the first cycle
     assert isinstance(version, int) and isinstance(codes, str) and isinstance(t, float)

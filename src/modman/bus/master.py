@@ -2,7 +2,8 @@
 
 Every cycle (1 ms) :meth:`Master.cycle` checks the bus topology, reads the process image, runs the
 joint controller (:class:`modman.control.JointController`) on the model's joints, writes the PWM
-duties, and publishes a :meth:`~Master.snapshot` for the live stream. The paper's data flow
+duties, and publishes a :meth:`~Master.snapshot` for the live stream (readings and the reference,
+so a viewer can plot the tracking error). The paper's data flow
 (section IV-A): the slaves send their codes, the master builds the kinematics with the algorithm
 of section III, and joint readings go to the viewer.
 
@@ -133,6 +134,7 @@ class Master:
         self._factory = controller or _default_controller
         self._handover_on = bool(handover)
         self._handover: Handover | None = None
+        self._snapshot: tuple[int, str, float, Array, Array | None]
         from modman.bus import _kernels  # numba, compiled (or loaded) when a master is made
 
         self._k = _kernels
@@ -193,10 +195,14 @@ class Master:
         """Bus time (s)."""
         return self.bus.time()
 
-    def snapshot(self) -> tuple[int, str, float, Array]:
-        """``(topology_version, codes, t_s, q)``: the latest state, for the live stream.
+    def snapshot(self) -> tuple[int, str, float, Array, Array | None]:
+        """``(topology_version, codes, t_s, q, q_ref)``: the latest state, for the live stream.
 
-        Thread-safe and cheap: the tuple is replaced whole once per cycle.
+        ``q`` are the joint readings of the cycle, ``q_ref`` the reference the controller tracked in
+        it (the commanded position of a planned motion, bit for bit; the held position otherwise;
+        the braking ramp after a fault); ``None`` before the first cycle and while the topology is
+        rejected (nothing is controlled). Thread-safe and cheap: the tuple is replaced whole once
+        per cycle.
         """
         return self._snapshot
 
@@ -219,7 +225,7 @@ class Master:
             t = self.bus.time()
             size, slaves = self._rejected
             self.bus.write(np.zeros(size), np.zeros(slaves, dtype=bool))
-            self._snapshot = (self._version, self._topology.codes, t, self._q.copy())
+            self._snapshot = (self._version, self._topology.codes, t, self._q.copy(), None)
             self.bus.wait()
             return self._q.copy()
         q = inputs.encoders[self._topology.image_index]
@@ -240,7 +246,7 @@ class Master:
         pwm[self._topology.image_index] = u
         self.bus.write(pwm, self._enable)
         self._q = q
-        self._snapshot = (self._version, self._topology.codes, t, q.copy())
+        self._snapshot = (self._version, self._topology.codes, t, q.copy(), self._controller.reference)
         self.bus.wait()
         return q
 
@@ -350,7 +356,7 @@ class Master:
         return q
 
     def _publish(self) -> None:
-        self._snapshot = (self._version, self._topology.codes, self.bus.time(), self._q.copy())
+        self._snapshot = (self._version, self._topology.codes, self.bus.time(), self._q.copy(), None)
 
     def _event(self, kind: EventKind, message: str) -> None:
         event = BusEvent(self.bus.time(), kind, message, self._topology.codes, self._version)
