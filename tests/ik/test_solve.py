@@ -261,3 +261,14 @@ def test_success_is_never_reported_above_tolerance(data: st.DataObject) -> None:
     # reported errors are the true ones, success or not
     np.testing.assert_allclose(res.position_error, dp, atol=1e-9)
     np.testing.assert_allclose(res.orientation_error, dw, atol=1e-7)
+
+
+def test_targets_are_world_poses_with_a_moved_base_and_a_tool() -> None:
+    T_world_base = se3.from_xyz_rpy([0.5, -0.3, 0.8], [0.2, -0.4, 1.1])
+    T_tool = se3.from_xyz_rpy([0.0, 0.02, 0.1], [0.0, 0.3, 0.0])
+    model = build_model(PAPER_7DOF, T_world_base=T_world_base, T_ee_tool=T_tool)
+    _, T = targets_of(model, np.random.default_rng(16), 40)
+    assert not np.allclose(T[:, 0, :3, 3], forward_kinematics(build_model(PAPER_7DOF), np.zeros(7))[0, :3, 3])
+    res = solve(model, T[:, 0])
+    assert res.success.all()
+    assert_solved(model, res, T[:, 0])

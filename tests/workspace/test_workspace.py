@@ -258,3 +258,22 @@ def test_compare_tabulates_candidates() -> None:
 def test_bad_arguments(kwargs: dict, error: type, message: str) -> None:  # type: ignore[type-arg]
     with pytest.raises(error, match=message):
         analyze(build_model(PAPER_6DOF), samples=kwargs.pop("samples", 100), **kwargs)
+
+
+def test_a_moved_base_moves_the_workspace_and_keeps_its_measures() -> None:
+    from modman import se3
+
+    plain = analyze(build_model(PAPER_6DOF), samples=50_000)
+    T_world_base = se3.from_xyz_rpy([0.3, -0.2, 0.5], [0.0, 0.0, np.pi / 2])
+    moved = analyze(build_model(PAPER_6DOF, T_world_base=T_world_base), samples=50_000)
+    # the grid sits on the base origin and a quarter turn maps voxels onto voxels
+    assert moved.volume_m3 == pytest.approx(plain.volume_m3, rel=0.005)
+    assert moved.max_reach_m == pytest.approx(plain.max_reach_m, abs=1e-9)
+    assert moved.min_reach_m == pytest.approx(plain.min_reach_m, abs=1e-9)
+    Rz = T_world_base[:3, :3]
+    corners = np.array(
+        [[x, y, z] for x in plain.bbox[:, 0] for y in plain.bbox[:, 1] for z in plain.bbox[:, 2]]
+    )
+    moved_corners = corners @ Rz.T + T_world_base[:3, 3]
+    np.testing.assert_allclose(moved.bbox, [moved_corners.min(0), moved_corners.max(0)], atol=1e-9)
+    np.testing.assert_allclose(moved.profile.r_max, plain.profile.r_max, atol=1e-9)

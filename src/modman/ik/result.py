@@ -43,7 +43,9 @@ class IKResult:
 
     def __post_init__(self) -> None:
         for name in ("q", "success", "position_error", "orientation_error", "iterations", "attempts"):
-            getattr(self, name).setflags(write=False)
+            a = getattr(self, name)
+            if a.flags.writeable:  # views of read-only arrays are read-only already
+                a.setflags(write=False)
 
     @property
     def success_rate(self) -> float:

@@ -122,6 +122,8 @@ def solve(
             model, task.T_world_target, q_in, task.ee, task.kinds, task.frames, seeds, joint, fp, ip
         )
     lead = task.lead
+    for a in (out_q, out_f, out_i):
+        a.setflags(write=False)
     return IKResult(
         q=out_q.reshape(*lead, model.dof),
         success=(out_i[:, 0] == 1).reshape(lead),
