@@ -25,6 +25,7 @@ Everything that happens is an :class:`BusEvent` in :attr:`Master.events`.
 from __future__ import annotations
 
 import math
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -76,7 +77,7 @@ class Motion:
 
     Attributes:
         completed: True when the trajectory ran to its end without a fault.
-        reason: Why it stopped early, or ``None``.
+        reason: Why it stopped early (a fault, or ``"cancelled"``), or ``None``.
         t_start: Bus time at its start (s).
         t_end: Bus time when it ended (after the settle time) (s).
         final_error: Largest ``|q_goal - q_meas|`` at the end (rad), ``nan`` if aborted.
@@ -250,18 +251,35 @@ class Master:
         self.bus.wait()
         return q
 
-    def hold(self, duration: float, *, realtime: bool = False) -> None:
-        """Hold the joints for ``duration`` seconds (hot plug is welcome meanwhile)."""
+    def hold(self, duration: float, *, realtime: bool = False, cancel: threading.Event | None = None) -> None:
+        """Hold the joints for ``duration`` seconds (hot plug is welcome meanwhile).
+
+        Args:
+            duration: Seconds of bus time.
+            realtime: Pace the cycles to the wall clock.
+            cancel: Return at the next cycle once this event is set (from another thread).
+        """
         steps = self._steps(duration)
         pacer = _Pacer(self, realtime)
         for _ in range(steps):
+            if cancel is not None and cancel.is_set():
+                return
             self.cycle(None)
             pacer.tick()
 
-    def follow(self, trajectory: Trajectory, *, settle: float = 0.3, realtime: bool = False) -> Motion:
+    def follow(
+        self,
+        trajectory: Trajectory,
+        *,
+        settle: float = 0.3,
+        realtime: bool = False,
+        cancel: threading.Event | None = None,
+    ) -> Motion:
         """Run a joint trajectory from now, then command its end point for ``settle`` seconds.
 
-        A fault (lost slave, topology change) aborts it: the robot stops and holds.
+        A fault (lost slave, topology change) aborts it: the robot stops and holds. Setting
+        ``cancel`` (from another thread) ends it at the next cycle, reason ``"cancelled"``: the
+        commands stop, so the controller's watchdog brakes the reference to rest and holds.
 
         Raises:
             BusError: The master is faulted (call :meth:`reset`), or the trajectory does not fit
@@ -283,6 +301,8 @@ class Master:
         self._moving = True
         try:
             for k in range(steps):
+                if cancel is not None and cancel.is_set():
+                    return Motion(False, "cancelled", t_start, self.bus.time(), math.nan)
                 self.cycle(q_ref[k])
                 pacer.tick()
                 if self._fault is not None or self._version != version:
@@ -301,6 +321,7 @@ class Master:
         a_max: ArrayLike | None = None,
         settle: float = 0.3,
         realtime: bool = False,
+        cancel: threading.Event | None = None,
     ) -> Motion:
         """Plan a trapezoidal move from the current reference to ``q_goal`` and follow it."""
         from modman.planning.trapezoid import plan_joint_move
@@ -311,7 +332,7 @@ class Master:
         start = self._q if fresh else self._controller.reference
         start = np.clip(start, self.model.lower, self.model.upper)
         traj = plan_joint_move(start, q_goal, model=self.model, v_max=v_max, a_max=a_max)
-        return self.follow(traj, settle=settle, realtime=realtime)
+        return self.follow(traj, settle=settle, realtime=realtime, cancel=cancel)
 
     def reset(self) -> None:
         """Clear a fault: rescan, rebuild the model and hold where the joints are.

@@ -25,7 +25,7 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "jacobian": ("modman.cli.core", "jacobian_cmd", "Space or body Jacobians for joint values."),
     "urdf": ("modman.cli.core", "urdf_cmd", "Export the model as URDF."),
     "codes": ("modman.cli.core", "codes_cmd", "Convert between connection codes and assembly files."),
-    "demo": ("modman.cli.demo", "demo_cmd", "Run the main demo on the paper's 6-DOF right arm."),
+    "demo": ("modman.cli.demo", "demo_cmd", "The live system: simulated ModMan, stream, browser viewer."),
     # --- ik and workspace (issue 3) ---
     "ik": ("modman.cli.ik", "ik_cmd", "Inverse kinematics: joint values that reach target poses."),
     "workspace": ("modman.cli.workspace", "workspace_cmd", "Workspace volume, reach and dexterity."),

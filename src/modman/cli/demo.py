@@ -1,32 +1,75 @@
-"""``modman demo``: the main job on the paper's 6-DOF right arm."""
+"""``modman demo``: the whole system, live: simulated ModMan, the stream, the browser viewer."""
 
 from __future__ import annotations
 
-import click
-import numpy as np
+import sys
 
-from modman.cli._common import catalog_option, get_model
+import click
+
+from modman.cli.stream import _HOST_HELP, _stop_on_signals
+
+
+def _echo(line: str) -> None:
+    click.echo(line)
+    sys.stdout.flush()
 
 
 @click.command("demo")
-@click.option("--codes", default=None, help="Connection codes to use instead of the paper's 6-DOF right arm.")
-@catalog_option
-def demo_cmd(codes: str | None, catalog_path: str | None) -> None:
-    """Build the paper's 6-DOF right arm from its codes, print the model and a pose table."""
-    import sys
+@click.option(
+    "--port",
+    type=click.IntRange(0, 65535),
+    default=8080,
+    show_default=True,
+    help="Web page port (0: a free one).",
+)
+@click.option(
+    "--stream-port",
+    type=click.IntRange(0, 65535),
+    default=5800,
+    show_default=True,
+    help="TCP stream port (0: a free one).",
+)
+@click.option("--host", default="127.0.0.1", show_default=True, help=_HOST_HELP)
+@click.option(
+    "--duration",
+    type=click.FloatRange(0.0, None, min_open=True),
+    default=None,
+    help="Run the story for S seconds, then stop and exit 0 (default: until Ctrl-C).",
+)
+@click.option(
+    "--quick",
+    is_flag=True,
+    help="The short story: shorter pauses and lines, 7 DOF about 5 s after the start.",
+)
+@click.option("--no-viewer", is_flag=True, help="Do not start the viewer process (the stream only).")
+@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the simulated encoder noise.")
+def demo_cmd(
+    port: int, stream_port: int, host: str, duration: float | None, quick: bool, no_viewer: bool, seed: int
+) -> None:
+    """Run the simulated ModMan and watch it live in the browser (http://127.0.0.1:8080).
 
-    from rich.console import Console
+    Starts the simulated modules (slaves on a bus) and their master (model from the slaves' codes,
+    joint PID at 1 kHz, MuJoCo physics), the stream server publishing the joints at 100 Hz, and the
+    viewer in its own process (`modman view --connect`). Then it runs the paper's story paced to
+    the wall clock, printing each step: the 6-DOF right arm on a trapezoidal joint move, a
+    Cartesian line at constant tool orientation (Fig. 12), the 1-DOF module plugged in after the
+    large 2-DOF module with the model rebuilt live to 7 DOF (Fig. 11), the 7-DOF arm moving and
+    on the Fig. 12 line, and the module unplugged again; it loops until Ctrl-C, which stops
+    everything cleanly.
+    """
+    from modman.demo.story import Pace
+    from modman.demo.system import Demo
 
-    from modman import PAPER_6DOF
-    from modman.cli.core import print_model, print_poses
-    from modman.kinematics import forward_kinematics
-
-    console = Console(highlight=False, width=None if sys.stdout.isatty() else 120)
-    model = get_model(codes or PAPER_6DOF, catalog_path)
-    print_model(model, console)
-    rng = np.random.default_rng(0)
-    poses = {"zero": model.zero(), "half limits": 0.5 * model.upper}
-    poses.update({f"random {k}": rng.uniform(model.lower, model.upper) for k in range(3)})
-    for label, q in poses.items():
-        T = forward_kinematics(model, q, backend="numpy")
-        print_poses(model, T, console, title=f"{label}: q = [{', '.join(f'{v:+.3f}' for v in q)}] rad")
+    stop = _stop_on_signals()
+    demo = Demo(
+        pace=Pace.quick() if quick else Pace(),
+        host=host,
+        port=port,
+        stream_port=stream_port,
+        viewer=not no_viewer,
+        seed=seed,
+        out=_echo,
+    )
+    report = demo.run(stop, duration=duration)
+    if not report.clean:
+        raise SystemExit(1)
