@@ -244,3 +244,20 @@ def test_workspace_bad_input_exits_2(
 def test_help(capsys: pytest.CaptureFixture[str], command: str) -> None:
     code, out, _ = run(capsys, command, "--help")
     assert code == 0 and "--catalog" in out and "--json" in out
+
+
+def test_ik_tree_batch_csv(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    model = build_model(DUAL)
+    T = forward_kinematics(model, np.random.default_rng(3).uniform(model.lower, model.upper, (4, 12)))
+    rows = [
+        [v for e in (1, 0) for v in (*T[b, e, :3, 3], *so3.to_quaternion(T[b, e, :3, :3]))] for b in range(4)
+    ]
+    csv = tmp_path / "tree.csv"
+    csv.write_text("\n".join(",".join(repr(float(v)) for v in r) for r in rows))
+    code, out, _ = run(capsys, "ik", DUAL, "--targets", str(csv), "--ee", "ee1", "--ee", "ee0", "--json")
+    assert code == 0
+    q = np.array([d["q"] for d in json.loads(out)])
+    reached = forward_kinematics(model, q, backend="numpy")
+    for e in (0, 1):
+        dp, dw = pose_errors(reached[:, e], T[:, e])
+        assert dp.max() <= 1e-6 and dw.max() <= 1e-6

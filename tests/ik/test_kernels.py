@@ -21,6 +21,7 @@ from modman.ik.seeds import ORIENTATION_WEIGHT, cell_keys, seed_table
 from modman.ik.solver import joint_table
 from modman.ik.task import build_task
 from tests.conftest import DATA
+from tests.ik.test_solve import DUAL
 from tests.strategies import assemblies
 
 TEST_CATALOG = load_catalog(DATA / "test_catalog.yaml")
@@ -114,7 +115,7 @@ def test_residuals_and_steps_agree(data: st.DataObject) -> None:
     T_goal, _ = fk_and_jacobian(model, rng.uniform(model.lower, model.upper, (5, model.dof)))
     task = build_task(model, {name: T_goal[:, e] for e, name in enumerate(model.end_effectors)}, mask=masks)
     T, J = fk_and_jacobian(model, q, frame="body", backend="numpy")
-    e, A, sq, pe, oe = reference.residual(T, J, task.T_world_target, task.ee, task.kinds, task.frames)
+    e, A, sq, pe, oe, errs = reference.residual(T, J, task.T_world_target, task.ee, task.kinds, task.frames)
     assert e.shape == (5, task.rows) and A.shape == (5, task.rows, model.dof)
     joint = joint_table(model, rest=rng.uniform(model.lower, model.upper))
     fp, ip = SolverOptions().packed(has_q0=False, has_rest=True)
@@ -122,7 +123,7 @@ def test_residuals_and_steps_agree(data: st.DataObject) -> None:
     dq_ref = reference.dls_step(q, A, e, sq, z, joint, fp)
     m, n = task.rows, model.dof
     for b in range(5):
-        ek, Ak = np.empty(m), np.empty((m, n))
+        ek, Ak, errs_k = np.empty(m), np.empty((m, n)), np.empty((k, 2))
         out = compiled.residual(
             T[b].reshape(k, 16),
             J[b],
@@ -132,7 +133,13 @@ def test_residuals_and_steps_agree(data: st.DataObject) -> None:
             task.frames,
             ek,
             Ak,
+            errs_k,
         )
+        np.testing.assert_allclose(errs_k, errs[b], atol=1e-12)
+        # the per-target errors are the true ones (independent of the residual rows)
+        for i, eidx in enumerate(task.ee):
+            G = task.T_world_target[b, i]
+            assert errs_k[i, 0] == pytest.approx(np.linalg.norm(G[:3, 3] - T[b, eidx, :3, 3]), abs=1e-12)
         np.testing.assert_allclose(ek, e[b], atol=1e-12)
         np.testing.assert_allclose(Ak, A[b], atol=1e-12)
         np.testing.assert_allclose(out, [sq[b], pe[b], oe[b]], atol=1e-12)
@@ -182,7 +189,7 @@ def test_locked_joints_do_not_move_and_steps_are_limited() -> None:
     T_goal, _ = fk_and_jacobian(model, rng.uniform(model.lower, model.upper, (200, 7)))
     task = build_task(model, T_goal[:, 0])
     T, J = fk_and_jacobian(model, q, frame="body")
-    e, A, sq, _, _ = reference.residual(T, J, task.T_world_target, task.ee, task.kinds, task.frames)
+    e, A, sq, _, _, _ = reference.residual(T, J, task.T_world_target, task.ee, task.kinds, task.frames)
     dq = reference.dls_step(q, A, e, sq, np.zeros_like(q), joint, fp)
     assert np.all(dq[:, 1] >= 0.0)  # never pushed further out
     assert np.abs(dq).max() <= 0.2 + 1e-15
@@ -285,3 +292,23 @@ def test_nearest_starts_save_work_over_random_ones() -> None:
     assert nearest.iterations.mean() < 0.8 * random.iterations.mean()
     with pytest.raises(UnknownNameError, match="unknown IK start 'best', one of: nearest, random"):
         solve(model, T[0], start="best")  # type: ignore[arg-type]
+
+
+def test_restarts_of_a_tree_keep_the_chains_already_solved() -> None:
+    model = build_model("90010-90511-90801;90010-90521-90801", catalog=TEST_CATALOG)  # yaw, j0 shared
+    dep = model.ee_mask  # joints: yaw, j0 (both chains), j1 (ee0), j2 (ee1)
+    fp, _ = SolverOptions().packed(has_q0=False, has_rest=False)
+    errs = np.array([[[1e-9, 1e-9], [0.1, 0.0]]])  # ee0 solved, ee1 not
+    np.testing.assert_array_equal(reference.keep_solved(errs, dep, fp), [[False, False, True, False]])
+    keep = np.zeros(4, dtype=bool)
+    compiled.keep_solved(errs[0], dep, fp, np.zeros(4), keep)
+    np.testing.assert_array_equal(keep, [False, False, True, False])
+    both = np.array([[[1e-9, 1e-9], [1e-9, 0.0]]])
+    assert reference.keep_solved(both, dep, fp).all()
+
+
+def test_dual_arm_targets_are_all_reached() -> None:
+    model = build_model(DUAL)
+    T = forward_kinematics(model, np.random.default_rng(3).uniform(model.lower, model.upper, (100, 12)))
+    res = solve(model, {"ee1": T[:, 1], "ee0": T[:, 0]})
+    assert res.success.all()

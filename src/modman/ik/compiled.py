@@ -13,6 +13,8 @@ Packed arguments (built by :func:`modman.ik.solver.solve`), so a single-target c
 - ``ee (k,)``, ``kind (k,)``: end-effector index and task kind (0 pose, 1 position, 2 position +
   axis) of each target; ``frame (k, 3, 3)``: per target the tool-frame axis ``a`` and two unit
   vectors ``u, v`` completing it to an orthonormal basis (rows).
+- ``dep (k, n)``: 1 where target ``i``'s end effector depends on joint ``j`` (restarts of a tree keep
+  the joints of the chains already solved).
 - ``seeds``: the seed table ``(q, poses, keys, order, cell)`` of :mod:`modman.ik.seeds` for the
   first attempt without ``q0`` (empty arrays for random starts only).
 - ``joint (4, n)``: lower limits, upper limits, rest posture, 1.0 for revolute joints.
@@ -62,6 +64,7 @@ __all__ = [
     "axis_error",
     "chol_solve",
     "dls_step",
+    "keep_solved",
     "nr_step",
     "posture",
     "project",
@@ -151,6 +154,23 @@ def at_limit(q, joint):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True, boundscheck=False, inline="always")
+def keep_solved(errs, dep, fp, q, keep):  # type: ignore[no-untyped-def]
+    """Mark in ``keep (n,)`` the joints that move only targets already within tolerance.
+
+    ``dep (k, n)`` is 1 where target ``i``'s end effector depends on joint ``j``. A restart of a
+    tree keeps those joints, so chains that converged stay converged while the others start
+    afresh (else every attempt would have to succeed on all chains at once).
+    """
+    for j in range(q.shape[0]):
+        keep[j] = True
+    for i in range(errs.shape[0]):
+        if errs[i, 0] > fp[TOL_P] or errs[i, 1] > fp[TOL_O]:
+            for j in range(q.shape[0]):
+                if dep[i, j]:
+                    keep[j] = False
+
+
+@njit(cache=True, boundscheck=False, inline="always")
 def rotation_log(r00, r01, r02, r10, r11, r12, r20, r21, r22):  # type: ignore[no-untyped-def]
     """Rotation vector and angle of a rotation matrix, as :func:`modman.so3.log`."""
     cos = min(max(0.5 * (r00 + r11 + r22 - 1.0), -1.0), 1.0)
@@ -197,13 +217,14 @@ def axis_error(ax, ay, az, tx, ty, tz, ux, uy, uz):  # type: ignore[no-untyped-d
 
 
 @njit(cache=True, boundscheck=False, inline="always")
-def residual(T, J, target, ee, kind, frame, e, A):  # type: ignore[no-untyped-def]
+def residual(T, J, target, ee, kind, frame, e, A, errs):  # type: ignore[no-untyped-def]
     """Task residual ``e (m,)`` and its Jacobian rows ``A (m, n)``, both in end-effector frames.
 
     Per target: pose rows ``(w, v)``, position rows ``v``, axis rows ``(u.w, v.w, v)``, where
     ``w`` is the rotation (log) from the current to the target orientation or axis and ``v`` the
-    position error ``R^T (p_target - p)``. Returns ``(|e|^2, max position error, max orientation
-    error)``, the errors in m and rad over the targets.
+    position error ``R^T (p_target - p)``. ``errs (k, 2)`` receives each target's position and
+    orientation errors. Returns ``(|e|^2, max position error, max orientation error)``, the errors
+    in m and rad over the targets.
     """
     n = A.shape[1]
     pmax = 0.0
@@ -214,7 +235,9 @@ def residual(T, J, target, ee, kind, frame, e, A):  # type: ignore[no-untyped-de
         g = target[i]
         Je = J[ee[i]]
         dx, dy, dz = g[3] - t[3], g[7] - t[7], g[11] - t[11]
-        pmax = max(pmax, math.sqrt(dx * dx + dy * dy + dz * dz))
+        errs[i, 0] = math.sqrt(dx * dx + dy * dy + dz * dz)
+        errs[i, 1] = 0.0
+        pmax = max(pmax, errs[i, 0])
         k = kind[i]
         if k != POSITION:
             # R_err = R^T G
@@ -248,6 +271,7 @@ def residual(T, J, target, ee, kind, frame, e, A):  # type: ignore[no-untyped-de
                     for c in range(n):
                         A[r + s, c] = bx * Je[0, c] + by * Je[1, c] + bz * Je[2, c]
                 r += 2
+            errs[i, 1] = th
             omax = max(omax, th)
         e[r] = t[0] * dx + t[4] * dy + t[8] * dz
         e[r + 1] = t[1] * dx + t[5] * dy + t[9] * dz
@@ -469,6 +493,7 @@ def _solve_one(  # type: ignore[no-untyped-def]
     ee,
     kind,
     frame,
+    dep,
     seeds,
     idx,
     Cs,
@@ -486,6 +511,8 @@ def _solve_one(  # type: ignore[no-untyped-def]
     dq,
     q,
     qbest,
+    errs,
+    keep,
     out_q,
     out_f,
     out_i,
@@ -512,13 +539,21 @@ def _solve_one(  # type: ignore[no-untyped-def]
             for j in range(n):
                 q[j] = row[j]
         elif attempt > 0 or not seed_start(target, ee, kind, frame, seeds, q):
+            if attempt > 0 and ee.shape[0] > 1:
+                keep_solved(errs, dep, fp, q, keep)  # errs are those of the last q evaluated
+                for j in range(n):
+                    dq[j] = q[j]  # dq is free between attempts: it holds the kept values
             random_start(ip[SEED], attempt, joint, q)
+            if attempt > 0 and ee.shape[0] > 1:
+                for j in range(n):
+                    if keep[j]:
+                        q[j] = dq[j]
         inside = project(q, joint, dls)
         stall_sq = np.inf
         stalled = 0
         for it in range(ip[MAX_ITER] + 1):
             one_config(q, idx, Cs, 2, M, T, J)
-            sq, pe, oe = residual(T, J, target, ee, kind, frame, e, A)
+            sq, pe, oe = residual(T, J, target, ee, kind, frame, e, A, errs)
             if (inside and not best_in) or (inside == best_in and sq < best_sq):
                 best_in, best_sq, best_p, best_o = inside, sq, pe, oe
                 for j in range(n):
@@ -556,7 +591,7 @@ def _solve_one(  # type: ignore[no-untyped-def]
 
 @njit(cache=True, boundscheck=False)
 def _solve_range(  # type: ignore[no-untyped-def]
-    lo, hi, targets, q0, ee, kind, frame, seeds, idx, Cs, joint, fp, ip, n_ee, out_q, out_f, out_i
+    lo, hi, targets, q0, ee, kind, frame, dep, seeds, idx, Cs, joint, fp, ip, n_ee, out_q, out_f, out_i
 ):
     """Targets ``lo .. hi-1``, with scratch arrays allocated once for them."""
     n = out_q.shape[1]
@@ -575,15 +610,17 @@ def _solve_range(  # type: ignore[no-untyped-def]
     dq = np.empty(n)
     q = np.empty(n)
     qbest = np.empty(n)
+    errs = np.zeros((max(ee.shape[0], 1), 2))
+    keep = np.zeros(n, dtype=np.bool_)
     for b in range(lo, hi):
         _solve_one(
-            b, targets[b], q0, ee, kind, frame, seeds, idx, Cs, joint, fp, ip, M, T, J, e, A, G, y, z, dq, q,
-            qbest, out_q, out_f, out_i,
+            b, targets[b], q0, ee, kind, frame, dep, seeds, idx, Cs, joint, fp, ip, M, T, J, e, A, G, y, z,
+            dq, q, qbest, errs, keep, out_q, out_f, out_i,
         )  # fmt: skip
 
 
 @njit(cache=True, boundscheck=False)
-def solve_batch(targets, q0, ee, kind, frame, seeds, idx, Cs, joint, fp, ip, n_ee, out_q, out_f, out_i):  # type: ignore[no-untyped-def]
+def solve_batch(targets, q0, ee, kind, frame, dep, seeds, idx, Cs, joint, fp, ip, n_ee, out_q, out_f, out_i):  # type: ignore[no-untyped-def]
     """Solve every target of the batch in turn (arguments: see the module docstring)."""
     _solve_range(
         0,
@@ -593,6 +630,7 @@ def solve_batch(targets, q0, ee, kind, frame, seeds, idx, Cs, joint, fp, ip, n_e
         ee,
         kind,
         frame,
+        dep,
         seeds,
         idx,
         Cs,
@@ -608,7 +646,7 @@ def solve_batch(targets, q0, ee, kind, frame, seeds, idx, Cs, joint, fp, ip, n_e
 
 @njit(cache=True, boundscheck=False, parallel=True)
 def solve_batch_parallel(  # type: ignore[no-untyped-def]
-    targets, q0, ee, kind, frame, seeds, idx, Cs, joint, fp, ip, n_ee, out_q, out_f, out_i, chunks
+    targets, q0, ee, kind, frame, dep, seeds, idx, Cs, joint, fp, ip, n_ee, out_q, out_f, out_i, chunks
 ):
     """As :func:`solve_batch`, the batch split into ``chunks`` contiguous parts run in parallel."""
     B = targets.shape[0]
@@ -616,5 +654,22 @@ def solve_batch_parallel(  # type: ignore[no-untyped-def]
         lo = k * B // chunks
         hi = (k + 1) * B // chunks
         _solve_range(
-            lo, hi, targets, q0, ee, kind, frame, seeds, idx, Cs, joint, fp, ip, n_ee, out_q, out_f, out_i
+            lo,
+            hi,
+            targets,
+            q0,
+            ee,
+            kind,
+            frame,
+            dep,
+            seeds,
+            idx,
+            Cs,
+            joint,
+            fp,
+            ip,
+            n_ee,
+            out_q,
+            out_f,
+            out_i,
         )

@@ -14,6 +14,8 @@ over the whole batch (each round evaluates every unfinished target once):
    fallen below ``stall_ratio`` times its best for ``stall_iterations`` steps while a joint is
    held at a limit (three times as many steps when none is); else it steps (:func:`dls_step` or
    :func:`nr_step`) with the posture motion ``z`` (:func:`posture`).
+   A restart of a tree keeps the joints that move only targets already within tolerance
+   (:func:`keep_solved`), so every attempt need not succeed on every chain at once.
 4. When every attempt fails, the best configuration seen is returned (within limits first, then
    the smallest ``|e|^2``).
 
@@ -61,6 +63,7 @@ __all__ = [
     "at_limit",
     "axis_error",
     "dls_step",
+    "keep_solved",
     "nr_step",
     "posture",
     "project",
@@ -154,6 +157,17 @@ def seed_start(
     return out, found
 
 
+def keep_solved(errs: Array, dep: NDArray[np.bool_], fp: Array) -> BoolArray:
+    """``(R, n)`` True for joints that move only targets already within tolerance.
+
+    ``errs (R, k, 2)`` are the targets' errors at the current ``q``; ``dep (k, n)`` is True where
+    target ``i``'s end effector depends on joint ``j``. Restarts of a tree keep these joints, so
+    chains that converged stay converged while the others start afresh.
+    """
+    unsolved = (errs[:, :, 0] > fp[TOL_P]) | (errs[:, :, 1] > fp[TOL_O])  # (R, k)
+    return ~np.any(unsolved[:, :, None] & dep[None, :, :], axis=1)  # type: ignore[no-any-return]
+
+
 def at_limit(q: Array, joint: Array) -> BoolArray:
     """``(R,)`` True where some joint of ``q (R, n)`` is at (or beyond) one of its limits."""
     return np.any((q <= joint[LOWER]) | (q >= joint[UPPER]), axis=1)  # type: ignore[no-any-return]
@@ -199,7 +213,7 @@ def axis_error(a: Array, t: Array, u: Array) -> tuple[Array, Array]:
 
 def residual(
     T: Array, J: Array, target: Array, ee: IntArray, kind: IntArray, frame: Array
-) -> tuple[Array, Array, Array, Array, Array]:
+) -> tuple[Array, Array, Array, Array, Array, Array]:
     """Task residuals and their Jacobian rows, in end-effector frames.
 
     Args:
@@ -211,19 +225,19 @@ def residual(
         frame: ``(k, 3, 3)`` axis frames ``(a, u, v)`` of the axis tasks.
 
     Returns:
-        ``e (R, m)``, ``A (R, m, n)``, ``|e|^2 (R,)``, and the largest position error (m) and
-        orientation error (rad) over the targets, each ``(R,)``.
+        ``e (R, m)``, ``A (R, m, n)``, ``|e|^2 (R,)``, the largest position error (m) and
+        orientation error (rad) over the targets, each ``(R,)``, and every target's two errors
+        ``(R, k, 2)``.
     """
     rows_e: list[Array] = []
     rows_A: list[Array] = []
     R_rows = T.shape[0]
-    pmax = np.zeros(R_rows)
-    omax = np.zeros(R_rows)
+    errs = np.zeros((R_rows, len(ee), 2))
     for i in range(len(ee)):
         Ti, Ji, Gi = T[:, ee[i]], J[:, ee[i]], target[:, i]
         Rt = np.swapaxes(Ti[:, :3, :3], 1, 2)
         d = Gi[:, :3, 3] - Ti[:, :3, 3]
-        pmax = np.maximum(pmax, np.sqrt(np.einsum("ij,ij->i", d, d)))
+        errs[:, i, 0] = np.sqrt(np.einsum("ij,ij->i", d, d))
         if kind[i] != POSITION:
             R_err = Rt @ Gi[:, :3, :3]
             if kind[i] == POSE:
@@ -236,12 +250,13 @@ def residual(
                 basis = np.stack([u, v])  # (2, 3)
                 rows_e.append(w @ basis.T)
                 rows_A.append(np.einsum("sk,rkn->rsn", basis, Ji[:, :3]))
-            omax = np.maximum(omax, theta)
+            errs[:, i, 1] = theta
         rows_e.append(np.einsum("rij,rj->ri", Rt, d))
         rows_A.append(Ji[:, 3:])
     e = np.concatenate(rows_e, axis=1)
     A = np.concatenate(rows_A, axis=1)
-    return e, A, np.einsum("ij,ij->i", e, e), pmax, omax
+    pmax, omax = errs.max(axis=1, initial=0.0).T
+    return e, A, np.einsum("ij,ij->i", e, e), pmax, omax, errs
 
 
 def step(A: Array, e: Array, lam: Array, z: Array) -> Array:
@@ -302,6 +317,7 @@ def solve(
     ee: IntArray,
     kind: IntArray,
     frame: Array,
+    dep: NDArray[np.bool_],
     seeds: tuple[Array, Array, IntArray, IntArray, float],
     joint: Array,
     fp: Array,
@@ -330,9 +346,11 @@ def solve(
     out_i = np.zeros((B, 3), dtype=np.int64)
     done = np.zeros(B, dtype=bool)
 
-    def start(rows: IntArray) -> None:
+    def start(rows: IntArray, keep: BoolArray | None = None) -> None:
         first = attempt[rows] == 0
         q_start = random_start(int(ip[SEED]), attempt[rows], joint)
+        if keep is not None:  # restarts of a tree keep the chains already solved
+            q_start = np.where(keep, q[rows], q_start)
         if first.any() and ip[HAS_Q0]:
             q_start[first] = q0[rows[first]] if len(q0) > 1 else q0[0]
         elif first.any():
@@ -348,7 +366,7 @@ def solve(
     while not done.all():
         act = np.flatnonzero(~done)
         T, J = fk_and_jacobian(model, q[act], frame="body", backend="numpy")
-        e, A, sq, pe, oe = residual(T, J, targets[act], ee, kind, frame)
+        e, A, sq, pe, oe, errs = residual(T, J, targets[act], ee, kind, frame)
         ins = inside[act]
         better = (ins & ~best_in[act]) | ((ins == best_in[act]) & (sq < best[act, 2]))
         b = act[better]
@@ -396,5 +414,6 @@ def solve(
         done[failed] = True
         again = ending[more]
         attempt[again] += 1
-        start(again)
+        keep = keep_solved(errs[end][more], dep, fp) if len(ee) > 1 else None
+        start(again, keep)
     return out_q, out_f, out_i

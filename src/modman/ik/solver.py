@@ -119,7 +119,7 @@ def solve(
         from modman.ik import reference
 
         out_q, out_f, out_i = reference.solve(
-            model, task.T_world_target, q_in, task.ee, task.kinds, task.frames, seeds, joint, fp, ip
+            model, task.T_world_target, q_in, task.ee, task.kinds, task.frames, task.dep, seeds, joint, fp, ip
         )
     lead = task.lead
     for a in (out_q, out_f, out_i):
@@ -209,6 +209,7 @@ def _run_compiled(
         task.ee,
         task.kinds,
         task.frames,
+        task.dep,
         seeds,
         model.tree.idx,
         model.tree.Cs,

@@ -127,6 +127,7 @@ class Task:
         lead: Leading batch shape of the targets as given (``()`` for a single target).
         kinds: ``(k,)`` mask kinds as integers (0 pose, 1 position, 2 axis).
         frames: ``(k, 3, 3)`` axis frames of the masks (see :meth:`TaskMask.frame`).
+        dep: ``(k, n)`` True where target ``i``'s end effector depends on joint ``j``.
     """
 
     ee: NDArray[np.int64]
@@ -134,11 +135,13 @@ class Task:
     masks: tuple[TaskMask, ...]
     T_world_target: Array
     lead: tuple[int, ...]
+    dep: NDArray[np.bool_] = field(repr=False)
     kinds: NDArray[np.int64] = field(init=False, repr=False)
     frames: Array = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         self.ee.setflags(write=False)
+        self.dep.setflags(write=False)
         kinds, frames = _packed_masks(self.masks)
         object.__setattr__(self, "kinds", kinds)
         object.__setattr__(self, "frames", frames)
@@ -207,6 +210,7 @@ def build_task(
         masks=_masks(model, mask, ee_names),
         T_world_target=stacked,
         lead=lead,
+        dep=np.ascontiguousarray(model.ee_mask[idx]),
     )
 
 
