@@ -6,7 +6,7 @@ import sys
 
 import click
 
-from modman.cli.stream import _HOST_HELP, _stop_on_signals
+from modman.cli.stream import _HOST_HELP, _RT_HELP, _stop_on_signals
 
 
 def _echo(line: str) -> None:
@@ -43,8 +43,16 @@ def _echo(line: str) -> None:
 )
 @click.option("--no-viewer", is_flag=True, help="Do not start the viewer process (the stream only).")
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the simulated encoder noise.")
+@click.option("--realtime", is_flag=True, help=_RT_HELP + " Applies to the stream publisher.")
 def demo_cmd(
-    port: int, stream_port: int, host: str, duration: float | None, quick: bool, no_viewer: bool, seed: int
+    port: int,
+    stream_port: int,
+    host: str,
+    duration: float | None,
+    quick: bool,
+    no_viewer: bool,
+    seed: int,
+    realtime: bool,
 ) -> None:
     """Run the simulated ModMan and watch it live in the browser (http://127.0.0.1:8080).
 
@@ -68,6 +76,7 @@ def demo_cmd(
         stream_port=stream_port,
         viewer=not no_viewer,
         seed=seed,
+        realtime=realtime,
         out=_echo,
     )
     report = demo.run(stop, duration=duration)

@@ -64,6 +64,8 @@ class Demo:
         stream_port: Stream server port (0: any free one).
         viewer: Start the viewer process (False: the stream only, e.g. to follow it yourself).
         seed: Seed of the simulated encoder noise.
+        realtime: Run the stream's publisher thread under SCHED_FIFO when permitted (steadier
+            frame periods on a busy machine; see :class:`~modman.stream.StreamServer`).
         out: Where progress lines go (one call per line).
     """
 
@@ -76,6 +78,7 @@ class Demo:
         stream_port: int = 5800,
         viewer: bool = True,
         seed: int = 0,
+        realtime: bool = False,
         out: Callable[[str], None] = print,
     ) -> None:
         self.pace = pace or Pace()
@@ -84,6 +87,7 @@ class Demo:
         self.stream_port = stream_port
         self.viewer = viewer
         self.seed = seed
+        self.realtime = realtime
         self._out = out
         self._t0 = time.monotonic()
 
@@ -104,9 +108,11 @@ class Demo:
         viewer: ViewerProcess | None = None
         timer: threading.Timer | None = None
         steps, started, seconds = 0, time.monotonic(), 0.0
-        with StreamServer(story.master, host=self.host, port=self.stream_port) as server:
+        server = StreamServer(story.master, host=self.host, port=self.stream_port, realtime=self.realtime)
+        with server:
             try:
-                out(f"modman demo: stream on {server.host}:{server.port} at 100 Hz")
+                rt = f", real-time priority {server.realtime_refused or 'granted'}" if self.realtime else ""
+                out(f"modman demo: stream on {server.host}:{server.port} at 100 Hz{rt}")
                 if self.viewer:
                     connect_host = "127.0.0.1" if server.host in _ANY_ADDRESS else server.host
                     viewer = ViewerProcess(
