@@ -162,14 +162,19 @@ def run(quick: bool = False) -> list[dict[str, Any]]:
         def ours(Tb: np.ndarray, model: modman.Model = model) -> np.ndarray:
             return solve(model, Tb).q  # type: ignore[no-any-return]
 
-        solve(model, T[:10])  # warm up: compile or load the kernels, both serial and parallel
-        ours(T[0])
-        times: dict[str, list[float]] = {"modman": [], **{p: [] for p in peers}}
+        def ours_nr(Tb: np.ndarray, model: modman.Model = model) -> np.ndarray:
+            return solve(model, Tb, method="nr").q  # type: ignore[no-any-return]
+
+        for method in ("dls", "nr"):  # warm up: compile or load the kernels, serial and parallel
+            solve(model, T[:10], method=method)  # type: ignore[arg-type]
+            solve(model, T[0], method=method)  # type: ignore[arg-type]
+        times: dict[str, list[float]] = {"modman": [], "modman nr": [], **{p: [] for p in peers}}
         solved: dict[str, int] = dict.fromkeys(times, 0)
         for b in range(B):
-            q, us = _timed(ours, T[b])
-            times["modman"].append(us)
-            solved["modman"] += checker.ok(q, T[b])
+            for name, fn in (("modman", ours), ("modman nr", ours_nr)):
+                q, us = _timed(fn, T[b])
+                times[name].append(us)
+                solved[name] += checker.ok(q, T[b])
             for name, peer in peers.items():
                 q, us = _timed(peer, T[b])
                 times[name].append(us)
@@ -213,6 +218,20 @@ def run(quick: bool = False) -> list[dict[str, Any]]:
                     **extra,
                 )
             )
+        nr_rate = solved["modman nr"] / B
+        rows.append(
+            row(
+                f"IK single target, method nr, median ({label})",
+                B,
+                statistics.median(times["modman nr"]),
+                "roboticstoolbox ik_NR",
+                statistics.median(times["roboticstoolbox ik_NR"]),
+                success=f"modman nr {nr_rate:.1%}, ik_NR {rate['roboticstoolbox ik_NR']:.1%}",
+                modman_success=nr_rate,
+                peer_success=rate["roboticstoolbox ik_NR"],
+                targets=B,
+            )
+        )
         lm_mean = statistics.fmean(times["roboticstoolbox ik_LM"])
         success = f"modman {batch_ok / B:.1%}, ik_LM {rate['roboticstoolbox ik_LM']:.1%}"
         rows.append(

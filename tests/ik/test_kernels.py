@@ -150,10 +150,10 @@ def test_residuals_and_steps_agree(data: st.DataObject) -> None:
         compiled.dls_step(q[b], Ak, ek, m, sq[b], zk, joint, fp, np.empty((d, d)), np.empty(max(m, n)), dq)
         np.testing.assert_allclose(dq, dq_ref[b], atol=1e-9)
         if n:
-            compiled.nr_step(A[b].copy(), e[b].copy(), m, z[b].copy(), dq)
-            np.testing.assert_allclose(
-                dq, reference.nr_step(A[b : b + 1], e[b : b + 1], z[b : b + 1])[0], atol=1e-8
-            )
+            Gk, yk = np.empty((d, d)), np.empty(max(m, n))
+            compiled.nr_step(A[b].copy(), e[b].copy(), m, z[b].copy(), Gk, yk, dq)
+            ref = reference.nr_step(A[b : b + 1], e[b : b + 1], z[b : b + 1])[0]
+            np.testing.assert_allclose(dq, ref, rtol=1e-7, atol=1e-8)
 
 
 def test_damped_step_is_the_regularised_least_squares_solution() -> None:
@@ -172,11 +172,20 @@ def test_damped_step_is_the_regularised_least_squares_solution() -> None:
             G, y, out = np.empty((min(m, n),) * 2), np.empty(max(m, n)), np.empty(n)
             assert compiled.step(A[b], e[b], m, lam[b], z[b], G, y, out)
             np.testing.assert_allclose(out, dq[b], atol=1e-9)
-        # the Newton-Raphson step is the minimum-norm least-squares solution
+        # the Newton-Raphson step is the minimum-norm least-squares solution, also where A is
+        # rank deficient (the kernel's SVD fallback; its Cholesky path otherwise)
+        if m <= n:
+            A[10:, 1] = A[10:, 0]  # a repeated row
+        else:
+            A[10:, :, 1] = A[10:, :, 0]  # a repeated column
         zero = np.zeros((20, n))
         nr = reference.nr_step(A, e, zero)
         for b in range(20):
-            np.testing.assert_allclose(nr[b], np.linalg.lstsq(A[b], e[b], rcond=None)[0], atol=1e-9)
+            min_norm = np.linalg.lstsq(A[b], e[b], rcond=None)[0]
+            np.testing.assert_allclose(nr[b], min_norm, atol=1e-9)
+            G, y, out = np.empty((min(m, n),) * 2), np.empty(max(m, n)), np.empty(n)
+            compiled.nr_step(A[b].copy(), e[b], m, zero[b], G, y, out)
+            np.testing.assert_allclose(out, min_norm, atol=1e-8)
 
 
 def test_locked_joints_do_not_move_and_steps_are_limited() -> None:

@@ -40,6 +40,7 @@ from modman.ik.layout import (
     LOWER,
     MAX_ITER,
     METHOD,
+    NR_FLOOR,
     NULL_GAIN,
     PATIENCE,
     PINV_RCOND,
@@ -288,18 +289,18 @@ def residual(T, J, target, ee, kind, frame, e, A, errs):  # type: ignore[no-unty
 
 
 @njit(cache=True, boundscheck=False, inline="always")
-def chol_solve(G, d, y):  # type: ignore[no-untyped-def]
+def chol_solve(G, d, y, floor=0.0):  # type: ignore[no-untyped-def]
     """Solve ``G[:d, :d] x = y[:d]`` in place (``y`` becomes ``x``) for symmetric positive ``G``.
 
     ``G``'s lower triangle is overwritten by the Cholesky factor, with the reciprocals of its
     diagonal on the diagonal (one division per column instead of one per entry). Returns False
-    if ``G`` is not positive definite.
+    if a pivot is not above ``floor`` (``G`` not positive definite, or too close to singular).
     """
     for j in range(d):
         s = G[j, j]
         for k in range(j):
             s -= G[j, k] * G[j, k]
-        if not s > 0.0:
+        if not s > floor:
             return False
         inv = 1.0 / math.sqrt(s)
         G[j, j] = inv
@@ -322,11 +323,12 @@ def chol_solve(G, d, y):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True, boundscheck=False, inline="always")
-def step(A, e, m, lam, z, G, y, dq):  # type: ignore[no-untyped-def]
+def step(A, e, m, lam, z, G, y, dq, floor=0.0):  # type: ignore[no-untyped-def]
     """Damped least-squares step ``dq = z + A^T (A A^T + lam I)^-1 (e - A z)`` over ``m`` rows.
 
     With ``lam > 0`` this is also ``z + (A^T A + lam I)^-1 A^T (e - A z)``, solved in the smaller
-    of the two spaces. ``z (n,)`` is the null-space (posture) motion, zero for none.
+    of the two spaces. ``z (n,)`` is the null-space (posture) motion, zero for none. Returns False
+    when the factorisation fails (a pivot not above ``floor`` times the largest diagonal entry).
     """
     n = A.shape[1]
     for i in range(m):
@@ -335,14 +337,16 @@ def step(A, e, m, lam, z, G, y, dq):  # type: ignore[no-untyped-def]
             t -= A[i, c] * z[c]
         y[i] = t
     if m <= n:
+        big = 0.0
         for i in range(m):
             for k in range(i + 1):
                 s = 0.0
                 for c in range(n):
                     s += A[i, c] * A[k, c]
                 G[i, k] = s
+            big = max(big, G[i, i])
             G[i, i] += lam
-        if not chol_solve(G, m, y):
+        if not chol_solve(G, m, y, floor * big):
             return False
         for c in range(n):
             dq[c] = z[c]
@@ -356,14 +360,16 @@ def step(A, e, m, lam, z, G, y, dq):  # type: ignore[no-untyped-def]
             for i in range(m):
                 s += A[i, c] * y[i]
             dq[c] = s
+        big = 0.0
         for c in range(n):
             for k in range(c + 1):
                 s = 0.0
                 for i in range(m):
                     s += A[i, c] * A[i, k]
                 G[c, k] = s
+            big = max(big, G[c, c])
             G[c, c] += lam
-        if not chol_solve(G, n, dq):
+        if not chol_solve(G, n, dq, floor * big):
             return False
         for c in range(n):
             dq[c] += z[c]
@@ -409,8 +415,16 @@ def dls_step(q, A, e, m, sq, z, joint, fp, G, y, dq):  # type: ignore[no-untyped
 
 
 @njit(cache=True, boundscheck=False)
-def nr_step(A, e, m, z, dq):  # type: ignore[no-untyped-def]
-    """The Newton-Raphson update ``dq = z + A^+ (e - A z)`` (Moore-Penrose, minimum norm)."""
+def nr_step(A, e, m, z, G, y, dq):  # type: ignore[no-untyped-def]
+    """The Newton-Raphson update ``dq = z + A^+ (e - A z)`` (Moore-Penrose, minimum norm).
+
+    For a well-conditioned ``A`` (squared singular values all above ``NR_FLOOR`` of the largest)
+    the pseudo-inverse is ``A^T (A A^T)^-1`` (or ``(A^T A)^-1 A^T``), exact for full rank and
+    solved by Cholesky; otherwise it comes from the SVD, singular values below ``PINV_RCOND`` of
+    the largest dropped.
+    """
+    if step(A, e, m, 0.0, z, G, y, dq, NR_FLOOR):
+        return
     n = A.shape[1]
     P = np.linalg.pinv(A[:m], PINV_RCOND)
     for c in range(n):
@@ -579,7 +593,7 @@ def _solve_one(  # type: ignore[no-untyped-def]
             if dls:
                 dls_step(q, A, e, m, sq, z, joint, fp, G, y, dq)
             else:
-                nr_step(A, e, m, z, dq)
+                nr_step(A, e, m, z, G, y, dq)
             for j in range(n):
                 q[j] += dq[j]
             inside = project(q, joint, dls)

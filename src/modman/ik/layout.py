@@ -24,3 +24,6 @@ SEED_WEIGHT = 0.1
 CELL_BITS = 21
 # pseudo-inverse cut-off of the Newton-Raphson step (relative to the largest singular value)
 PINV_RCOND = 1e-12
+# Newton-Raphson by Cholesky of the Gram matrix when its pivots stay above this share of its
+# largest diagonal entry (condition number below ~1e3, rounding ~1e-10); else by the SVD
+NR_FLOOR = 1e-6
