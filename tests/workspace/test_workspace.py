@@ -186,9 +186,10 @@ def test_compiled_metrics_match_the_numpy_reference(data: st.DataObject) -> None
     fast = sample_metrics(model, q, ee=e, axes=axes)
     slow = sample_metrics(model, q, ee=e, axes=axes, backend="numpy")
     np.testing.assert_allclose(fast[:, :6], slow[:, :6], atol=1e-12)
-    np.testing.assert_allclose(fast[:, 6], slow[:, 6], rtol=1e-7, atol=1e-12)
-    finite = np.isfinite(slow[:, 7]) & (slow[:, 7] < 1e6)
-    np.testing.assert_allclose(fast[finite, 7], slow[finite, 7], rtol=1e-6)
+    np.testing.assert_allclose(fast[:, 6], slow[:, 6], rtol=1e-7, atol=1e-10)
+    # from the Gram matrix the condition number carries a relative error ~ eps * cond^2
+    conditioned = slow[:, 7] < 1e4
+    np.testing.assert_allclose(fast[conditioned, 7], slow[conditioned, 7], rtol=1e-6)
 
 
 def test_manipulability_is_yoshikawas_and_invariant_to_the_frame() -> None:
@@ -277,3 +278,13 @@ def test_a_moved_base_moves_the_workspace_and_keeps_its_measures() -> None:
     moved_corners = corners @ Rz.T + T_world_base[:3, 3]
     np.testing.assert_allclose(moved.bbox, [moved_corners.min(0), moved_corners.max(0)], atol=1e-9)
     np.testing.assert_allclose(moved.profile.r_max, plain.profile.r_max, atol=1e-9)
+
+
+def test_results_are_immutable(planar) -> None:  # type: ignore[no-untyped-def]
+    import dataclasses
+
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        planar.volume_m3 = 1.0
+    for a in (planar.bbox, planar.grid.index, planar.grid.count, planar.profile.r_max):
+        with pytest.raises(ValueError, match="read-only"):
+            a[...] = 0

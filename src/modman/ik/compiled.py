@@ -19,8 +19,8 @@ Packed arguments (built by :func:`modman.ik.solver.solve`), so a single-target c
   first attempt without ``q0`` (empty arrays for random starts only).
 - ``joint (4, n)``: lower limits, upper limits, rest posture, 1.0 for revolute joints.
 - ``fp``, ``ip``: float and integer options, indexed by the constants of :mod:`modman.ik.layout`.
-- outputs ``q_out (B, n)``, ``err_out (B, 3)`` (position error, orientation error, squared task
-  residual) and ``int_out (B, 3)`` (success, iterations, attempts).
+- outputs ``out_q (B, n)``, ``out_f (B, 3)`` (position error, orientation error, squared task
+  residual) and ``out_i (B, 3)`` (success, iterations, attempts).
 """
 
 from __future__ import annotations
@@ -531,8 +531,8 @@ def _solve_one(  # type: ignore[no-untyped-def]
     out_f,
     out_i,
 ):
-    """Solve target ``b``: attempts from ``q0`` or the seed table, then from random starts, until
-    one converges.
+    """Solve target ``b``: attempts from ``q0`` or the seed table, then from random starts (a
+    tree's restarts keep the chains already solved), until one converges.
 
     Keeps the best configuration seen (within limits first, then smallest residual) for a target
     that no attempt reaches.

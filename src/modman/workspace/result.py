@@ -31,6 +31,10 @@ class ReachProfile:
     r_min: Array
     r_max: Array
 
+    def __post_init__(self) -> None:
+        for a in (self.height, self.r_min, self.r_max):
+            a.setflags(write=False)
+
 
 @dataclass(frozen=True, eq=False)
 class Workspace:
@@ -77,6 +81,9 @@ class Workspace:
     condition_median: float
     axes: str
     elapsed_s: float
+
+    def __post_init__(self) -> None:
+        self.bbox.setflags(write=False)
 
     @property
     def measure(self) -> float:
