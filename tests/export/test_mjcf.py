@@ -138,7 +138,11 @@ def test_masses_inertias_names_limits_and_actuators() -> None:
         model.joint_names
     )
     assert mj.opt.timestep == 1e-3 and tuple(mj.opt.gravity) == (0.0, 0.0, -9.81)
-    assert (mj.geom_contype == 0).all() and (mj.geom_conaffinity == 0).all()
+    # no two robot geoms can touch (conaffinity 0 everywhere: self-collision is the planners'
+    # check); the collision capsules collide with what a user adds to the world, the meshes do not
+    assert (mj.geom_conaffinity == 0).all()
+    mesh = mj.geom_type == mujoco.mjtGeom.mjGEOM_MESH
+    assert (mj.geom_contype[mesh] == 0).all() and (mj.geom_contype[~mesh] == 1).all()
     assert mj.ngeom > len(model.links)  # capsules from the catalog cylinders
 
 

@@ -367,20 +367,34 @@ def jacobian_cmd(
     "-o", "--output", "output", type=click.Path(dir_okay=False), required=True, help="URDF file to write."
 )
 @click.option("--name", default="modman", show_default=True, help="Robot name.")
-@click.option("--no-visuals", is_flag=True, help="Leave out the visual and collision cylinders.")
+@click.option("--no-visuals", is_flag=True, help="Leave out the visual and collision geometry.")
+@click.option(
+    "--no-meshes",
+    is_flag=True,
+    help="Visuals as the catalog cylinders and spheres, in the one file (no mesh files).",
+)
 @catalog_option
-def urdf_cmd(codes: str, output: str, name: str, no_visuals: bool, catalog_path: str | None) -> None:
-    """Export the model of CODES as URDF (joint names and order as in `modman model`)."""
-    from modman.export.urdf import to_urdf
+def urdf_cmd(
+    codes: str, output: str, name: str, no_visuals: bool, no_meshes: bool, catalog_path: str | None
+) -> None:
+    """Export the model of CODES as URDF (joint names and order as in `modman model`).
+
+    Visuals are the viewer's meshes, written as STL files into OUTPUT's directory (robot.urdf:
+    robot_meshes/, referenced by relative paths); collisions are capsules (a cylinder and two end
+    spheres per catalog cylinder).
+    """
+    from modman.export.urdf import write_urdf
 
     model = get_model(codes, catalog_path)
-    text = to_urdf(model, name=name, visuals=not no_visuals)
-    try:
-        Path(output).write_text(text, encoding="utf-8")
-    except OSError as exc:
-        raise ModmanError(f"-o: cannot write {output!r}: {exc.strerror or exc}") from None
+    path = write_urdf(model, output, name=name, visuals=not no_visuals, meshes=not no_meshes)
+    meshes = path.parent / f"{path.stem}_meshes"
+    extra = (
+        f" and {sum(1 for _ in meshes.glob('*.stl'))} meshes in {meshes}/"
+        if not (no_visuals or no_meshes)
+        else ""
+    )
     click.echo(
-        f"wrote {output}: {model.dof} joints, {len(model.links)} links, end effectors "
+        f"wrote {output}{extra}: {model.dof} joints, {len(model.links)} links, end effectors "
         f"{', '.join(model.end_effectors)}",
         err=True,
     )

@@ -19,16 +19,27 @@ from modman.errors import ConfigurationError, ModmanError
 )
 @click.option("--name", default="modman", show_default=True, help="Model name.")
 @click.option("--timestep", type=float, default=1e-3, show_default=True, help="Physics time step (s).")
-@click.option("--no-visuals", is_flag=True, help="Leave out the capsules from the catalog geometry.")
+@click.option("--no-visuals", is_flag=True, help="Leave out all geometry (meshes and capsules).")
+@click.option("--no-meshes", is_flag=True, help="Leave out the visual meshes (the capsules are drawn).")
 @catalog_option
 def mjcf_cmd(
-    codes: str, output: str, name: str, timestep: float, no_visuals: bool, catalog_path: str | None
+    codes: str,
+    output: str,
+    name: str,
+    timestep: float,
+    no_visuals: bool,
+    no_meshes: bool,
+    catalog_path: str | None,
 ) -> None:
-    """Export the model of CODES as a MuJoCo MJCF file (joint names as in `modman model`)."""
+    """Export the model of CODES as a MuJoCo MJCF file (joint names as in `modman model`).
+
+    Visuals are the viewer's meshes, inline in the file; collisions are capsules that collide
+    with what you add to the world, not with each other.
+    """
     from modman.export.mjcf import to_mjcf
 
     model = get_model(codes, catalog_path)
-    text = to_mjcf(model, name=name, timestep=timestep, visuals=not no_visuals)
+    text = to_mjcf(model, name=name, timestep=timestep, visuals=not no_visuals, meshes=not no_meshes)
     try:
         Path(output).write_text(text, encoding="utf-8")
     except OSError as exc:

@@ -8,11 +8,16 @@ joints with the model's names, axes and limits; off-branch joints and module con
 rigid (no joint). Each end effector is a site named like it (``ee0``, ``ee1``, ...), so
 ``data.site("ee0")`` is ``modman.forward_kinematics(model, q)[..., 0, :, :]``.
 
-Masses and inertias are the estimates of :func:`modman.inertia.link_mass_properties`; catalog
-cylinders become capsules and spheres spheres. The geoms are visual only (``contype = conaffinity
-= 0``): the catalog's estimated shapes of neighbouring link elements overlap at their joints, and
-self-collision is checked by the planners, not by the physics. One ``motor`` actuator per model
-joint (gear 1, in model joint order) takes link-side torque in ``data.ctrl``.
+Masses and inertias are the estimates of :func:`modman.inertia.link_mass_properties`. Geometry
+per link element: **visuals** are the viewer's procedural meshes (:mod:`modman.meshes`), inline
+mesh assets (vertex and face data, one per module and link, no files), class ``visual``: group 2,
+no contacts, the viewer's colours; **collisions** are the catalog cylinders as capsules and its
+spheres as spheres, class ``collision``: group 3, ``contype = 1, conaffinity = 0``, so they
+collide with whatever a user adds to the world (default ``contype = conaffinity = 1``) but never
+with each other: the estimated shapes of neighbouring link elements overlap at their joints, and
+self-collision is the planners' check. Without meshes the capsules are drawn (group 1). One
+``motor`` actuator per model joint (gear 1, in model joint order) takes link-side torque in
+``data.ctrl``.
 
 MuJoCo orders joints depth first through the body tree, which for trees differs from the model's
 chain-by-chain order: use :func:`joint_addresses` to map between the two.
@@ -33,10 +38,12 @@ from modman.catalog.geometry import Cylinder
 from modman.errors import ConfigurationError, UnknownNameError, one_of
 from modman.export.urdf import link_offsets
 from modman.inertia import link_mass_properties
+from modman.meshes import link_color
 from modman.model import Model
 
 if TYPE_CHECKING:
     import mujoco
+    import trimesh
 
 __all__ = ["INTEGRATORS", "compile_mjcf", "joint_addresses", "to_mjcf", "write_mjcf"]
 
@@ -101,6 +108,7 @@ def to_mjcf(
     frictionloss: float | ArrayLike = 0.0,
     actuators: bool = True,
     visuals: bool = True,
+    meshes: bool = True,
 ) -> str:
     """The MJCF document of a model, as a string.
 
@@ -115,7 +123,9 @@ def to_mjcf(
         frictionloss: Coulomb joint friction (Nm, scalar or ``(n,)``).
         actuators: Add one ``motor`` per model joint, ctrl = link-side torque, ``ctrlrange`` the
             catalog peak torque when known.
-        visuals: Add capsules/spheres from the catalog geometry.
+        visuals: Add geometry: collision capsules and spheres from the catalog geometry, and
+            the meshes with ``meshes``; False: no geoms (the sites stay).
+        meshes: Add the link meshes as visuals (inline assets); False: the capsules are drawn.
 
     Raises:
         ConfigurationError: A non-positive time step, bad gravity or per-joint values.
@@ -145,17 +155,28 @@ def to_mjcf(
     for e, k in enumerate(model.ee_node):
         sites.setdefault(int(k), []).append(e)
 
+    with_meshes = visuals and meshes
+    assets = _mesh_assets(model) if with_meshes else {}
     lines = [
         f"<!-- modman MJCF export of {model.codes} ({n} DOF). -->",
         f"<mujoco model={quoteattr(name)}>",
         '  <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>',
         f'  <option timestep="{_f(timestep)}" gravity="{_vec(g)}" integrator="{integrator}"/>',
-        "  <default>",
-        '    <geom contype="0" conaffinity="0" group="1" rgba="0.75 0.75 0.78 1"/>',
+        "  <default>",  # the robot's geoms have their own classes: geoms a user adds keep MuJoCo's defaults
         '    <site group="2" size="0.01" rgba="0.9 0.2 0.2 1"/>',
+        '    <default class="visual"><geom type="mesh" contype="0" conaffinity="0" group="2"/></default>',
+        '    <default class="collision"><geom contype="1" conaffinity="0" '
+        f'group="{3 if with_meshes else 1}" rgba="0.75 0.75 0.78 1"/></default>',
         "  </default>",
-        "  <worldbody>",
     ]
+    if assets:
+        lines.append("  <asset>")
+        for asset, mesh in assets.items():
+            vertex = " ".join(f"{x:.9g}" for x in np.asarray(mesh.vertices).ravel())
+            face = " ".join(str(int(i)) for i in np.asarray(mesh.faces).ravel())
+            lines.append(f'    <mesh name={quoteattr(asset)} vertex="{vertex}" face="{face}"/>')
+        lines.append("  </asset>")
+    lines.append("  <worldbody>")
 
     def body(k: int, depth: int) -> None:
         pad = "  " * depth
@@ -187,17 +208,27 @@ def to_mjcf(
             )
         if visuals:
             spec = asm.module(link.instance)
+            asset = _asset_name(spec.id, spec.links[link.module_link])
+            if asset in assets:
+                rgba = _vec(np.array([*link_color(spec, link.module_link), 255]) / 255.0)
+                lines.append(
+                    f'{pad}  <geom name={quoteattr(link.name + "_visual")} class="visual" '
+                    f'mesh={quoteattr(asset)}{_pose(D_inv[k])} rgba="{rgba}"/>'
+                )
             for shape in spec.geometry.get(spec.links[link.module_link], ()):
                 if isinstance(shape, Cylinder):
                     a = D_inv[k, :3, :3] @ np.asarray(shape.start) + D_inv[k, :3, 3]
                     b = D_inv[k, :3, :3] @ np.asarray(shape.end) + D_inv[k, :3, 3]
+                    ends, size = _vec(np.concatenate([a, b])), _f(shape.radius)
                     lines.append(
-                        f'{pad}  <geom type="capsule" fromto="{_vec(np.concatenate([a, b]))}" '
-                        f'size="{_f(shape.radius)}"/>'
+                        f'{pad}  <geom class="collision" type="capsule" fromto="{ends}" size="{size}"/>'
                     )
                 else:
                     c = D_inv[k, :3, :3] @ shape.center + D_inv[k, :3, 3]
-                    lines.append(f'{pad}  <geom type="sphere" pos="{_vec(c)}" size="{_f(shape.radius)}"/>')
+                    size = _f(shape.radius)
+                    lines.append(
+                        f'{pad}  <geom class="collision" type="sphere" pos="{_vec(c)}" size="{size}"/>'
+                    )
         for e in sites.get(k, ()):
             ee = model.end_effectors[e]
             lines.append(f"{pad}  <site name={quoteattr(ee)}{_pose(D_inv[k] @ model.ee_X[e])}/>")
@@ -217,6 +248,28 @@ def to_mjcf(
         lines.append("  </actuator>")
     lines.append("</mujoco>")
     return "\n".join(lines) + "\n"
+
+
+def _asset_name(module_id: str, link: str) -> str:
+    return f"{module_id}_{link}"
+
+
+def _mesh_assets(model: Model) -> dict[str, trimesh.Trimesh]:
+    """The mesh of every module link with geometry in the model, by asset name (first use order)."""
+    from modman.meshes import link_mesh
+
+    asm = model.assembly
+    out: dict[str, trimesh.Trimesh] = {}
+    seen: set[str] = set()
+    for link in model.links:
+        spec = asm.module(link.instance)
+        name = _asset_name(spec.id, spec.links[link.module_link])
+        if name not in seen:
+            seen.add(name)
+            mesh = link_mesh(spec, link.module_link)
+            if mesh is not None:
+                out[name] = mesh
+    return out
 
 
 def write_mjcf(model: Model, path: str | Path, **kwargs: Any) -> Path:

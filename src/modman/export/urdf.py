@@ -11,10 +11,20 @@ Names: link elements ``m{instance}_{link}``, model joints ``m{instance}_{joint}`
 order), off-branch joints ``m{instance}_{joint}`` as ``fixed``, module connections
 ``m{instance}_mount``, and one fixed frame link ``ee{k}`` per end effector (joint ``ee{k}_fixed``).
 Numbers are written with full double precision.
+
+Geometry per link element, from the catalog's cylinders and spheres: **visuals** are the viewer's
+procedural meshes (:mod:`modman.meshes`, with their colours as materials) when the URDF is written
+with its mesh files (:func:`write_urdf`: binary STL, ``{module}_{link}.stl`` in a directory next
+to the URDF, referenced by relative paths without ``package://``), else the cylinders and spheres
+themselves (:func:`to_urdf` without ``mesh_dir``: one self-contained file). **Collisions** are
+capsules: URDF has no capsule, so each cylinder is written as the cylinder plus a sphere of its
+radius at each end (their union is the capsule), spheres as spheres. With mesh files, a
+``<mujoco>`` element tells MuJoCo's URDF importer to keep the visuals; other parsers ignore it.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
@@ -22,11 +32,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from modman import se3
-from modman.catalog.geometry import Cylinder
+from modman.catalog.geometry import Cylinder, Shape
+from modman.errors import ModmanError
 from modman.inertia import link_mass_properties
+from modman.meshes import link_color
 from modman.model import Model
 
-__all__ = ["to_urdf", "write_urdf"]
+__all__ = ["link_offsets", "mesh_file_name", "to_urdf", "write_link_meshes", "write_urdf"]
 
 Array = NDArray[np.float64]
 
@@ -55,13 +67,49 @@ def link_offsets(model: Model) -> Array:
     return D
 
 
-def to_urdf(model: Model, *, name: str = "modman", visuals: bool = True) -> str:
+def mesh_file_name(module_id: str, link: str) -> str:
+    """File name of a link element's mesh: one file per module and link, shared by instances."""
+    return f"{module_id}_{link}.stl"
+
+
+def _collision_shapes(shapes: Iterable[Shape], Dk: Array, link: str) -> list[str]:
+    """Capsules as cylinder + end spheres, spheres as spheres: ``<collision>`` elements.
+
+    The link's cylinders and spheres come first, then the capsules' end spheres, so each catalog
+    shape keeps its place among the link's collision elements. Named ``{link}_collision{i}``.
+    """
+    count = [0]
+
+    def element(T: Array, geometry: str) -> str:
+        count[0] += 1
+        tag = f"collision name={quoteattr(f'{link}_collision{count[0] - 1}')}"
+        return f"<{tag}>{_origin(T)}<geometry>{geometry}</geometry></collision>"
+
+    out, ends = [], []
+    for shape in shapes:
+        r = _f(shape.radius)
+        if isinstance(shape, Cylinder):
+            out.append(element(Dk @ shape.frame(), f'<cylinder radius="{r}" length="{_f(shape.length)}"/>'))
+            for end in (shape.start, shape.end):
+                T = np.eye(4)
+                T[:3, 3] = end
+                ends.append(element(Dk @ T, f'<sphere radius="{r}"/>'))
+        else:
+            out.append(element(Dk @ shape.frame(), f'<sphere radius="{r}"/>'))
+    return out + ends  # numbered in the order made: the names are unique, not sequential
+
+
+def to_urdf(model: Model, *, name: str = "modman", visuals: bool = True, mesh_dir: str | None = None) -> str:
     """The URDF document of a model, as a string.
 
     Args:
         model: The model to export.
         name: Robot name.
-        visuals: Write cylinders from the catalog geometry as visual and collision shapes.
+        visuals: Write visual and collision geometry (see the module docstring); False: none.
+        mesh_dir: Directory of the mesh files relative to the URDF file (``/``-separated), e.g.
+            ``"robot_meshes"``: the visuals reference ``{mesh_dir}/{module}_{link}.stl``
+            (:func:`write_urdf` writes them). ``None``: the visuals are the catalog's cylinders
+            and spheres, and the document stands alone.
     """
     asm = model.assembly
     D = link_offsets(model)
@@ -72,6 +120,9 @@ def to_urdf(model: Model, *, name: str = "modman", visuals: bool = True) -> str:
         f"<!-- modman URDF export of {model.codes} ({model.dof} DOF). -->",
         f"<robot name={quoteattr(name)}>",
     ]
+    if visuals and mesh_dir is not None:
+        # MuJoCo's URDF importer drops visual geometry unless told otherwise
+        lines.append('  <mujoco><compiler discardvisual="false"/></mujoco>')
     base = model.T_world_base
     has_world = not np.allclose(base, np.eye(4), atol=0.0)
     if has_world:
@@ -94,16 +145,27 @@ def to_urdf(model: Model, *, name: str = "modman", visuals: bool = True) -> str:
             f'iyy="{_f(I[1, 1])}" iyz="{_f(I[1, 2])}" izz="{_f(I[2, 2])}"/>'
         )
         lines.append("    </inertial>")
-        if visuals:
-            for shape in spec.geometry.get(spec.links[link.module_link], ()):
-                pose = _origin(Dk @ shape.frame())
-                geom = (
-                    f'<cylinder radius="{_f(shape.radius)}" length="{_f(shape.length)}"/>'
-                    if isinstance(shape, Cylinder)
-                    else f'<sphere radius="{_f(shape.radius)}"/>'
+        shapes = spec.geometry.get(spec.links[link.module_link], ())
+        if visuals and shapes:
+            rgba = _vec(np.array([*link_color(spec, link.module_link), 255]) / 255.0)
+            material = f'<material name={quoteattr(link.name)}><color rgba="{rgba}"/></material>'
+            if mesh_dir is not None:
+                path = f"{mesh_dir.rstrip('/')}/{mesh_file_name(spec.id, spec.links[link.module_link])}"
+                lines.append(
+                    f"    <visual name={quoteattr(link.name)}>{_origin(Dk)}<geometry>"
+                    f"<mesh filename={quoteattr(path)}/></geometry>{material}</visual>"
                 )
-                for tag in ("visual", "collision"):
-                    lines.append(f"    <{tag}>{pose}<geometry>{geom}</geometry></{tag}>")
+            else:
+                for i, shape in enumerate(shapes):
+                    geom = (
+                        f'<cylinder radius="{_f(shape.radius)}" length="{_f(shape.length)}"/>'
+                        if isinstance(shape, Cylinder)
+                        else f'<sphere radius="{_f(shape.radius)}"/>'
+                    )
+                    pose = _origin(Dk @ shape.frame())
+                    tag = f"visual name={quoteattr(f'{link.name}_{i}')}"
+                    lines.append(f"    <{tag}>{pose}<geometry>{geom}</geometry>{material}</visual>")
+            lines.extend(f"    {c}" for c in _collision_shapes(shapes, Dk, link.name))
         lines.append("  </link>")
     for ee in model.end_effectors:
         lines.append(f"  <link name={quoteattr(ee)}/>")
@@ -153,8 +215,53 @@ def to_urdf(model: Model, *, name: str = "modman", visuals: bool = True) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_urdf(model: Model, path: str | Path, **kwargs: object) -> Path:
-    """Write :func:`to_urdf` to ``path`` and return it."""
+def write_urdf(
+    model: Model, path: str | Path, *, name: str = "modman", visuals: bool = True, meshes: bool = True
+) -> Path:
+    """Write the URDF to ``path``, with its mesh files, and return the path.
+
+    Args:
+        model: The model to export.
+        path: The URDF file.
+        name: Robot name.
+        visuals: Write visual and collision geometry.
+        meshes: Write the link meshes as binary STL into ``{stem}_meshes/`` next to the file and
+            use them as visuals (see :func:`to_urdf`); False: cylinders and spheres, no files.
+
+    Raises:
+        ModmanError: A file cannot be written.
+    """
     p = Path(path)
-    p.write_text(to_urdf(model, **kwargs), encoding="utf-8")  # type: ignore[arg-type]
+    if not p.parent.is_dir():
+        raise ModmanError(f"cannot write {str(p)!r}: directory {str(p.parent)!r} does not exist")
+    mesh_dir = f"{p.stem}_meshes" if visuals and meshes else None
+    try:
+        if mesh_dir is not None:
+            write_link_meshes(model, p.parent / mesh_dir)
+        p.write_text(to_urdf(model, name=name, visuals=visuals, mesh_dir=mesh_dir), encoding="utf-8")
+    except OSError as exc:
+        raise ModmanError(f"cannot write {str(exc.filename or p)!r}: {exc.strerror or exc}") from None
     return p
+
+
+def write_link_meshes(model: Model, directory: str | Path) -> list[Path]:
+    """Write the mesh of every link element with geometry as ``{module}_{link}.stl``; returns the files."""
+    from modman.meshes import link_mesh
+
+    out = Path(directory)
+    out.mkdir(exist_ok=True)
+    asm = model.assembly
+    written: dict[str, Path] = {}
+    for link in model.links:
+        spec = asm.module(link.instance)
+        file = mesh_file_name(spec.id, spec.links[link.module_link])
+        if file in written:
+            continue
+        mesh = link_mesh(spec, link.module_link)
+        if mesh is not None:
+            target = out / file
+            data = mesh.export(file_type="stl")  # binary STL: bytes
+            assert isinstance(data, bytes)
+            target.write_bytes(data)
+            written[file] = target
+    return list(written.values())

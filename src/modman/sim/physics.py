@@ -90,6 +90,7 @@ class Physics:
             damping=dt.viscous if rigid else 0.0,
             frictionloss=dt.coulomb if rigid else 0.0,
             actuators=False,
+            meshes=False,  # the capsules suffice to look at; meshes would slow every hot-plug rebuild
         )
         spec = mujoco.MjSpec.from_string(xml)
         spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)  # geoms are visual only
