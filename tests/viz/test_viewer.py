@@ -14,7 +14,7 @@ import pytest
 from modman import PAPER_6DOF, PAPER_7DOF, build_model, forward_kinematics, link_poses, so3
 from modman.errors import ConfigurationError, ModmanError, UnknownNameError
 from modman.stream import ManualSource, StreamServer
-from modman.viz.cloud import workspace_points
+from modman.viz.cloud import workspace_cloud
 from modman.viz.configurator import Slot
 from modman.viz.history import TimeSeries
 
@@ -139,10 +139,14 @@ def test_display_toggles(viewer: Viewer) -> None:
     assert all(p.visible for p in scene.port_nodes)
     viewer.display.end_effectors.value = False
     assert not any(e.visible for e in scene.ee_nodes)
-    viewer.display.workspace.value = True
-    assert viewer._cloud is not None and viewer._cloud.points.shape == (4000, 3)
+    viewer.display.workspace.value = True  # computed on the cloud thread, drawn when ready
+    assert wait_until(lambda: viewer._cloud is not None)
+    six = viewer._cloud.points.copy()  # type: ignore[union-attr]
+    assert six.ndim == 2 and six.shape[1] == 3 and len(six) > 500
     viewer.set_codes(PAPER_7DOF)  # the cloud follows the topology
-    assert viewer._cloud is not None
+    assert viewer._cloud is None  # the 6-DOF cloud went with the 6-DOF arm
+    assert wait_until(lambda: viewer._cloud is not None)
+    assert viewer._cloud.points.shape != six.shape  # type: ignore[union-attr]
     viewer.display.workspace.value = False
     assert viewer._cloud is None
     viewer.display.ports.value = False
@@ -214,14 +218,27 @@ def test_follow_mode_tracks_joints_and_topology() -> None:
         assert "0 lost" in viewer.robot_panel.status.content
 
 
-def test_workspace_points_stay_within_reach() -> None:
+def test_workspace_cloud_is_the_reachable_shell_coloured_by_manipulability() -> None:
+    from modman.workspace import analyze
+
     model = build_model(PAPER_6DOF)
-    points = workspace_points(model, 2000)
-    assert points.shape == (2000, 3)
-    # j2's axis point (0, 0, 0.25) to the tool is at most its length at zero, where the arm is straight
-    reach = np.linalg.norm(points - [0.0, 0.0, 0.25], axis=1)
-    assert reach.max() <= 1.405 - 0.25 + 1e-9 and reach.max() > 0.9
-    assert workspace_points(build_model("00010"), 10).shape == (1, 3)
+    cloud = workspace_cloud(model, samples=1 << 14, voxel=0.1)
+    ws = analyze(model, samples=1 << 14, voxel=0.1, seed=0)
+    shell = ws.grid.centers()[ws.grid.boundary()]
+    # the workspace module's boundary voxels, exactly, with their best manipulability
+    np.testing.assert_allclose(cloud.points, shell, atol=1e-6)
+    np.testing.assert_array_equal(cloud.manipulability, ws.grid.manipulability_max[ws.grid.boundary()])
+    assert cloud.colors.shape == (len(shell), 3) and cloud.colors.dtype == np.uint8
+    # a dexterous voxel is brighter (viridis: dark blue -> yellow) than a poor one
+    lo, hi = np.argmin(cloud.manipulability), np.argmax(cloud.manipulability)
+    assert int(cloud.colors[hi].sum()) > int(cloud.colors[lo].sum())
+    # j2's axis point (0, 0, 0.25) to the tool is at most its length at zero (the arm straight);
+    # voxel centres lie within half a voxel diagonal of a reached position
+    reach = np.linalg.norm(cloud.points - [0.0, 0.0, 0.25], axis=1)
+    assert reach.max() <= 1.405 - 0.25 + 0.1 * np.sqrt(3) / 2 and reach.max() > 0.9
+    every = workspace_cloud(model, samples=1 << 14, voxel=0.1, boundary=False)
+    assert len(every.points) == len(ws.grid) > len(cloud.points)
+    assert workspace_cloud(build_model("00010")).points.shape == (1, 3)
 
 
 def test_time_series_keeps_the_last_samples_in_order() -> None:

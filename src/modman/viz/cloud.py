@@ -1,13 +1,23 @@
-"""The workspace point cloud: end-effector positions of random configurations within the limits.
+"""The viewer's workspace cloud: the boundary of the reachable voxels, coloured by manipulability.
 
-A stand-in until :mod:`modman.workspace` lands (it is being written in parallel); then the viewer
-should draw that module's cloud instead. Sampling is uniform in joint space, so the cloud shows
-where the tool can be, denser where the arm spends more of its joint space, not a boundary.
+:func:`workspace_cloud` runs :func:`modman.workspace.analyze` for every end effector with a bounded
+number of samples (65,536 by default, about 0.3 s for the paper's arms) and keeps the centres of
+the boundary voxels (occupied voxels with an empty face neighbour: the shell of the workspace),
+coloured by the best manipulability reached in each voxel (viridis: dark blue is poor dexterity,
+yellow good; normalised to the 95th percentile). With so few samples the grid is not converged:
+the shell is a little thin and a few inner voxels show as boundary where no sample fell.
+
+:class:`CloudWorker` computes clouds on its own thread, so the viewer keeps redrawing meanwhile,
+and remembers the last few (the demo switches between the same topologies again and again).
 """
 
 from __future__ import annotations
 
-import math
+import logging
+import threading
+from collections import OrderedDict
+from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -15,18 +25,141 @@ from numpy.typing import NDArray
 from modman.kinematics import forward_kinematics
 from modman.model import Model
 
-__all__ = ["workspace_points"]
+__all__ = ["DEFAULT_SAMPLES", "DEFAULT_VOXEL", "Cloud", "CloudWorker", "workspace_cloud"]
+
+DEFAULT_SAMPLES = 1 << 16
+"""Joint-space samples per end effector."""
+DEFAULT_VOXEL = 0.08
+"""Voxel edge, m."""
+_log = logging.getLogger("modman.viz")
+_CHUNK = 8192  # configurations per compiled call: other threads get the GIL between chunks
+_VIRIDIS = np.array(
+    [[68, 1, 84], [59, 82, 139], [33, 145, 140], [94, 201, 98], [253, 231, 37]], dtype=np.float64
+)
 
 
-def workspace_points(model: Model, samples: int = 4000, *, seed: int = 0) -> NDArray[np.float64]:
-    """``(samples * n_ee, 3)`` tool positions of ``samples`` random configurations.
+@dataclass(frozen=True, eq=False)
+class Cloud:
+    """Points to draw.
 
-    Joints without finite limits are sampled in ``[-pi, pi]``. A model without joints gives its
-    fixed end-effector positions.
+    Attributes:
+        points: ``(N, 3)`` world positions (voxel centres), float32.
+        colors: ``(N, 3)`` sRGB colours, uint8.
+        manipulability: ``(N,)`` the best manipulability reached in each voxel.
+        voxel: Voxel edge, m.
     """
-    rng = np.random.default_rng(seed)
-    lo = np.maximum(model.lower, -math.pi)
-    hi = np.minimum(model.upper, math.pi)
-    q = rng.uniform(lo, hi, size=(samples if model.dof else 1, model.dof))
-    T = forward_kinematics(model, q, backend="numpy")
-    return np.ascontiguousarray(T[..., :3, 3].reshape(-1, 3))
+
+    points: NDArray[np.float32]
+    colors: NDArray[np.uint8]
+    manipulability: NDArray[np.float64]
+    voxel: float
+
+
+def _colormap(values: NDArray[np.float64]) -> NDArray[np.uint8]:
+    """Viridis-like colours of values in [0, 1]."""
+    x = np.clip(values, 0.0, 1.0) * (len(_VIRIDIS) - 1)
+    k = np.minimum(x.astype(np.int64), len(_VIRIDIS) - 2)
+    w = (x - k)[:, None]
+    out: NDArray[np.uint8] = np.rint((1 - w) * _VIRIDIS[k] + w * _VIRIDIS[k + 1]).astype(np.uint8)
+    return out
+
+
+def workspace_cloud(
+    model: Model,
+    *,
+    samples: int = DEFAULT_SAMPLES,
+    voxel: float = DEFAULT_VOXEL,
+    boundary: bool = True,
+    seed: int = 0,
+) -> Cloud:
+    """The workspace cloud of every end effector of a model.
+
+    Args:
+        model: The robot.
+        samples: Joint-space samples per end effector (bounded: the viewer stays responsive).
+        voxel: Voxel edge, m.
+        boundary: Keep only the boundary voxels (the workspace's shell); else every occupied one.
+        seed: Seed of the samples.
+
+    A model without joints gives its fixed end-effector positions.
+    """
+    from modman.workspace import analyze
+
+    if model.dof == 0:
+        p = forward_kinematics(model, model.zero(), backend="numpy")[:, :3, 3]
+        m = np.zeros(len(p))
+        return Cloud(p.astype(np.float32), _colormap(m), m, float(voxel))
+    points, values = [], []
+    for e in range(len(model.end_effectors)):
+        grid = analyze(model, ee=e, samples=samples, voxel=voxel, seed=seed, chunk=_CHUNK).grid
+        keep = grid.boundary() if boundary else np.ones(len(grid), dtype=bool)
+        points.append(grid.centers()[keep])
+        values.append(np.asarray(grid.manipulability_max)[keep])
+    p, m = np.concatenate(points), np.concatenate(values)
+    scale = float(np.percentile(m, 95)) if len(m) else 0.0
+    colors = _colormap(m / scale if scale > 0 else np.zeros_like(m))
+    return Cloud(np.ascontiguousarray(p, dtype=np.float32), colors, m, float(voxel))
+
+
+class CloudWorker:
+    """Computes :func:`workspace_cloud` on a thread of its own; the latest request wins.
+
+    Args:
+        on_done: Called on the worker thread with ``(model, cloud)`` when a cloud is ready.
+        samples: Samples per end effector.
+        voxel: Voxel edge, m.
+        cache: Clouds remembered, by connection codes.
+    """
+
+    def __init__(
+        self,
+        on_done: Callable[[Model, Cloud], None],
+        *,
+        samples: int = DEFAULT_SAMPLES,
+        voxel: float = DEFAULT_VOXEL,
+        cache: int = 8,
+    ) -> None:
+        self._on_done = on_done
+        self._samples = samples
+        self._voxel = voxel
+        self._cache: OrderedDict[str, Cloud] = OrderedDict()
+        self._size = cache
+        self._cond = threading.Condition()
+        self._pending: Model | None = None
+        self._stop = False
+        self._thread = threading.Thread(target=self._run, name="modman-viz-cloud", daemon=True)
+        self._thread.start()
+
+    def request(self, model: Model) -> None:
+        """Compute the cloud of ``model`` (replacing a request not started yet)."""
+        with self._cond:
+            self._pending = model
+            self._cond.notify()
+
+    def close(self) -> None:
+        """Stop the thread (after the cloud being computed, if any) and join it."""
+        with self._cond:
+            self._stop = True
+            self._cond.notify()
+        self._thread.join(timeout=10.0)
+
+    def _run(self) -> None:
+        while True:
+            with self._cond:
+                while self._pending is None and not self._stop:
+                    self._cond.wait()
+                if self._stop:
+                    return
+                model, self._pending = self._pending, None
+            assert model is not None
+            try:
+                cloud = self._cache.get(model.codes)
+                if cloud is None:
+                    cloud = workspace_cloud(model, samples=self._samples, voxel=self._voxel)
+                    self._cache[model.codes] = cloud
+                    while len(self._cache) > self._size:
+                        self._cache.popitem(last=False)
+                self._cache.move_to_end(model.codes)
+                self._on_done(model, cloud)
+            except Exception as exc:  # a failed cloud must not stop the next one
+                _log.warning("viewer: workspace cloud of %s failed: %r", model.codes, exc)

@@ -58,7 +58,9 @@ class DisplayPanel:
             self.end_effectors = gui.add_checkbox("End-effector frames", initial_value=True)
             self.trail = gui.add_checkbox("End-effector trail", initial_value=trail)
             self.workspace = gui.add_checkbox(
-                "Workspace cloud", initial_value=False, hint="Tool positions of random configurations."
+                "Workspace cloud",
+                initial_value=False,
+                hint="Boundary of the reachable voxels (modman.workspace), coloured by manipulability.",
             )
 
 

@@ -31,7 +31,7 @@ from modman.model import Model, build_model
 from modman.stream import ScriptedSource, StreamClient, Ticker
 from modman.stream._ratelimit import RateLimitedLog
 from modman.viz import configurator
-from modman.viz.cloud import workspace_points
+from modman.viz.cloud import DEFAULT_SAMPLES, Cloud, CloudWorker
 from modman.viz.configurator import Slot
 from modman.viz.configurator_panel import ConfiguratorPanel
 from modman.viz.history import TimeSeries
@@ -59,7 +59,8 @@ class Viewer:
         host: Address the web server binds; ``127.0.0.1`` unless another is asked for explicitly.
         port: HTTP/websocket port (viser takes the next free one when it is taken; 0: any free).
         fps: Redraw rate.
-        workspace_samples: Configurations sampled for the workspace cloud.
+        workspace_samples: Joint-space samples per end effector for the workspace cloud
+            (:func:`modman.viz.cloud.workspace_cloud`, computed on a thread of its own).
         trail_s: Seconds of end-effector trail.
         label: Title of the side panel.
 
@@ -79,7 +80,7 @@ class Viewer:
         host: str = "127.0.0.1",
         port: int = 8080,
         fps: float = 30.0,
-        workspace_samples: int = 4000,
+        workspace_samples: int = DEFAULT_SAMPLES,
         trail_s: float = 4.0,
         label: str = "modman",
     ) -> None:
@@ -102,6 +103,7 @@ class Viewer:
         self._state: Any = None
         self._trail: TimeSeries | None = None
         self._cloud: Any = None
+        self._cloud_worker: CloudWorker | None = None
         self._trail_nodes: list[Any] = []
         self._animation: ScriptedSource | None = None
         self._last_push = 0.0
@@ -172,6 +174,8 @@ class Viewer:
             return
         self._stop.set()
         self._thread.join(timeout=3.0)
+        if self._cloud_worker is not None:
+            self._cloud_worker.close()
         if self._client is not None:
             self._client.close()
         self._server.stop()
@@ -402,19 +406,25 @@ class Viewer:
                 self._trail_nodes = []
 
     def _show_workspace(self, visible: bool) -> None:
+        """Drop the cloud; when visible, ask the worker for the current model's (drawn when ready)."""
         with self._lock:
             if self._cloud is not None:
                 self._cloud.remove()
                 self._cloud = None
             if not visible or self._model is None:
                 return
-            points = workspace_points(self._model, self._workspace_samples).astype(np.float32)
-            z = points[:, 2]
-            span = max(float(z.max() - z.min()), 1e-9)
-            w = ((z - z.min()) / span)[:, None]
-            colors = ((1 - w) * np.array([60, 110, 230]) + w * np.array([235, 80, 60])).astype(np.uint8)
+            if self._cloud_worker is None:
+                self._cloud_worker = CloudWorker(self._cloud_ready, samples=self._workspace_samples)
+            self._cloud_worker.request(self._model)
+
+    def _cloud_ready(self, model: Model, cloud: Cloud) -> None:
+        with self._lock:
+            if model is not self._model or not self.display.workspace.value or self._stop.is_set():
+                return  # the robot changed, or the cloud was switched off, meanwhile
+            if self._cloud is not None:
+                self._cloud.remove()
             self._cloud = self._server.scene.add_point_cloud(
-                "/workspace", points, colors, point_size=0.008, point_shape="circle"
+                "/workspace", cloud.points, cloud.colors, point_size=0.25 * cloud.voxel, point_shape="circle"
             )
 
     def _slid(self, q: Array) -> None:
