@@ -219,16 +219,19 @@ def test_follow_mode_tracks_joints_and_topology() -> None:
 
 
 def test_workspace_cloud_is_the_reachable_shell_coloured_by_manipulability() -> None:
+    from modman.viz.cloud import outer_shell
     from modman.workspace import analyze
 
     model = build_model(PAPER_6DOF)
     cloud = workspace_cloud(model, samples=1 << 14, voxel=0.1)
     ws = analyze(model, samples=1 << 14, voxel=0.1, seed=0)
-    shell = ws.grid.centers()[ws.grid.boundary()]
-    # the workspace module's boundary voxels, exactly, with their best manipulability
-    np.testing.assert_allclose(cloud.points, shell, atol=1e-6)
-    np.testing.assert_array_equal(cloud.manipulability, ws.grid.manipulability_max[ws.grid.boundary()])
-    assert cloud.colors.shape == (len(shell), 3) and cloud.colors.dtype == np.uint8
+    grid = ws.grid
+    shell = outer_shell(np.asarray(grid.index))
+    # the workspace module's voxels on the outer shell, with their best manipulability
+    np.testing.assert_allclose(cloud.points, grid.centers()[shell], atol=1e-6)
+    np.testing.assert_array_equal(cloud.manipulability, grid.manipulability_max[shell])
+    assert (shell <= grid.boundary()).all() and shell.sum() < grid.boundary().sum()  # no inner holes
+    assert cloud.colors.shape == (int(shell.sum()), 3) and cloud.colors.dtype == np.uint8
     # a dexterous voxel is brighter (viridis: dark blue -> yellow) than a poor one
     lo, hi = np.argmin(cloud.manipulability), np.argmax(cloud.manipulability)
     assert int(cloud.colors[hi].sum()) > int(cloud.colors[lo].sum())
@@ -236,9 +239,21 @@ def test_workspace_cloud_is_the_reachable_shell_coloured_by_manipulability() -> 
     # voxel centres lie within half a voxel diagonal of a reached position
     reach = np.linalg.norm(cloud.points - [0.0, 0.0, 0.25], axis=1)
     assert reach.max() <= 1.405 - 0.25 + 0.1 * np.sqrt(3) / 2 and reach.max() > 0.9
-    every = workspace_cloud(model, samples=1 << 14, voxel=0.1, boundary=False)
-    assert len(every.points) == len(ws.grid) > len(cloud.points)
+    every = workspace_cloud(model, samples=1 << 14, voxel=0.1, shell=False)
+    assert len(every.points) == len(grid) > len(cloud.points)
     assert workspace_cloud(build_model("00010")).points.shape == (1, 3)
+
+
+def test_outer_shell_leaves_enclosed_holes_out() -> None:
+    from modman.viz.cloud import outer_shell
+
+    cube = np.array(
+        [(x, y, z) for x in range(5) for y in range(5) for z in range(5) if (x, y, z) != (2, 2, 2)]
+    )
+    shell = outer_shell(cube)
+    on_face = (cube == 0).any(axis=1) | (cube == 4).any(axis=1)
+    np.testing.assert_array_equal(shell, on_face)  # the hole's six neighbours are not on the shell
+    assert outer_shell(np.array([[0, 0], [0, 1]])).all() and len(outer_shell(np.zeros((0, 3), int))) == 0
 
 
 def test_time_series_keeps_the_last_samples_in_order() -> None:

@@ -1,11 +1,13 @@
-"""The viewer's workspace cloud: the boundary of the reachable voxels, coloured by manipulability.
+"""The viewer's workspace cloud: the outer shell of the reachable voxels, coloured by manipulability.
 
 :func:`workspace_cloud` runs :func:`modman.workspace.analyze` for every end effector with a bounded
 number of samples (65,536 by default, about 0.3 s for the paper's arms) and keeps the centres of
-the boundary voxels (occupied voxels with an empty face neighbour: the shell of the workspace),
-coloured by the best manipulability reached in each voxel (viridis: dark blue is poor dexterity,
-yellow good; normalised to the 95th percentile). With so few samples the grid is not converged:
-the shell is a little thin and a few inner voxels show as boundary where no sample fell.
+the voxels on the workspace's **outer shell**: occupied voxels with a face neighbour in the empty
+space connected to the outside. The workspace module's own boundary (any empty face neighbour)
+also marks the inner voxels next to holes no sample fell into, which at these sample counts are
+many and hide the shape; real enclosed voids are hidden behind the shell anyway. Each point is
+coloured by the best manipulability reached in its voxel (viridis: dark blue is poor dexterity,
+as at full stretch, yellow good; normalised to the 95th percentile).
 
 :class:`CloudWorker` computes clouds on its own thread, so the viewer keeps redrawing meanwhile,
 and remembers the last few (the demo switches between the same topologies again and again).
@@ -25,7 +27,7 @@ from numpy.typing import NDArray
 from modman.kinematics import forward_kinematics
 from modman.model import Model
 
-__all__ = ["DEFAULT_SAMPLES", "DEFAULT_VOXEL", "Cloud", "CloudWorker", "workspace_cloud"]
+__all__ = ["DEFAULT_SAMPLES", "DEFAULT_VOXEL", "Cloud", "CloudWorker", "outer_shell", "workspace_cloud"]
 
 DEFAULT_SAMPLES = 1 << 16
 """Joint-space samples per end effector."""
@@ -64,12 +66,37 @@ def _colormap(values: NDArray[np.float64]) -> NDArray[np.uint8]:
     return out
 
 
+def outer_shell(index: NDArray[np.int64]) -> NDArray[np.bool_]:
+    """``(V,)`` True for the voxels of ``index (V, d)`` that touch the outside by a face.
+
+    The outside is the empty space connected to the border of the grid's bounding box (grown by
+    one voxel); empty pockets enclosed by occupied voxels are not outside.
+    """
+    from scipy import ndimage
+
+    if len(index) == 0:
+        return np.zeros(0, dtype=bool)
+    d = index.shape[1]
+    cell = index - index.min(axis=0) + 1
+    occupied = np.zeros(tuple(cell.max(axis=0) + 2), dtype=bool)
+    occupied[tuple(cell.T)] = True
+    labels, _ = ndimage.label(~occupied, structure=ndimage.generate_binary_structure(d, 1))
+    outside = labels == labels[(0,) * d]
+    touches = np.zeros(len(index), dtype=bool)
+    for axis in range(d):
+        for step in (-1, 1):
+            moved = cell.copy()
+            moved[:, axis] += step
+            touches |= outside[tuple(moved.T)]
+    return touches
+
+
 def workspace_cloud(
     model: Model,
     *,
     samples: int = DEFAULT_SAMPLES,
     voxel: float = DEFAULT_VOXEL,
-    boundary: bool = True,
+    shell: bool = True,
     seed: int = 0,
 ) -> Cloud:
     """The workspace cloud of every end effector of a model.
@@ -78,7 +105,7 @@ def workspace_cloud(
         model: The robot.
         samples: Joint-space samples per end effector (bounded: the viewer stays responsive).
         voxel: Voxel edge, m.
-        boundary: Keep only the boundary voxels (the workspace's shell); else every occupied one.
+        shell: Keep only the outer shell (:func:`outer_shell`); else every occupied voxel.
         seed: Seed of the samples.
 
     A model without joints gives its fixed end-effector positions.
@@ -92,7 +119,7 @@ def workspace_cloud(
     points, values = [], []
     for e in range(len(model.end_effectors)):
         grid = analyze(model, ee=e, samples=samples, voxel=voxel, seed=seed, chunk=_CHUNK).grid
-        keep = grid.boundary() if boundary else np.ones(len(grid), dtype=bool)
+        keep = outer_shell(np.asarray(grid.index)) if shell else np.ones(len(grid), dtype=bool)
         points.append(grid.centers()[keep])
         values.append(np.asarray(grid.manipulability_max)[keep])
     p, m = np.concatenate(points), np.concatenate(values)

@@ -60,7 +60,7 @@ class DisplayPanel:
             self.workspace = gui.add_checkbox(
                 "Workspace cloud",
                 initial_value=False,
-                hint="Boundary of the reachable voxels (modman.workspace), coloured by manipulability.",
+                hint="Outer shell of the reachable voxels (modman.workspace), coloured by manipulability.",
             )
 
 

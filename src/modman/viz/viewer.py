@@ -424,7 +424,7 @@ class Viewer:
             if self._cloud is not None:
                 self._cloud.remove()
             self._cloud = self._server.scene.add_point_cloud(
-                "/workspace", cloud.points, cloud.colors, point_size=0.25 * cloud.voxel, point_shape="circle"
+                "/workspace", cloud.points, cloud.colors, point_size=0.1 * cloud.voxel, point_shape="circle"
             )
 
     def _slid(self, q: Array) -> None:
