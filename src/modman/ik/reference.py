@@ -298,7 +298,11 @@ def dls_step(q: Array, A: Array, e: Array, sq: Array, z: Array, joint: Array, fp
 
 
 def nr_step(A: Array, e: Array, z: Array) -> Array:
-    """Newton-Raphson updates ``dq = z + A^+ (e - A z)``, ``(R, n)`` (Moore-Penrose, minimum norm)."""
+    """Newton-Raphson updates ``dq = z + A^+ (e - A z)``, ``(R, n)`` (Moore-Penrose, minimum norm).
+
+    Always by the SVD here; the kernel takes the same pseudo-inverse from a Cholesky factorisation
+    when ``A`` is well conditioned (equal to rounding).
+    """
     r = e - np.einsum("rmn,rn->rm", A, z)
     return z + np.einsum("rnm,rm->rn", np.linalg.pinv(A, rcond=PINV_RCOND), r)  # type: ignore[no-any-return]
 
