@@ -1,6 +1,7 @@
 """Headless Chromium for the browser tests (Debian's chromium + chromedriver, via selenium).
 
-``python -m tests.viz.browser docs/img/viewer.png`` remakes the README screenshot.
+``python -m tests.viz.browser docs/img/viewer.png`` remakes the README screenshot,
+``python -m tests.viz.browser --demo docs/img/demo.png`` the one of ``modman demo``.
 """
 
 from __future__ import annotations
@@ -153,5 +154,40 @@ def _readme_screenshot(path: Path) -> None:
     print("wrote", path)
 
 
+def _demo_screenshot(path: Path, *, step: str = "7-DOF: Cartesian line", after: float = 3.0) -> None:
+    """``modman demo`` in its processes, seen by a browser ``after`` seconds into ``step``."""
+    import os
+    import re
+    import signal
+    import subprocess
+
+    cmd = [sys.executable, "-c", "from modman.cli import main; main()", "demo", "--port", "0"]
+    cmd += ["--stream-port", "0"]
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
+    assert proc.stdout is not None
+    try:
+        url = None
+        with chromium(1500, 950) as driver:
+            for line in proc.stdout:
+                print(line.rstrip())
+                if url is None and (m := re.search(r"viewer at (http://\S+)", line)):
+                    url = m.group(1)
+                    driver.get(url)
+                if step in line:
+                    time.sleep(after)
+                    hide_notifications(driver)
+                    time.sleep(0.5)
+                    save(screenshot(driver), path)
+                    break
+    finally:
+        proc.send_signal(signal.SIGINT)
+        proc.communicate(timeout=30)
+    print("wrote", path, "demo exit status", proc.returncode)
+
+
 if __name__ == "__main__":
-    _readme_screenshot(Path(sys.argv[1] if len(sys.argv) > 1 else "docs/img/viewer.png"))
+    if len(sys.argv) > 1 and sys.argv[1] == "--demo":
+        _demo_screenshot(Path(sys.argv[2] if len(sys.argv) > 2 else "docs/img/demo.png"))
+    else:
+        _readme_screenshot(Path(sys.argv[1] if len(sys.argv) > 1 else "docs/img/viewer.png"))
