@@ -40,9 +40,13 @@ def test_a_stream_client_receives_the_masters_reference() -> None:
     assert len(moving) > 0.5 * move.duration * 100  # most of the 100 Hz frames of the move
     for s in moving:
         assert s.q_ref is not None
-        # the reference of a planned move is the plan, bit for bit (JSON floats round-trip)
         q_plan = move.sample(np.array([s.t - t_start]))[0][0]
-        np.testing.assert_array_equal(s.q_ref, q_plan)
+        if s.t - t_start < 0.05:
+            # the fresh controller's reference starts at its first reading, which differs from the
+            # one the move was planned from by the encoder noise; it joins the plan within cycles
+            np.testing.assert_allclose(s.q_ref, q_plan, rtol=0.0, atol=1e-4)
+        else:  # then the reference of a planned move is the plan, bit for bit (JSON round-trips)
+            np.testing.assert_array_equal(s.q_ref, q_plan)
     error = np.array([s.q_ref - s.q for s in moving])  # type: ignore[operator]
     assert 1e-3 < np.abs(error).max() < 0.1  # the PID's lag while moving (61 mrad), what the viewer plots
     last = states[-1]
