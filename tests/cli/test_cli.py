@@ -11,18 +11,10 @@ import numpy as np
 import pytest
 
 from modman import PAPER_6DOF, build_model, fk_and_jacobian, forward_kinematics
-from modman.cli import main
+from tests.cli.helpers import run
 from tests.test_assembly import DUAL
 
 DATA = Path(__file__).parent.parent / "data"
-
-
-def run(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
-    with pytest.raises(SystemExit) as info:
-        main(list(args))
-    out, err = capsys.readouterr()
-    code = info.value.code
-    return (code if isinstance(code, int) else 0), out, err
 
 
 def test_fk_json_matches_the_library(capsys: pytest.CaptureFixture[str]) -> None:

@@ -9,19 +9,11 @@ import numpy as np
 import pytest
 
 from modman import PAPER_6DOF, PAPER_7DOF, build_model, forward_kinematics, so3
-from modman.cli import main
+from tests.cli.helpers import run
 from tests.ik.checks import pose_errors
 from tests.ik.test_solve import DUAL
 
 DATA = Path(__file__).parent.parent / "data"
-
-
-def run(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
-    with pytest.raises(SystemExit) as info:
-        main(list(args))
-    out, err = capsys.readouterr()
-    code = info.value.code
-    return (code if isinstance(code, int) else 0), out, err
 
 
 def pose_text(T: np.ndarray) -> str:

@@ -10,19 +10,11 @@ import pinocchio as pin
 import pytest
 
 from modman import PAPER_6DOF, PAPER_7DOF, build_model, forward_kinematics
-from modman.cli import main
 from modman.export import to_urdf
 from modman.planning import plan_joint_move
+from tests.cli.helpers import run
 
 Q0 = "0,0.5,0,1.2,0,0.8,0"
-
-
-def run(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
-    with pytest.raises(SystemExit) as info:
-        main(list(args))
-    out, err = capsys.readouterr()
-    code = info.value.code
-    return (code if isinstance(code, int) else 0), out, err
 
 
 def test_plan_joint_json_and_files(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:

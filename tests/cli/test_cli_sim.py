@@ -9,17 +9,9 @@ import numpy as np
 import pytest
 
 from modman import PAPER_6DOF, PAPER_7DOF, build_model, forward_kinematics
-from modman.cli import main
+from tests.cli.helpers import run
 
 mujoco = pytest.importorskip("mujoco")
-
-
-def run(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
-    with pytest.raises(SystemExit) as info:
-        main(list(args))
-    out, err = capsys.readouterr()
-    code = info.value.code
-    return (code if isinstance(code, int) else 0), out, err
 
 
 def test_mjcf_writes_a_model_mujoco_loads(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
