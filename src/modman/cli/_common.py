@@ -135,6 +135,17 @@ def save_npy(path: str, arr: NDArray[Any], option: str = "--out") -> None:
         raise ModmanError(f"{option}: cannot write {path!r}: {exc.strerror or exc}") from None
 
 
+def rich_console() -> Any:
+    """The rich console for human-readable output on stdout.
+
+    rich falls back to 80 columns when stdout is not a terminal, which wraps every table; piped
+    output gets 120.
+    """
+    from rich.console import Console
+
+    return Console(highlight=False, width=None if sys.stdout.isatty() else 120)
+
+
 def emit_json(doc: Any) -> None:
     """Print one JSON document on stdout."""
     sys.stdout.write(json.dumps(doc) + "\n")

@@ -20,19 +20,11 @@ from modman.cli._common import (
     load_q_batch,
     matrix,
     parse_q,
+    rich_console,
     save_npy,
 )
 from modman.errors import ConfigurationError, ModmanError
 from modman.model import Model
-
-
-def _console() -> Any:
-    import sys
-
-    from rich.console import Console
-
-    # rich falls back to 80 columns when stdout is not a terminal, which wraps every table
-    return Console(highlight=False, width=None if sys.stdout.isatty() else 120)
 
 
 def _fmt(x: float | None, digits: int = 4) -> str:
@@ -122,14 +114,14 @@ def catalog_cmd(catalog_path: str | None, as_json: bool) -> None:
             _fmt(r["mass"], 2),
             str(r["branches"]),
         )
-    _console().print(table)
+    rich_console().print(table)
 
 
 def print_model(model: Model, console: Any | None = None) -> None:
     """Human-readable tables of a model's instances, joints and end effectors."""
     from rich.table import Table
 
-    console = console or _console()
+    console = console or rich_console()
     doc = model_document(model)
     console.print(
         f"[bold]{model.codes}[/]: {model.dof} DOF, {len(model.links)} link elements, "
@@ -242,7 +234,7 @@ def print_poses(
         table.add_column(col)
     for e, name in enumerate(model.end_effectors):
         table.add_row(name, *_pose_row(T[e]))
-    (console or _console()).print(table)
+    (console or rich_console()).print(table)
 
 
 @click.command("fk")
@@ -294,7 +286,7 @@ def fk_cmd(
             }
         )
         return
-    console = _console()
+    console = rich_console()
     console.print(f"{model.codes}: q = [{', '.join(f'{v:.6g}' for v in q)}]")
     print_poses(model, T, console)
     for e, name in enumerate(model.end_effectors):
@@ -351,7 +343,7 @@ def jacobian_cmd(
             }
         )
         return
-    console = _console()
+    console = rich_console()
     for e, name in enumerate(model.end_effectors):
         console.print(
             f"J_{frame} of {name} (rows wx wy wz vx vy vz; columns {', '.join(model.joint_names)}):"

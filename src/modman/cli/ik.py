@@ -19,6 +19,7 @@ from modman.cli._common import (
     load_npy,
     parse_floats,
     parse_q,
+    rich_console,
     save_npy,
 )
 from modman.errors import ConfigurationError
@@ -150,9 +151,7 @@ def _ee_names(model: Model, ee: tuple[str, ...], count: int, what: str) -> list[
 def _print(model: Model, res: Any, names: list[str], batch: bool) -> None:
     from rich.table import Table
 
-    from modman.cli.core import _console
-
-    console = _console()
+    console = rich_console()
     solved = int(np.sum(res.success))
     total = int(res.success.size)
     if not batch:

@@ -25,6 +25,7 @@ from modman.cli._common import (
     json_option,
     load_q_batch,
     parse_q,
+    rich_console,
 )
 from modman.errors import ConfigurationError
 
@@ -167,10 +168,9 @@ def loads_cmd(
 
 
 def _print(doc: dict[str, Any]) -> None:
-    from rich.console import Console
     from rich.table import Table
 
-    console = Console(highlight=False)
+    console = rich_console()
     console.print(f"[bold]{doc['codes']}[/] holding {doc['payload_kg']:g} kg, {doc['source']}")
     joints = Table(title="Static joint torques (Nm) against Table 2")
     for col in ("joint", "max |tau|", "rated", "peak", "max / rated", "poses within rated", "verdict"):

@@ -42,6 +42,7 @@ from modman.cli._common import (
     json_option,
     parse_floats,
     parse_q,
+    rich_console,
 )
 from modman.errors import ConfigurationError, ModmanError
 from modman.model import Model
@@ -226,10 +227,9 @@ def plan_joint_cmd(
             }
         )
         return
-    from rich.console import Console
     from rich.table import Table
 
-    console = Console(highlight=False)
+    console = rich_console()
     shape = "straight line in joint space" if traj.is_straight else "time-synchronised (not straight)"
     console.print(f"[bold]{model.codes}[/]: {traj.duration:.4f} s, {shape}, {len(t)} samples at {rate:g} Hz")
     table = Table(title="Joint profiles")
@@ -462,9 +462,8 @@ def plan_cartesian_cmd(
     if as_json:
         emit_json(summary)
         return
-    from rich.console import Console
 
-    console = Console(highlight=False)
+    console = rich_console()
     console.print(
         f"[bold]{model.codes}[/] {model.end_effectors[e]}: {plan.position_length:.4f} m in "
         f"{plan.duration:.3f} s ({len(plan.s)} IK samples, orientation {spec['orientation']})"

@@ -8,7 +8,15 @@ from typing import Any
 
 import click
 
-from modman.cli._common import catalog_option, codes_argument, emit_json, get_model, json_option, parse_q
+from modman.cli._common import (
+    catalog_option,
+    codes_argument,
+    emit_json,
+    get_model,
+    json_option,
+    parse_q,
+    rich_console,
+)
 from modman.errors import ConfigurationError, ModmanError
 
 
@@ -49,15 +57,6 @@ def mjcf_cmd(
         f"{', '.join(model.end_effectors)}",
         err=True,
     )
-
-
-def _console() -> Any:
-    import sys
-
-    from rich.console import Console
-
-    # as `modman model`: rich would wrap the tables at 80 columns when piped
-    return Console(highlight=False, width=None if sys.stdout.isatty() else 120)
 
 
 def _sim_config(noise: float | None, rigid: bool) -> Any:
@@ -189,7 +188,7 @@ def simulate_cmd(
         return
     from rich.table import Table
 
-    console = _console()
+    console = rich_console()
     console.print(
         f"[bold]{model.codes}[/]: {log.duration:.3f} s simulated at 1 kHz "
         f"({log.real_time_factor:.1f}x real time), {'rigid' if rigid else 'compliant'} transmissions"
@@ -312,7 +311,7 @@ def repeatability_cmd(
         return
     from rich.table import Table
 
-    console = _console()
+    console = rich_console()
     console.print(
         f"[bold]{result.codes}[/]: {len(result.readings_mm)} trials A -> B -> A, gauge read {dwell:g} s "
         f"after each arrival at B (seed {seed}, {result.sim_time:.0f} s simulated in "

@@ -9,7 +9,14 @@ from typing import Any
 
 import click
 
-from modman.cli._common import catalog_option, emit_json, get_assembly, get_catalog, json_option
+from modman.cli._common import (
+    catalog_option,
+    emit_json,
+    get_assembly,
+    get_catalog,
+    json_option,
+    rich_console,
+)
 from modman.errors import ModmanError
 
 _RT_HELP = "Run the timing-critical thread under SCHED_FIFO when permitted (steadier on a busy machine)."
@@ -177,7 +184,6 @@ def stream_check_cmd(
     if as_json:
         emit_json(report)
     else:
-        from rich.console import Console
         from rich.table import Table
 
         table = Table(title=f"stream {address}: {report['frames']} frames in {duration:g} s")
@@ -190,7 +196,7 @@ def stream_check_cmd(
         ):
             r = report[key]
             table.add_row(label, *(_fmt(r[k]) for k in ("p50", "p99", "max", "min", "mean")))
-        console = Console(highlight=False)
+        console = rich_console()
         console.print(table)
         lo, hi = report["target_p99_period_ms"]
         verdict = "within" if report["within_target"] else "MISSES"

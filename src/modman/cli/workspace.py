@@ -7,7 +7,7 @@ from typing import Any
 
 import click
 
-from modman.cli._common import catalog_option, codes_argument, emit_json, get_model, json_option
+from modman.cli._common import catalog_option, codes_argument, emit_json, get_model, json_option, rich_console
 
 
 def _sampling_options(f: Any) -> Any:
@@ -26,12 +26,6 @@ def _sampling_options(f: Any) -> Any:
         show_default=True,
         help="Joint-space samples, uniform within the limits.",
     )(f)
-
-
-def _console() -> Any:
-    from modman.cli.core import _console as console
-
-    return console()
 
 
 @click.command("workspace")
@@ -86,7 +80,7 @@ def workspace_cmd(
         return
     from rich.table import Table
 
-    console = _console()
+    console = rich_console()
     size = f"{ws.volume_m3:.4f} m^3" if ws.dimension == 3 else f"{ws.area_m2:.4f} m^2 (planar)"
     console.print(
         f"[bold]{ws.codes}[/] {ws.ee}: {size} from {ws.samples:,} samples in {ws.voxel_m * 100:g} cm voxels "
@@ -161,7 +155,7 @@ def compare_cmd(
             f"{r['volume_m3']:.3f}",
             f"{r['manipulability_median']:.4g}",
         )
-    console = _console()
+    console = rich_console()
     console.print(table)
     if not all(r["mass_known"] for r in rows):
         console.print("* some modules have no catalog mass; each counts as 0.5 kg")
