@@ -62,16 +62,15 @@ def reach_bound(sk: Skeleton) -> tuple[Array, float]:
 
 
 def reach_ok(sk: Skeleton, task: Task) -> tuple[bool, str]:
-    """False (and which goal) when a goal lies beyond the reach bound."""
+    """False (and the goal farthest beyond it) when a goal lies beyond the reach bound."""
     centre, radius = reach_bound(sk)
     c = tuple(centre.tolist())
-    for g in task.goals:
-        dist = math.dist(c, g.position.tolist())
-        if dist > radius + g.tol_position:
-            return (
-                False,
-                f"goal {g.name!r} is {dist:.3f} m from the first axis, reach is at most {radius:.3f} m",
-            )
+    excess = [math.dist(c, g.position.tolist()) - radius - g.tol_position for g in task.goals]
+    i = max(range(len(excess)), key=excess.__getitem__)
+    if excess[i] > 0.0:
+        g = task.goals[i]
+        dist = excess[i] + radius + g.tol_position
+        return False, f"goal {g.name!r} is {dist:.3f} m from the first axis, reach is at most {radius:.3f} m"
     return True, ""
 
 
@@ -105,12 +104,15 @@ def wrist_torques(sk: Skeleton, task: Task) -> Array:
 
 
 def wrist_torque_ok(sk: Skeleton, task: Task) -> tuple[bool, str]:
-    """False (and where) when the last joint cannot hold the payload at a full-pose goal."""
+    """False (and the goal where it is largest) when the last joint cannot hold the payload at a
+    full-pose goal."""
     if sk.dof == 0:
         return True, ""
-    tau = wrist_torques(sk, task)
-    rated = sk.effort[-1]
-    for g, t in zip(task.goals, tau, strict=True):
-        if np.isfinite(t) and abs(t) > rated:
-            return False, f"last joint needs {abs(t):.1f} Nm at goal {g.name!r}, rated {rated:g} Nm"
+    tau = np.abs(wrist_torques(sk, task))
+    rated = sk.rated[-1]
+    if np.isfinite(tau).any():
+        i = int(np.nanargmax(tau))
+        if tau[i] > rated:
+            g = task.goals[i]
+            return False, f"last joint needs {tau[i]:.1f} Nm at goal {g.name!r}, rated {rated:g} Nm"
     return True, ""

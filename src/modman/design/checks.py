@@ -1,7 +1,9 @@
 """The model-based checks of an evaluation: IK of every goal, static loads, manipulability.
 
 They call the IK (:mod:`modman.ik`) and statics (:mod:`modman.statics`) modules; this module only
-adapts their batched interfaces to a task.
+adapts their batched interfaces to a task. This is the readable reference of the reference
+evaluation (:func:`modman.design.evaluate.evaluate`); the search itself runs the compiled
+equivalents of :mod:`modman.design.chain` and :mod:`modman.design.posed`, which need no model.
 """
 
 from __future__ import annotations
@@ -18,9 +20,18 @@ from modman.design.task import Task
 from modman.kinematics import fk_and_jacobian
 from modman.model import Model, build_model
 
-__all__ = ["load_margins", "manipulability", "model_of", "solve_goals"]
+__all__ = ["RANK_TOL", "ROWS", "load_margins", "manipulability", "model_of", "solve_goals", "yoshikawa"]
 
 Array = NDArray[np.float64]
+RANK_TOL = 1e-12
+"""Squared singular values below this share of the largest count as zero (``s_min / s_max <
+1e-6``, as :data:`modman.workspace.metrics.RANK_TOL`)."""
+ROWS: dict[str, tuple[int, ...]] = {
+    "pose": (0, 1, 2, 3, 4, 5),
+    "position": (3, 4, 5),
+    "axis": (0, 1, 3, 4, 5),
+}
+"""Body-Jacobian rows (``w`` then ``v``, tool frame) each kind of goal constrains."""
 
 
 def model_of(genes: tuple[Gene, ...], task: Task) -> Model:
@@ -75,6 +86,7 @@ def solve_goals(model: Model, task: Task) -> tuple[Array, NDArray[np.bool_], NDA
             max_iterations=task.ik.max_iterations,
             restarts=task.ik.restarts,
             seed=task.search.seed,
+            start="random",  # as the search's kernels (modman.design.chain): no seed table
             mask=kind,
         )
         q[idx] = res.q
@@ -97,20 +109,28 @@ def solve_goals(model: Model, task: Task) -> tuple[Array, NDArray[np.bool_], NDA
     return q, ok, within, why
 
 
-_ROWS = {"pose": [0, 1, 2, 3, 4, 5], "position": [3, 4, 5], "axis": [0, 1, 3, 4, 5]}
+def yoshikawa(A: Array) -> float:
+    """``prod(s)`` over the singular values of ``A (r, n)`` (``sqrt(det(A A^T))``): 0 when
+    ``r > n`` (fewer joints than constrained rows), and singular values whose square is below
+    :data:`RANK_TOL` of the largest count as zero (a singular configuration reads exactly 0)."""
+    r, n = A.shape
+    if r == 0 or r > n:
+        return 0.0
+    s = np.linalg.svd(A, compute_uv=False)
+    top = float(s.max())
+    return float(np.prod(np.where(s * s > RANK_TOL * top * top, s, 0.0)))
 
 
 def manipulability(model: Model, q: Array, task: Task) -> float:
     """Worst Yoshikawa manipulability over the goals, of the rows each goal constrains.
 
     Rows of the body Jacobian (tool frame): all six for a pose, the three translational rows for
-    a position, and all but the roll about the tool z axis for an axis goal.
+    a position, and all but the roll about the tool z axis for an axis goal (see :func:`yoshikawa`).
     """
     _, J = fk_and_jacobian(model, q, frame="body")  # (G, 1, 6, n)
     worst = math.inf
     for i, g in enumerate(task.goals):
-        rows = J[i, 0, _ROWS[g.kind]]
-        worst = min(worst, math.sqrt(max(float(np.linalg.det(rows @ rows.T)), 0.0)))
+        worst = min(worst, yoshikawa(J[i, 0, list(ROWS[g.kind])]))
     return worst
 
 

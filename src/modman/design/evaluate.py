@@ -1,5 +1,11 @@
 """Evaluating one candidate assembly against a task: the filters, cheapest first, and the metrics.
 
+:func:`evaluate` is the readable reference, one candidate at a time: the skeleton's bounds of
+:mod:`modman.design.bounds`, the assembly's :class:`~modman.model.Model`, :func:`modman.ik.solve`,
+:func:`modman.statics.check_loads` and the numpy keep-out of :mod:`modman.design.keepout`. The
+search runs the same filters compiled and batched (:mod:`modman.design.pipeline`); the tests
+check that both agree.
+
 Filters, in order (the first that fails ends the evaluation and names itself):
 
 1. ``reach``: the reach bound (:mod:`modman.design.bounds`), no model needed.
@@ -95,32 +101,6 @@ class Evaluation:
         }
 
 
-def bounds_rejection(
-    candidate: Candidate, task: Task, bounds: Any, i: int, seconds: float
-) -> Evaluation | None:
-    """The rejection of candidate ``i`` of a batch by the kernel's cheap filters, or ``None``."""
-    common: dict[str, Any] = {
-        "genes": candidate.genes,
-        "multiplicity": candidate.multiplicity,
-        "mass": float(bounds.mass[i]),
-        "dof": int(bounds.dof[i]),
-        "modules": len(candidate.genes),
-        "feasible": False,
-    }
-    if bounds.reach_excess[i] > 0.0:
-        g = task.goals[int(bounds.reach_goal[i])]
-        why = f"goal {g.name!r} is beyond the reach bound of {bounds.radius[i]:.3f} m"
-        return Evaluation(failed="reach", reason=why, seconds={"bounds": seconds}, **common)
-    if bounds.wrist_goal[i] >= 0 and bounds.wrist_torque[i] > bounds.wrist_rated[i]:
-        g = task.goals[int(bounds.wrist_goal[i])]
-        why = (
-            f"last joint needs {bounds.wrist_torque[i]:.1f} Nm at goal {g.name!r}, "
-            f"rated {bounds.wrist_rated[i]:g} Nm"
-        )
-        return Evaluation(failed="wrist_torque", reason=why, seconds={"bounds": seconds}, **common)
-    return None
-
-
 def _finite(x: float) -> float | None:
     return None if not math.isfinite(x) else round(float(x), 9)
 
@@ -136,14 +116,11 @@ class _Timer:
         self._t = now
 
 
-def evaluate(
-    candidate: Candidate, task: Task, *, cheap_only: bool = False, bounds_checked: bool = False
-) -> Evaluation:
+def evaluate(candidate: Candidate, task: Task, *, cheap_only: bool = False) -> Evaluation:
     """Run the filters on one candidate and compute its metrics (see the module docstring).
 
     With ``cheap_only`` only the model-free filters run (a candidate that passes them is
-    reported feasible with NaN metrics). ``bounds_checked`` skips them: the batch kernel of
-    :mod:`modman.design.fastbounds` has already passed the candidate.
+    reported feasible with NaN metrics).
     """
     timer = _Timer()
     cat = task.catalog
@@ -168,16 +145,15 @@ def evaluate(
             feasible=False, failed=name, reason=reason, seconds=timer.seconds, **base, **metrics
         )
 
-    if not bounds_checked:
-        sk = skeleton()
-        ok, why = reach_ok(sk, task)
-        if not ok:
-            return reject("reach", why)
-        timer.lap("reach")
-        ok, why = wrist_torque_ok(sk, task)
-        if not ok:
-            return reject("wrist_torque", why)
-        timer.lap("wrist_torque")
+    sk = skeleton()
+    ok, why = reach_ok(sk, task)
+    if not ok:
+        return reject("reach", why)
+    timer.lap("reach")
+    ok, why = wrist_torque_ok(sk, task)
+    if not ok:
+        return reject("wrist_torque", why)
+    timer.lap("wrist_torque")
     if cheap_only:
         return Evaluation(feasible=True, failed=None, reason="", seconds=timer.seconds, **base)
 
@@ -201,7 +177,7 @@ def evaluate(
         return reject("torque", tau_why, **metrics)
     if conn_margin < 0.0:
         return reject("connector", conn_why, **metrics)
-    clearance, where = keep_out_clearance(skeleton(), q, task.keep_out) if task.keep_out else (math.inf, "")
+    clearance, where = keep_out_clearance(sk, q, task.keep_out) if task.keep_out else (math.inf, "")
     if clearance < 0.0:
         return reject("keep_out", f"{where} is {-clearance * 1000:.1f} mm inside", **metrics)
     timer.lap("keep_out")

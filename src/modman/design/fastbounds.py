@@ -1,9 +1,10 @@
 """The cheap filters of :mod:`modman.design.bounds` for a whole batch, in one compiled kernel.
 
 The readable functions in :mod:`modman.design.bounds` cost a few hundred microseconds per
-candidate in Python; the search runs them on every candidate, so this module packs the catalog's
-pieces into arrays once and evaluates the same reach bound and wrist torque for a batch of
-candidates in a numba kernel (the tests compare both on thousands of candidates).
+candidate in Python; the search runs them on every candidate, so this module takes the catalog's
+pieces packed into arrays (:mod:`modman.design.packed`) and evaluates the same reach bound and
+wrist torque for a batch of candidates in a numba kernel (the tests compare both on thousands of
+candidates).
 """
 
 from __future__ import annotations
@@ -11,73 +12,20 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from modman.catalog import Catalog
 from modman.design.bounds import GRAVITY
-from modman.design.skeleton import _CONNECTION, Gene, pieces_of
+from modman.design.packed import gene_arrays, packed
+from modman.design.skeleton import _CONNECTION, Gene
 from modman.design.task import Task
 
 __all__ = ["CheapBounds", "cheap_bounds"]
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
-
-
-@dataclass(frozen=True, eq=False)
-class _Packed:
-    index: dict[tuple[str, int], int]
-    X_in: Array  # (P, 4, 4)
-    T_out: Array  # (P, 4, 4)
-    nj: IntArray  # (P,)
-    screws: Array  # (P, K, 6)
-    stroke: Array  # (P, K) prismatic stroke, 0 for revolute
-    effort: Array  # (P, K)
-    nn: IntArray  # (P,)
-    node_seg: IntArray  # (P, L)
-    node_mass: Array  # (P, L)
-    node_com: Array  # (P, L, 3)
-
-
-@lru_cache(maxsize=16)
-def _packed(catalog: Catalog) -> _Packed:
-    pieces = pieces_of(catalog)
-    keys = sorted(pieces)
-    P = len(keys)
-    K = max(1, max(p.dof for p in pieces.values()))
-    L = max(1, max(len(p.node_mass) for p in pieces.values()))
-    out = _Packed(
-        index={k: i for i, k in enumerate(keys)},
-        X_in=np.zeros((P, 4, 4)),
-        T_out=np.zeros((P, 4, 4)),
-        nj=np.zeros(P, dtype=np.int64),
-        screws=np.zeros((P, K, 6)),
-        stroke=np.zeros((P, K)),
-        effort=np.full((P, K), np.inf),
-        nn=np.zeros(P, dtype=np.int64),
-        node_seg=np.zeros((P, L), dtype=np.int64),
-        node_mass=np.zeros((P, L)),
-        node_com=np.zeros((P, L, 3)),
-    )
-    for i, key in enumerate(keys):
-        p = pieces[key]
-        out.X_in[i], out.T_out[i], out.nj[i] = p.X_in, p.T_out, p.dof
-        out.screws[i, : p.dof] = p.screws
-        prismatic = np.abs(p.screws[:, :3]).sum(axis=1) == 0.0
-        out.stroke[i, : p.dof] = np.where(prismatic, np.maximum(np.abs(p.lower), np.abs(p.upper)), 0.0)
-        out.effort[i, : p.dof] = p.effort
-        n = len(p.node_mass)
-        out.nn[i], out.node_seg[i, :n], out.node_mass[i, :n], out.node_com[i, :n] = (
-            n,
-            p.node_seg,
-            p.node_mass,
-            p.node_com,
-        )
-    return out
 
 
 @dataclass(frozen=True)
@@ -106,17 +54,9 @@ class CheapBounds:
 
 def cheap_bounds(genes: Sequence[tuple[Gene, ...]], task: Task) -> CheapBounds:
     """Reach bound and wrist torque of every candidate of a batch."""
-    pk = _packed(task.catalog)
+    pk = packed(task.catalog)
     B = len(genes)
-    width = max((len(g) for g in genes), default=1)
-    piece = np.zeros((B, width), dtype=np.int64)
-    offset = np.zeros((B, width), dtype=np.int64)
-    length = np.zeros(B, dtype=np.int64)
-    for b, g in enumerate(genes):
-        length[b] = len(g)
-        for m, (mid, s, d) in enumerate(g):
-            piece[b, m] = pk.index[(mid, s)]
-            offset[b, m] = d
+    piece, offset, length = gene_arrays(genes, pk)
     targets = np.ascontiguousarray(task.targets())
     kind = np.array([{"pose": 0, "position": 1, "axis": 2}[g.kind] for g in task.goals], dtype=np.int64)
     tol = np.array([g.tol_position for g in task.goals])
@@ -133,7 +73,7 @@ def cheap_bounds(genes: Sequence[tuple[Gene, ...]], task: Task) -> CheapBounds:
         pk.nj,
         pk.screws,
         pk.stroke,
-        pk.effort,
+        pk.rated,
         pk.nn,
         pk.node_seg,
         pk.node_mass,
@@ -198,7 +138,7 @@ def _kernel(
     nj: IntArray,
     screws: Array,
     stroke: Array,
-    effort: Array,
+    rated: Array,
     nn: IntArray,
     node_seg: IntArray,
     node_mass: Array,
@@ -226,11 +166,13 @@ def _kernel(
         dof = 0
         radius = 0.0
         have_prev = False
-        px, py, pz = base[0, 3], base[1, 3], base[2, 3]
+        # start from the base's child port at q = 0 (as modman.design.bounds.reach_bound)
+        _matmul(base, T_out[piece[b, 0]], tmp)
+        px, py, pz = tmp[0, 3], tmp[1, 3], tmp[2, 3]
         fx, fy, fz = 0.0, 0.0, 0.0
         lw = np.zeros(3)
         lv = np.zeros(3)
-        last_effort = np.inf
+        last_rated = np.inf
         mass = 0.0
         nodes = 0
         for m in range(length[b]):
@@ -241,8 +183,6 @@ def _kernel(
             else:
                 _matmul(attach, conn[d - 1], tmp)
                 _matmul(tmp, X_in[p], W)
-                if m == 1 and not have_prev:
-                    px, py, pz = attach[0, 3], attach[1, 3], attach[2, 3]
             for k in range(nj[p]):
                 w = _mv(W, screws[p, k, :3])
                 t = W[:3, 3]
@@ -268,7 +208,7 @@ def _kernel(
                 px, py, pz = nx, ny, nz
                 lw[:] = w
                 lv[:] = v
-                last_effort = effort[p, k]
+                last_rated = rated[p, k]
             for i in range(nn[p]):
                 cm[nodes] = node_mass[p, i]
                 c = _mv(W, node_com[p, i]) + W[:3, 3]
@@ -333,7 +273,7 @@ def _kernel(
         out_f[b, 0] = worst
         out_f[b, 1] = radius
         out_f[b, 2] = tau_worst
-        out_f[b, 3] = last_effort
+        out_f[b, 3] = last_rated
         out_f[b, 4] = mass
         out_i[b, 0] = wg
         out_i[b, 1] = tg

@@ -17,6 +17,7 @@ prefixes without building models; the tests check them against :func:`modman.bui
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -57,7 +58,11 @@ class Piece:
         X_in: ``(4, 4)`` inverse of the parent-port frame (identity for a base).
         T_out: ``(4, 4)`` child-port frame, or the tool frame of a terminal module.
         screws: ``(k, 6)`` signed branch screws in path order (model joint order).
-        lower, upper, effort: ``(k,)`` joint limits and rated torques (``inf`` when unknown).
+        lower, upper: ``(k,)`` joint limits.
+        rated: ``(k,)`` rated torques (N m; N if prismatic), as :func:`modman.statics.torque_ratings`
+            reads them: the module's ``actuator`` ``rated_torque`` (Table 2), else the joint's
+            effort limit, else ``inf``.
+        joint_names: ``(k,)`` the module's names of the branch joints.
         node_seg: ``(L,)`` branch joints crossed to reach each link element.
         node_mass: ``(L,)`` estimated link masses; ``node_com``: ``(L, 3)`` their centres of mass.
         cap_seg: ``(c,)``; ``cap_a``, ``cap_b``: ``(c, 3)`` capsule end points; ``cap_r``: ``(c,)``.
@@ -72,7 +77,8 @@ class Piece:
     screws: Array
     lower: Array
     upper: Array
-    effort: Array
+    rated: Array
+    joint_names: tuple[str, ...]
     node_seg: NDArray[np.int64]
     node_mass: Array
     node_com: Array
@@ -106,6 +112,8 @@ def _piece(spec: ModuleSpec, s: int) -> Piece:
                 caps.append((seg[link], shape.center_xyz, shape.center_xyz, shape.radius))
     js = [spec.joints[j] for j in b.joints]
     X_in = np.eye(4) if b.parent_port is None else spec.ports[b.parent_port].T_inv
+    actuator = spec.extra.get("actuator")
+    rated_torque = actuator.get("rated_torque") if isinstance(actuator, Mapping) else None
     T_out = spec.ports[b.child_port].T if b.child_port is not None else spec.end_frame().T
     inf = float("inf")
     return Piece(
@@ -117,7 +125,17 @@ def _piece(spec: ModuleSpec, s: int) -> Piece:
         screws=_ro(np.array([sign * j.screw for j, sign in zip(js, b.signs, strict=True)]).reshape(-1, 6)),
         lower=_ro(np.array([j.limits.lower for j in js])),
         upper=_ro(np.array([j.limits.upper for j in js])),
-        effort=_ro(np.array([inf if j.limits.effort is None else j.limits.effort for j in js])),
+        rated=_ro(
+            np.array(
+                [
+                    float(rated_torque)
+                    if rated_torque is not None
+                    else (inf if j.limits.effort is None else j.limits.effort)
+                    for j in js
+                ]
+            )
+        ),
+        joint_names=tuple(j.name for j in js),
         node_seg=np.array([seg[link] for link in order], dtype=np.int64),
         node_mass=_ro(np.array([props[link].mass for link in order])),
         node_com=_ro(np.array([props[link].com for link in order]).reshape(-1, 3)),
@@ -171,7 +189,7 @@ def _q(a: Array) -> NDArray[np.int64]:
 @lru_cache(maxsize=1024)
 def _constant_bytes(piece: Piece) -> bytes:
     """What a piece adds to a digest that no placement changes: ID, limits, masses, radii."""
-    parts = [piece.lower, piece.upper, piece.effort, piece.node_mass, piece.cap_r]
+    parts = [piece.lower, piece.upper, piece.rated, piece.node_mass, piece.cap_r]
     return (
         piece.module_id.encode()
         + piece.node_seg.tobytes()
@@ -254,11 +272,13 @@ class Skeleton:
         genes: The modules, base first, as ``(ID, branch, offset)``.
         screws: ``(n, 6)`` world screws ``(w, v)`` at ``q = 0`` (model joint order).
         M: ``(4, 4)`` tool frame at ``q = 0``.
-        lower, upper, effort: ``(n,)`` joint limits and rated torques.
+        lower, upper, rated: ``(n,)`` joint limits and rated torques (see :class:`Piece`).
         node_seg, node_mass, node_com: link elements: segment, mass ``(L,)``, centre ``(L, 3)``.
         cap_seg, cap_a, cap_b, cap_r: capsules of every link element, end points ``(c, 3)``.
         conn_seg, conn_T: connectors: segment ``(m,)`` and world frame ``(m, 4, 4)`` at ``q = 0``
             (z along the connector axis, parent side).
+        conn_node: ``(m,)`` the first link element beyond each connector: it carries that one
+            and every later one (and the payload).
         base_nodes: Number of leading link elements that belong to the base module.
         base_caps: Number of leading capsules that belong to the base module.
     """
@@ -268,7 +288,7 @@ class Skeleton:
     M: Array
     lower: Array
     upper: Array
-    effort: Array
+    rated: Array
     node_seg: NDArray[np.int64]
     node_mass: Array
     node_com: Array
@@ -278,6 +298,7 @@ class Skeleton:
     cap_r: Array
     conn_seg: NDArray[np.int64]
     conn_T: Array
+    conn_node: NDArray[np.int64]
     base_nodes: int
     base_caps: int
 
@@ -324,14 +345,15 @@ def skeleton_of(steps: tuple[Step, ...], catalog: Catalog) -> Skeleton:
             return np.zeros((0,) if width is None else (0, width))
         return _ro(np.concatenate(arrs))
 
-    conns = [(s.seg0, s.attach) for s in steps if s.attach is not None]
+    first_node = np.cumsum([0] + [len(p.node_mass) for p in ps])
+    conns = [(s.seg0, s.attach, first_node[i]) for i, s in enumerate(steps) if s.attach is not None]
     return Skeleton(
         genes=tuple(s.gene for s in steps),
         screws=cat([s.screws for s in steps], 6),
         M=_ro(steps[-1].out),
         lower=cat([p.lower for p in ps]),
         upper=cat([p.upper for p in ps]),
-        effort=cat([p.effort for p in ps]),
+        rated=cat([p.rated for p in ps]),
         node_seg=np.concatenate([p.node_seg + s.seg0 for p, s in zip(ps, steps, strict=True)]),
         node_mass=cat([p.node_mass for p in ps]),
         node_com=cat([s.node_com for s in steps], 3),
@@ -341,6 +363,7 @@ def skeleton_of(steps: tuple[Step, ...], catalog: Catalog) -> Skeleton:
         cap_r=cat([p.cap_r for p in ps]),
         conn_seg=np.array([c[0] for c in conns], dtype=np.int64),
         conn_T=_ro(np.array([c[1] for c in conns]).reshape(-1, 4, 4)),
+        conn_node=np.array([c[2] for c in conns], dtype=np.int64),
         base_nodes=len(ps[0].node_mass),
         base_caps=len(ps[0].cap_r),
     )

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
@@ -188,6 +188,7 @@ class Task:
     source: str = "<task>"
     data: Mapping[str, Any] = field(default_factory=dict, repr=False, compare=False)
     catalog_path: str | None = None
+    _derived: dict[str, Any] = field(default_factory=dict, init=False, repr=False, compare=False)
 
     @property
     def position_only(self) -> bool:
@@ -195,8 +196,15 @@ class Task:
         return all(g.position_only for g in self.goals)
 
     def targets(self) -> Array:
-        """``(n_goals, 4, 4)`` goal poses."""
-        return np.stack([g.T for g in self.goals])
+        """``(n_goals, 4, 4)`` goal poses (read-only)."""
+        return self.derived("targets", lambda: _ro(np.stack([g.T for g in self.goals])))  # type: ignore[no-any-return]
+
+    def derived(self, key: str, make: Callable[[], Any]) -> Any:
+        """Data derived from the task alone (goal poses, packed solver inputs), made by ``make()``
+        on first use and kept with the task: evaluations reuse it for every candidate."""
+        if key not in self._derived:
+            self._derived[key] = make()
+        return self._derived[key]
 
     def with_search(self, **changes: Any) -> Task:
         """A copy with some search options replaced (``None`` values are ignored)."""

@@ -8,14 +8,13 @@ task once per process.
 from __future__ import annotations
 
 import json
-import time
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any
 
 from modman.design.enumerate import Candidate
 from modman.design.errors import DesignError
-from modman.design.evaluate import Evaluation, bounds_rejection, evaluate
+from modman.design.evaluate import Evaluation
 from modman.design.task import Task, task_from_dict
 
 __all__ = ["TaskRef", "evaluate_batch", "ref_of"]
@@ -55,35 +54,7 @@ def task_of(ref: TaskRef) -> Task:
 
 
 def evaluate_batch(ref: TaskRef, cheap_only: bool, batch: list[Candidate]) -> list[Evaluation]:
-    """Evaluate a batch of candidates, in order: the cheap filters for all of them in one kernel
-    call, then the full evaluation of those that pass (all of it with ``cheap_only``: none)."""
-    from modman.design.fastbounds import cheap_bounds
+    """Evaluate a batch of candidates, in order (:func:`modman.design.pipeline.evaluate_many`)."""
+    from modman.design.pipeline import evaluate_many
 
-    task = task_of(ref)
-    start = time.perf_counter()
-    bounds = cheap_bounds([c.genes for c in batch], task)
-    each = (time.perf_counter() - start) / max(1, len(batch))
-    out = []
-    for i, c in enumerate(batch):
-        rejected = bounds_rejection(c, task, bounds, i, each)
-        if rejected is not None:
-            out.append(rejected)
-        elif cheap_only:
-            out.append(
-                Evaluation(
-                    genes=c.genes,
-                    multiplicity=c.multiplicity,
-                    feasible=True,
-                    failed=None,
-                    reason="",
-                    mass=float(bounds.mass[i]),
-                    dof=int(bounds.dof[i]),
-                    modules=len(c.genes),
-                    seconds={"bounds": each},
-                )
-            )
-        else:
-            e = evaluate(c, task, bounds_checked=True)
-            e.seconds["bounds"] = each
-            out.append(e)
-    return out
+    return evaluate_many(batch, task_of(ref), cheap_only=cheap_only)
