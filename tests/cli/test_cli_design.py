@@ -81,3 +81,80 @@ def test_missing_file_and_help(capsys: pytest.CaptureFixture[str], tmp_path: Pat
     assert code == 2 and "does not exist" in err
     code, out, _ = run(capsys, "design", "--help")
     assert code == 0 and "--dask-local" in out and "--catalog" in out
+
+
+def test_view_opens_the_best_assembly_with_the_same_catalog(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import subprocess
+
+    from modman.cli import design as design_cli
+
+    calls: list[tuple[list[str], dict]] = []
+
+    def fake_run(cmd: list[str], **kwargs: object) -> subprocess.CompletedProcess[bytes]:
+        calls.append((cmd, kwargs))
+        return subprocess.CompletedProcess(cmd, 0)
+
+    monkeypatch.setattr(design_cli.subprocess, "run", fake_run)
+    catalog = str(Path(__file__).parent.parent.parent / "src" / "modman" / "catalog" / "modman.yaml")
+    args = ("--json", "--workers", "1", "--view", "--view-port", "8123", "--catalog", catalog)
+    code, out, err = run(capsys, "design", write(tmp_path, GOOD), *args)
+    assert code == 0
+    best = json.loads(out)["best"][0]["code"]
+    assert f"opening {best} in the viewer" in err
+    ((cmd, kwargs),) = calls
+    assert cmd == design_cli.view_command(best, catalog_path=catalog, port=8123, duration=None)
+    assert cmd[-6:] == ["view", best, "--port", "8123", "--catalog", catalog]
+    assert isinstance(kwargs["stdout"], int)  # with --json the viewer's banner goes to stderr
+    # without --json the viewer prints to this terminal; --view-duration is passed on
+    calls.clear()
+    code, out, _ = run(
+        capsys, "design", write(tmp_path, GOOD), "--workers", "1", "--view", "--view-duration", "2"
+    )
+    assert code == 0 and best in out
+    ((cmd, kwargs),) = calls
+    assert cmd[-6:] == ["view", best, "--port", "8080", "--duration", "2"]
+    assert kwargs["stdout"] is None
+
+
+def test_view_without_a_feasible_assembly_is_an_error(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    far = {**GOOD, "goals": [{"name": "far", "xyz": [5.0, 0.0, 0.0]}]}
+    code, _, err = run(capsys, "design", write(tmp_path, far), "--workers", "1", "--view")
+    assert code == 2 and "error: --view: no feasible assembly to show" in err
+
+
+def test_view_serves_the_best_assembly(tmp_path: Path) -> None:
+    """The real thing: the search, then the viewer on a free port, fetched while it serves."""
+    import re
+    import selectors
+    import subprocess
+    import sys
+    import time
+    import urllib.request
+
+    cmd = [sys.executable, "-c", "from modman.cli import main; main()", "design", write(tmp_path, GOOD)]
+    cmd += ["--json", "--workers", "1", "--view", "--view-port", "0", "--view-duration", "3"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        sel = selectors.DefaultSelector()
+        assert proc.stderr is not None
+        sel.register(proc.stderr, selectors.EVENT_READ)
+        deadline, line, seen = time.monotonic() + 60, "", []
+        while "modman view:" not in line and time.monotonic() < deadline and proc.poll() is None:
+            if sel.select(timeout=1):
+                line = proc.stderr.readline()
+                seen.append(line)
+        match = re.search(r"modman view: (\S+) at (http://127\.0\.0\.1:\d+)", line)
+        assert match, "".join(seen)
+        with urllib.request.urlopen(match.group(2), timeout=10) as page:
+            assert page.status == 200 and b"<html" in page.read().lower()
+        out, _ = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0
+    assert json.loads(out)["best"][0]["code"] == match.group(1)  # stdout is still one JSON document

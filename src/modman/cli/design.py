@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import signal
 import subprocess
 import sys
 from typing import Any
 
 import click
 
-from modman.cli._common import catalog_option, emit_json, json_option
+from modman.cli._common import catalog_option, emit_json, json_option, rich_console
 from modman.design.errors import DesignError
 
 
@@ -51,6 +52,20 @@ from modman.design.errors import DesignError
     "--timeout", type=float, default=10.0, show_default=True, help="Seconds to wait for a Dask scheduler."
 )
 @click.option("--view", is_flag=True, help="Open the best assembly in the viewer (modman view).")
+@click.option(
+    "--view-port",
+    type=click.IntRange(0, 65535),
+    default=8080,
+    show_default=True,
+    help="--view: web server port (the next free one when taken; 0: any free port).",
+)
+@click.option(
+    "--view-duration",
+    type=click.FloatRange(0.0, None),
+    default=None,
+    metavar="S",
+    help="--view: stop the viewer after S seconds (default: Ctrl-C stops it).",
+)
 @catalog_option
 @json_option
 def design_cmd(
@@ -65,6 +80,8 @@ def design_cmd(
     seed: int | None,
     timeout: float,
     view: bool,
+    view_port: int,
+    view_duration: float | None,
     catalog_path: str | None,
     as_json: bool,
 ) -> None:
@@ -116,7 +133,7 @@ def design_cmd(
             err=True,
         )
     if view:
-        _view(result)
+        _view(result, catalog_path=catalog_path, port=view_port, duration=view_duration, as_json=as_json)
     if result.failed:
         sys.exit(1)
 
@@ -151,10 +168,9 @@ def _search_with_progress(task: Any, pool: Any) -> Any:
 
 
 def _print(result: Any, top: int, plot_path: str | None) -> None:
-    from rich.console import Console
     from rich.table import Table
 
-    console = Console(highlight=False)
+    console = rich_console()
     after = "" if result.distinct is None else f", {result.distinct:,} after pruning"
     console.print(
         f"[bold]{result.task}[/]: {result.raw_count:,} assemblies before pruning{after}; "
@@ -197,7 +213,17 @@ def _print(result: Any, top: int, plot_path: str | None) -> None:
         console.print(f"Pareto front plotted to {plot_path}")
 
 
-def _view(result: Any) -> None:
+def view_command(code: str, *, catalog_path: str | None, port: int, duration: float | None) -> list[str]:
+    """The command ``--view`` runs: ``modman view CODE`` in this interpreter, same catalog."""
+    cmd = [sys.executable, "-c", "from modman.cli import main; main()", "view", code, "--port", str(port)]
+    if catalog_path is not None:
+        cmd += ["--catalog", catalog_path]
+    if duration is not None:
+        cmd += ["--duration", f"{duration:g}"]
+    return cmd
+
+
+def _view(result: Any, *, catalog_path: str | None, port: int, duration: float | None, as_json: bool) -> None:
     from modman.cli import COMMANDS
 
     if not result.ranked:
@@ -206,5 +232,17 @@ def _view(result: Any) -> None:
         raise DesignError("--view: the viewer ('modman view') is not installed in this version")
     code = result.ranked[0][1].codes
     click.echo(f"opening {code} in the viewer (modman view)", err=True)
-    # its own process: the viewer serves until interrupted, and needs none of this one's state
-    subprocess.run([sys.executable, "-c", "from modman.cli import main; main()", "view", code], check=False)
+    # its own process: the viewer serves until interrupted (or --view-duration), and needs none
+    # of this one's state; with --json its banner goes to stderr, so stdout stays one document
+    cmd = view_command(code, catalog_path=catalog_path, port=port, duration=duration)
+    done = subprocess.run(cmd, check=False, stdout=_stderr_fd() if as_json else None)
+    if done.returncode not in (0, -signal.SIGINT, 130):
+        raise DesignError(f"--view: the viewer exited with status {done.returncode}")
+
+
+def _stderr_fd() -> int:
+    """This process's stderr as a file descriptor (fd 2 when ``sys.stderr`` is not a file)."""
+    try:
+        return sys.stderr.fileno()
+    except (AttributeError, OSError, ValueError):  # io.UnsupportedOperation is an OSError
+        return 2
