@@ -1,9 +1,10 @@
 schema: modman-design-task/1
-# A high shelf and a low bin: the shelf goal is 1.47 m from the base's port. Every module of the
-# inventory adds at most its port-to-port length (plus the tool length) to the reach, and without
-# the 1-DOF module 111 (0.14 m) the longest arm is 0.23 + 0.20 + 0.16 + 0.35 + 0.30 + 0.16 = 1.40 m:
-# no assembly of 6 DOF or fewer reaches the shelf, and only the one that uses all four joint
-# modules (7 DOF, 1.54 m) can.
+# A high shelf and a low bin: the shelf goal is 1.568 m from the base. Each module adds at most
+# its port-to-port reach (base 0.10, link A 0.35, link B 0.30, large 2-DOF 0.23, medium 0.20,
+# small 0.16, the 1-DOF 111 0.14, gripper 0.16 m), so the best assembly with at most 6 joints
+# (no 111) reaches no farther than 1.50 m: none reaches the shelf. With all four joint modules
+# (7 DOF) the bound is 1.64 m, and the search finds 7-DOF assemblies that do both goals
+# (modman.design.bounds.reach_by_dof computes the bound; examples/10_design.py prints it).
 name: high shelf and low bin
 base: {xyz: [0.0, 0.0, 0.0], rpy: [0.0, 0.0, 0.0]}
 payload_kg: 0.3

@@ -51,6 +51,8 @@ def test_json_document(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> No
     assert doc["feasible"] >= len(doc["best"]) > 0 and len(doc["best"]) <= 3
     for row in doc["best"]:
         assert set(row) >= {"code", "mass", "dof", "min_manipulability", "torque_margin"}
+    # the point is farther than a base and an end effector alone reach: it needs joints
+    assert doc["dof_needed_by_reach"]["dof"] >= 1 and doc["dof_needed_by_reach"]["goal"] == "a"
     assert (tmp_path / "f.png").stat().st_size > 1000
 
 

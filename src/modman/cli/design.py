@@ -178,6 +178,11 @@ def _print(result: Any, top: int, plot_path: str | None) -> None:
         f"({result.rate:.0f}/s, {result.backend}); {result.feasible:,} feasible, "
         f"{len(result.front())} on the Pareto front"
     )
+    need, goal = result.dof_needed
+    if need is None:
+        console.print(f"reach bound: no assembly of the inventory reaches goal {goal!r}")
+    elif need > 0:
+        console.print(f"reach bound: every assembly that reaches goal {goal!r} has at least {need} joints")
     if result.rejected:
         console.print("rejected by: " + ", ".join(f"{k} {v:,}" for k, v in result.rejected.items()))
     if not result.ranked:
@@ -193,9 +198,13 @@ def _print(result: Any, top: int, plot_path: str | None) -> None:
         "mass (kg)",
         "min manip.",
         "torque margin",
-        "connector margin",
+        "conn. margin",
     ):
-        table.add_column(col, justify="left" if col == "codes" else "right")
+        if col == "codes":  # never cut: the codes are what the user builds from
+            width = max(len(e.codes) for _, e in result.ranked[:top])
+            table.add_column(col, justify="left", no_wrap=True, min_width=width)
+        else:
+            table.add_column(col, justify="right")
     for k, (front, e) in enumerate(result.ranked[:top], start=1):
         table.add_row(
             str(k),

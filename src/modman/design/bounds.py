@@ -7,6 +7,9 @@ search, only its speed.
   sides of the joint, so ``|o_{k+1} - o_k|`` does not depend on ``q``, and the tool point stays
   within ``R = sum_k |o_{k+1} - o_k| + |p_tool - o_n|`` of ``o_1``, which is fixed in the world
   (a prismatic joint adds its stroke). A goal farther than ``R + tol`` from ``o_1`` is out of reach.
+- **Inventory reach.** Summing a bound per module (:func:`piece_reach`) instead, the best sum
+  within a DOF budget bounds every assembly with that many joints (:func:`reach_by_dof`): the
+  fewest joints any assembly needs for the farthest goal (:func:`dof_needed`).
 - **Wrist torque.** At a full-pose goal the tool frame is known, so the last joint's axis and every
   mass it carries (its body and the payload) are known in the world: the static torque it needs
   there is exact, without IK, and must not exceed its rated torque.
@@ -20,10 +23,19 @@ import numpy as np
 from numpy.typing import NDArray
 
 from modman import se3
-from modman.design.skeleton import Skeleton
+from modman.design.skeleton import Piece, Skeleton, pieces_of
 from modman.design.task import Task
 
-__all__ = ["GRAVITY", "reach_bound", "reach_ok", "wrist_torque_ok", "wrist_torques"]
+__all__ = [
+    "GRAVITY",
+    "dof_needed",
+    "piece_reach",
+    "reach_bound",
+    "reach_by_dof",
+    "reach_ok",
+    "wrist_torque_ok",
+    "wrist_torques",
+]
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
 """World gravity (m/s^2): z is up."""
@@ -116,3 +128,90 @@ def wrist_torque_ok(sk: Skeleton, task: Task) -> tuple[bool, str]:
             g = task.goals[i]
             return False, f"last joint needs {tau[i]:.1f} Nm at goal {g.name!r}, rated {rated:g} Nm"
     return True, ""
+
+
+def piece_reach(piece: Piece) -> float:
+    """A bound on the distance between a module's parent-port origin (a base's frame origin) and
+    its child-port (or tool) origin over every configuration of its joints: the reach bound's
+    chain of axis points within the module (placement does not change it)."""
+    p_in = se3.inverse(piece.X_in)[:3, 3]
+    total, prev = 0.0, p_in
+    for k, S in enumerate(piece.screws):
+        w, v = S[:3], S[3:]
+        ww = float(w @ w)
+        if ww > 1e-24:
+            a = np.cross(w, v) / ww  # the axis point closest to the module origin
+            o = a + ((prev - a) @ w) / ww * w
+        else:
+            total += max(abs(float(piece.lower[k])), abs(float(piece.upper[k])))
+            o = prev
+        total += float(np.linalg.norm(o - prev))
+        prev = o
+    return total + float(np.linalg.norm(piece.T_out[:3, 3] - prev))
+
+
+def reach_by_dof(task: Task) -> dict[int, float]:
+    """``dof -> R``: no serial assembly of the inventory (within ``max_modules``) with at most
+    ``dof`` joints takes its tool point farther than ``R`` from the base frame origin.
+
+    Every module adds at most :func:`piece_reach` between its ports, whose origins coincide where
+    modules connect, so a sum over the modules bounds the tool's distance (triangle inequality);
+    the largest sum within a DOF budget is a small knapsack over the inventory.
+    """
+    pieces = pieces_of(task.catalog)
+    by_kind: dict[str, list[str]] = {}
+    options: dict[str, list[tuple[int, float]]] = {}
+    for (mid, _s), p in pieces.items():
+        if mid in task.inventory:
+            options.setdefault(mid, []).append((p.dof, piece_reach(p)))
+    for mid in task.inventory:
+        by_kind.setdefault(task.catalog[mid].kind, []).append(mid)
+    top = sum(max(d for d, _ in options[m]) * task.inventory[m] for m in options)
+    slots = task.search.max_modules
+    NONE = -math.inf
+    # best[k][d]: the largest sum with k middle modules and d joints (no base or end effector yet)
+    best = [[NONE] * (top + 1) for _ in range(slots + 1)]
+    best[0][0] = 0.0
+    middle = [m for m in options if task.catalog[m].kind in ("link", "joint")]
+    for mid in middle:
+        for _ in range(task.inventory[mid]):
+            new = [row[:] for row in best]
+            for k in range(slots):
+                for d in range(top + 1):
+                    if best[k][d] == NONE:
+                        continue
+                    for dof, r in options[mid]:
+                        if d + dof <= top and best[k][d] + r > new[k + 1][d + dof]:
+                            new[k + 1][d + dof] = best[k][d] + r
+            best = new
+    out = dict.fromkeys(range(top + 1), NONE)
+    for base in by_kind.get("base", []):
+        for end in by_kind.get("end_effector", []):
+            for bd, br in options[base]:
+                for ed, er in options[end]:
+                    for k in range(slots - 1):
+                        for d in range(top + 1):
+                            total = bd + d + ed
+                            if best[k][d] != NONE and total <= top:
+                                out[total] = max(out[total], br + best[k][d] + er)
+    running, result = NONE, {}
+    for d in range(top + 1):
+        running = max(running, out[d])
+        result[d] = running
+    return result
+
+
+def dof_needed(task: Task) -> tuple[int | None, str]:
+    """The fewest joints with which the inventory could reach every goal by :func:`reach_by_dof`
+    (``None``: no assembly can), and the goal that sets it."""
+    bound = reach_by_dof(task)
+    base = task.T_world_base[:3, 3]
+    need, which = 0, ""
+    for g in task.goals:
+        dist = float(np.linalg.norm(g.position - base))
+        d = next((d for d in sorted(bound) if dist <= bound[d] + g.tol_position), None)
+        if d is None:
+            return None, g.name
+        if d > need:
+            need, which = d, g.name
+    return need, which

@@ -18,6 +18,7 @@ from contextlib import nullcontext
 from dataclasses import dataclass, field
 from typing import Any
 
+from modman.design.bounds import dof_needed
 from modman.design.enumerate import Candidate, count_raw, enumerate_assemblies
 from modman.design.errors import DesignError
 from modman.design.evaluate import FILTERS, Evaluation
@@ -50,6 +51,9 @@ class SearchResult:
         elapsed: Wall-clock time of the evaluation (s).
         backend: Where the evaluations ran.
         evaluations: Every evaluation, sorted by code.
+        dof_needed: The fewest joints with which any assembly of the inventory could reach every
+            goal by the inventory reach bound (:func:`modman.design.bounds.dof_needed`; ``None``:
+            none can), and the goal that sets it.
     """
 
     task: str
@@ -64,6 +68,7 @@ class SearchResult:
     elapsed: float
     backend: str
     evaluations: tuple[Evaluation, ...] = field(repr=False)
+    dof_needed: tuple[int | None, str] = (0, "")
 
     @property
     def feasible(self) -> int:
@@ -100,6 +105,7 @@ class SearchResult:
             "elapsed_s": round(self.elapsed, 3),
             "assemblies_per_s": round(self.rate, 1),
             "backend": self.backend,
+            "dof_needed_by_reach": {"dof": self.dof_needed[0], "goal": self.dof_needed[1] or None},
         }
 
 
@@ -241,4 +247,5 @@ def search(
         elapsed=elapsed,
         backend=backend,
         evaluations=tuple(evaluations),
+        dof_needed=dof_needed(task),
     )
