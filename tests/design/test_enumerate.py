@@ -7,20 +7,20 @@ from collections import defaultdict
 import numpy as np
 import pytest
 
-from modman import build_model, forward_kinematics, link_poses, se3
+from modman import Model, build_model, forward_kinematics, link_poses, se3
 from modman.catalog import Catalog
 from modman.catalog.geometry import Cylinder
-from modman.design import count_raw, enumerate_assemblies, enumerate_raw
+from modman.design import count_raw, enumerate_assemblies, enumerate_raw, task_from_dict
 from modman.design.enumerate import codes_of
+from modman.design.genetic import _Space
 from modman.design.skeleton import build_steps, signature, skeleton_of
 
 SMALL = {"000": 1, "002": 1, "211": 1, "001": 1}
 BASE = se3.from_xyz_rpy([0.1, -0.2, 0.3], [0.0, 0.0, 0.4])
 
 
-def capsules(codes: str, q: np.ndarray, catalog: Catalog) -> set[tuple[float, ...]]:
+def capsules(model: Model, q: np.ndarray) -> set[tuple[float, ...]]:
     """Capsules posed through the model's own link poses: unordered end points and radius, rounded."""
-    model = build_model(codes, catalog=catalog, T_world_base=BASE)
     T = link_poses(model, q)
     out = set()
     for k, link in enumerate(model.links):
@@ -37,7 +37,12 @@ def capsules(codes: str, q: np.ndarray, catalog: Catalog) -> set[tuple[float, ..
 def test_skeletons_agree_with_the_model(builtin: Catalog) -> None:
     rng = np.random.default_rng(1)
     inv = {"000": 1, "005": 1, "212": 1, "231": 1, "003": 1, "004": 1}
-    for genes in list(enumerate_raw(inv, builtin, max_modules=6))[::997]:
+    # seeded random assemblies of the 1.3 million (the torso in any port pair, any mounting)
+    task = task_from_dict(
+        {"inventory": inv, "goals": [{"xyz": [0.0, 0.0, 1.0]}], "search": {"max_modules": 6}}
+    )
+    space = _Space(task, np.random.default_rng(0))
+    for genes in [space.random() for _ in range(600)]:
         sk = skeleton_of(build_steps(genes, builtin, BASE), builtin)
         model = build_model(codes_of(genes), catalog=builtin, T_world_base=BASE)
         assert sk.dof == model.dof
@@ -80,33 +85,17 @@ def test_pruning_merges_exactly_the_identical_robots(builtin: Catalog) -> None:
     rng = np.random.default_rng(2)
     fingerprints = {}
     for key, members in classes.items():
-        n = build_model(codes_of(members[0]), catalog=builtin).dof
+        first = build_model(codes_of(members[0]), catalog=builtin, T_world_base=BASE)
+        n = first.dof
         qs = rng.uniform(-2.0, 2.0, (3, n))
-        ref = [
-            (
-                forward_kinematics(build_model(codes_of(members[0]), catalog=builtin, T_world_base=BASE), q)[
-                    0
-                ],
-                q,
-            )
-            for q in qs
-        ]
+        ref = [(forward_kinematics(first, q)[0], q, capsules(first, q)) for q in qs]
         for genes in members[1:]:  # every merged assembly is the same robot
             model = build_model(codes_of(genes), catalog=builtin, T_world_base=BASE)
-            for T, q in ref:
+            for T, q, caps in ref:
                 np.testing.assert_allclose(forward_kinematics(model, q)[0], T, atol=1e-9)
-                assert capsules(codes_of(genes), q, builtin) == capsules(codes_of(members[0]), q, builtin)
+                assert capsules(model, q) == caps
         q = np.linspace(-0.7, 0.9, n)
-        fingerprints[key] = (
-            n,
-            np.round(
-                forward_kinematics(build_model(codes_of(members[0]), catalog=builtin, T_world_base=BASE), q)[
-                    0
-                ],
-                6,
-            ).tobytes(),
-            len(members[0]),
-        )
+        fingerprints[key] = (n, np.round(forward_kinematics(first, q)[0], 6).tobytes(), len(members[0]))
     # distinct classes are distinct robots: no two share the tool pose at a generic configuration
     assert len(set(fingerprints.values())) == len(fingerprints)
 
