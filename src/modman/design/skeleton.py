@@ -20,6 +20,7 @@ import hashlib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -166,7 +167,8 @@ class Step:
     """One module placed in the world: its piece's data transformed by its module frame ``W``.
 
     ``attach`` is the ``(4, 4)`` world frame of the parent's child port it hangs from (``None``
-    for the base) and ``out`` the world frame of its own child port (or tool frame).
+    for the base) and ``out`` the world frame of its own child port (or tool frame);
+    ``out_keys`` is ``out[:3]`` quantised on :data:`QUANTUM` (the prefix and signature keys).
     """
 
     gene: Gene
@@ -179,6 +181,7 @@ class Step:
     cap_a: Array
     cap_b: Array
     digest: bytes
+    out_keys: NDArray[np.int64]
 
 
 def _q(a: Array) -> NDArray[np.int64]:
@@ -198,10 +201,6 @@ def _constant_bytes(piece: Piece) -> bytes:
     )
 
 
-_I6 = np.array([0, 0, 0, 1, 1, 2])
-_J6 = np.array([0, 1, 2, 1, 2, 2])
-
-
 def apply_piece(
     piece: Piece, gene: Gene, attach: Array, seg0: int, prev_digest: bytes, *, digest: bool = True
 ) -> Step:
@@ -209,48 +208,48 @@ def apply_piece(
 
     ``W = attach @ connection(phi) @ M_pa^-1`` (eqs. 7-8); ``attach`` is the base pose for a base
     (offset digit 0). The step's digest chains the previous one with everything the step adds, in
-    world coordinates, quantised on :data:`QUANTUM` (skipped, empty, without ``digest``).
+    world coordinates, quantised on :data:`QUANTUM` (skipped, empty, without ``digest``): the
+    screws and mass centres; a capsule is the same solid whichever end comes first, so it enters
+    by its midpoint and ``d d^T``; a connector is rated axially and radially, so its point and
+    axis matter, not its x axis. The arithmetic is one compiled call
+    (:func:`modman.design.placement.place_step`).
     """
-    if gene[2] == 0:
-        W, attach_port = attach, None
-    else:
-        W, attach_port = attach @ _CONNECTION[gene[2] - 1] @ piece.X_in, attach
-    R, t = W[:3, :3], W[:3, 3]
-    w = piece.screws[:, :3] @ R.T
-    t_hat = np.array([[0.0, -t[2], t[1]], [t[2], 0.0, -t[0]], [-t[1], t[0], 0.0]])
-    screws = np.concatenate([w, piece.screws[:, 3:] @ R.T + w @ t_hat.T], axis=1)
-    L, c = len(piece.node_mass), len(piece.cap_r)
-    pts = piece.points @ R.T + t
+    kernel = _PLACE or _place_kernel()
+    connected = gene[2] != 0
+    L, c, k = len(piece.node_mass), len(piece.cap_r), len(piece.screws)
+    W, out = np.empty((4, 4)), np.empty((4, 4))
+    screws, pts = np.empty((k, 6)), np.empty((L + 2 * c, 3))
+    keys = np.empty(6 * k + 3 * L + 9 * c + (6 if connected else 0), dtype=np.int64)
+    out_keys = np.empty((3, 4), dtype=np.int64)
+    conn = _CONNECTION[gene[2] - 1] if connected else _EYE4
+    kernel(attach, conn, piece.X_in, piece.T_out, piece.screws, piece.points, L, c, connected,
+           W, out, screws, pts, QUANTUM, keys, out_keys)  # fmt: skip
+    attach_port = attach if connected else None
     node_com, cap_a, cap_b = pts[:L], pts[L : L + c], pts[L + c :]
     if not digest:
-        return Step(gene, seg0, W, attach_port, W @ piece.T_out, screws, node_com, cap_a, cap_b, b"")
-    d = cap_b - cap_a
-    # a capsule is the same solid whichever end comes first: key it by its midpoint and d d^T;
-    # a connector is rated axially and radially, so its point and axis matter, not its x axis
-    floats = [screws.ravel(), node_com.ravel(), (cap_a + cap_b).ravel(), (d[:, _I6] * d[:, _J6]).ravel()]
-    if attach_port is not None:
-        floats.append(attach_port[:3, 2:4].ravel())
+        return Step(gene, seg0, W, attach_port, out, screws, node_com, cap_a, cap_b, b"", out_keys)
     h = hashlib.blake2b(prev_digest, digest_size=16)
     h.update(_constant_bytes(piece))
     h.update(seg0.to_bytes(2, "little"))
-    h.update(_q(np.concatenate(floats)).tobytes())
-    return Step(
-        gene=gene,
-        seg0=seg0,
-        W=W,
-        attach=attach_port,
-        out=W @ piece.T_out,
-        screws=screws,
-        node_com=node_com,
-        cap_a=cap_a,
-        cap_b=cap_b,
-        digest=h.digest(),
-    )
+    h.update(keys.tobytes())
+    return Step(gene, seg0, W, attach_port, out, screws, node_com, cap_a, cap_b, h.digest(), out_keys)
+
+
+_EYE4 = np.eye(4)
+_PLACE: Any = None
+
+
+def _place_kernel() -> Any:
+    global _PLACE
+    from modman.design.placement import place_step
+
+    _PLACE = place_step
+    return _PLACE
 
 
 def state_key(step: Step) -> bytes:
     """Key of a prefix: equal keys give identical sets of completions (same digest, same port)."""
-    return step.digest + _q(step.out[:3, :]).tobytes()
+    return step.digest + step.out_keys.tobytes()
 
 
 def signature(steps: tuple[Step, ...], *, position_only: bool = False) -> bytes:
@@ -259,9 +258,8 @@ def signature(steps: tuple[Step, ...], *, position_only: bool = False) -> bytes:
     With ``position_only`` the tool frame's orientation is left out (a task of position-only
     goals cannot tell tool frames that differ only by a rotation about the tool point).
     """
-    end = steps[-1].out
-    tail = _q(end[:3, 3]) if position_only else _q(end[:3, :])
-    return steps[-1].digest + tail.tobytes()
+    end = steps[-1].out_keys
+    return steps[-1].digest + (end[:, 3] if position_only else end).tobytes()
 
 
 @dataclass(frozen=True, eq=False)
