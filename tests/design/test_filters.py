@@ -19,6 +19,7 @@ import pytest
 from modman import build_model, forward_kinematics, se3, so3
 from modman.catalog import load_catalog
 from modman.design import Candidate, checks, evaluate, posed, task_from_dict
+from modman.design.batchik import solve_batch_goals, why_missed
 from modman.design.bounds import reach_bound, wrist_torques
 from modman.design.chain import chain_of, solve_goals
 from modman.design.enumerate import codes_of
@@ -166,6 +167,20 @@ def test_chain_ik_is_modman_ik_on_the_model(task: Any) -> None:
         assert why.split(":")[0] == why_ref.split(":")[0]
         reached_any += int(reached.any())
     assert reached_any > 0
+
+
+def test_batch_ik_is_the_ik_of_each_assembly(task: Any) -> None:
+    genes = _survivors(task, 300, seed=9)[:40]
+    placed = place(genes, task)
+    q, reached, within, err = solve_batch_goals(placed, task)
+    for b in range(len(genes)):
+        n = int(placed.counts[b, 0])
+        q1, reached1, within1, why1 = solve_goals(placed.chain(b), task)
+        np.testing.assert_array_equal(q[b, :, :n], q1)  # the same kernel on the same numbers
+        np.testing.assert_array_equal(reached[b], reached1)
+        np.testing.assert_array_equal(within[b], within1)
+        if not reached1.all():
+            assert why_missed(task, reached[b], err[b]) == why1
 
 
 def test_posed_checks_agree_with_statics_and_the_numpy_reference(task: Any) -> None:

@@ -6,9 +6,9 @@ tolerances and rejection reasons, computed without building a model:
 1. the cheap filters of the whole batch in one kernel call (:mod:`modman.design.fastbounds`);
 2. per candidate that passes them: its :class:`~modman.design.skeleton.Skeleton` (the cached
    per-module pieces placed by the connection transforms), the packed joint tree of it
-   (:mod:`modman.design.chain`), the batched IK of every goal on that tree, then manipulability,
-   loads and keep-out boxes at the goal configurations in one kernel call each
-   (:mod:`modman.design.posed`).
+   (:mod:`modman.design.chain`), the IK of every goal of every surviving candidate in one call per
+   kind of goal (:mod:`modman.design.batchik`), then manipulability, loads and keep-out boxes at
+   the goal configurations in one kernel call each (:mod:`modman.design.posed`).
 
 The readable reference (:func:`modman.design.evaluate.evaluate`: the model, :func:`modman.ik.solve`,
 :mod:`modman.statics`, numpy keep-out) gives the same feasible set and ranking (tests).
@@ -25,7 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from modman.design import posed
-from modman.design.chain import solve_goals
+from modman.design.batchik import solve_batch_goals, why_missed
 from modman.design.enumerate import Candidate
 from modman.design.evaluate import Evaluation
 from modman.design.fastbounds import CheapBounds, cheap_bounds
@@ -61,9 +61,14 @@ def evaluate_many(
     each = (time.perf_counter() - start) / max(1, len(candidates))
     rejections = [_bounds_rejection(task, bounds, i) for i in range(len(candidates))]
     survivors = [i for i, r in enumerate(rejections) if r is None]
-    start = time.perf_counter()
-    placed = None if cheap_only or not survivors else place([candidates[i].genes for i in survivors], task)
-    place_each = (time.perf_counter() - start) / max(1, len(survivors))
+    placed, ik, place_each, ik_each = None, None, 0.0, 0.0
+    if survivors and not cheap_only:
+        start = time.perf_counter()
+        placed = place([candidates[i].genes for i in survivors], task)
+        mid = time.perf_counter()
+        ik = solve_batch_goals(placed, task)
+        place_each = (mid - start) / len(survivors)
+        ik_each = (time.perf_counter() - mid) / len(survivors)
     slot = {i: k for k, i in enumerate(survivors)}
     out = []
     for i, c in enumerate(candidates):
@@ -83,9 +88,12 @@ def evaluate_many(
         elif cheap_only:
             out.append(Evaluation(feasible=True, failed=None, reason="", seconds={"bounds": each}, **common))
         else:
-            assert placed is not None
-            seconds = {"bounds": each, "skeleton": place_each}
-            out.append(full_evaluation(placed, slot[i], task, common, seconds=seconds))
+            assert placed is not None and ik is not None
+            k = slot[i]
+            n = int(placed.counts[k, 0])
+            q, reached, within, err = ik[0][k, :, :n], ik[1][k], ik[2][k], ik[3][k]
+            seconds = {"bounds": each, "skeleton": place_each, "ik": ik_each}
+            out.append(full_evaluation(placed, k, task, common, (q, reached, within, err), seconds=seconds))
     return out
 
 
@@ -125,10 +133,18 @@ def _joint_name(genes: tuple[Gene, ...], task: Task, j: int) -> str:
 
 
 def full_evaluation(
-    placed: Placed, b: int, task: Task, common: dict[str, Any], *, seconds: dict[str, float]
+    placed: Placed,
+    b: int,
+    task: Task,
+    common: dict[str, Any],
+    ik: tuple[Array, NDArray[np.bool_], NDArray[np.bool_], Array],
+    *,
+    seconds: dict[str, float],
 ) -> Evaluation:
     """Every filter after the cheap ones, for assembly ``b`` of a placed batch, which passed those
-    (``common``: its genes, multiplicity, mass, DOF and module count)."""
+    (``common``: its genes, multiplicity, mass, DOF and module count; ``ik``: its goal solutions
+    ``q (n_goals, n)``, reached, within the limits and errors from
+    :func:`~modman.design.batchik.solve_batch_goals`)."""
     timer = _Timer(seconds)
 
     def reject(name: str, reason: str, **metrics: Any) -> Evaluation:
@@ -137,15 +153,15 @@ def full_evaluation(
             feasible=False, failed=name, reason=reason, seconds=timer.seconds, **common, **metrics
         )
 
-    sk, chain = placed.skeleton(b), placed.chain(b)
-    timer.lap("skeleton")
-    q, reached, within, why = solve_goals(chain, task)
-    timer.lap("ik")
+    q, reached, within, err = ik
     if not reached.all():
-        return reject("ik", why)
+        return reject("ik", why_missed(task, reached, err))
     if not within.all():
         g = int(np.flatnonzero(~within)[0])
         return reject("joint_limits", f"goal {task.goals[g].name!r}: the solution leaves the joint limits")
+    q = np.ascontiguousarray(q)
+    sk, chain = placed.skeleton(b), placed.chain(b)  # only now: most candidates miss a goal
+    timer.lap("skeleton")
     rows, count, lo, hi = _goal_data(task)
     manip = float(posed.manipulability(chain, q, rows, count).min())
     timer.lap("manipulability")
