@@ -1,7 +1,7 @@
 """The browser viewer in its own process: ``modman view --connect HOST:PORT``.
 
 In the demo's process the master's 1 kHz loop and the stream's publisher already share one GIL; a
-viewer there would make them wait for each other (docs/readme/viewer.md measured it), so it runs as
+viewer there would make them wait for each other (docs/viewer.md measured it), so it runs as
 a child process, as the paper's visualisation software is a separate program. The child is started
 in its own session (a Ctrl-C in the terminal reaches the demo only, which then stops the child
 with SIGTERM) and, on Linux, asked to receive SIGTERM if the demo dies without cleaning up.

@@ -11,7 +11,7 @@ and ``C_ee = F_{n-1}^-1 M``. The kernels then compute the same poses and Jacobia
 The IK is :mod:`modman.ik`'s damped least squares kernel (``solve_batch``, packed as
 :func:`modman.ik.solve` packs it), all goals of a kind in one call, with random starts: the seed
 table of ``start="nearest"`` samples 4,096 configurations per model, which costs several times
-the IK of a task's few goals (see docs/readme/design.md).
+the IK of a task's few goals (see docs/design.md).
 """
 
 from __future__ import annotations

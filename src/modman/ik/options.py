@@ -1,7 +1,7 @@
 """Solver options: method, tolerances, iteration bounds, damping and the posture term.
 
 Defaults were tuned on 1000 random reachable targets of the paper's 6- and 7-DOF arms (see
-docs/readme/ik-workspace.md): they reach every target at 1e-6 m / 1e-6 rad within the joint
+docs/ik-workspace.md): they reach every target at 1e-6 m / 1e-6 rad within the joint
 limits while keeping the mean work per target at about 20 iterations.
 """
 

@@ -32,7 +32,7 @@ Array = NDArray[np.float64]
 DEFAULT_SAMPLES = 1 << 21
 """Samples of :func:`analyze` (2,097,152). With :data:`DEFAULT_VOXEL`, the last doubling changes the
 volume of the paper's 6-DOF arm by 1.7% and of the 7-DOF arm by 1.8% (measured, see
-docs/readme/ik-workspace.md); 5 cm voxels would need four times the samples for the same."""
+docs/ik-workspace.md); 5 cm voxels would need four times the samples for the same."""
 DEFAULT_VOXEL = 0.1
 """Voxel edge of :func:`analyze`, m."""
 CHUNK = 65_536
