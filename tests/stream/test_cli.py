@@ -32,7 +32,16 @@ def test_stream_serve_serves_then_stops_by_itself() -> None:
     assert out.returncode == 0, out.stderr
     first, last = out.stdout.strip().splitlines()
     assert first.startswith(f"modman stream: serving {PAPER_6DOF} on 127.0.0.1:") and " at 100 Hz" in first
+    # Real-time priority is tried by default; the line says whether it was granted, or why not.
+    assert ", real-time priority granted" in first or ", real-time priority SCHED_FIFO" in first, first
     assert last.startswith("modman stream: stopped after ")
+
+
+def test_stream_serve_no_realtime_does_not_ask_for_it() -> None:
+    cmd = [*MODMAN, "stream-serve", PAPER_6DOF, "--port", "0", "--duration", "0.2", "--no-realtime"]
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert "real-time" not in out.stdout.splitlines()[0]
 
 
 def test_stream_check_reports_one_json_document() -> None:
@@ -47,6 +56,7 @@ def test_stream_check_reports_one_json_document() -> None:
         assert set(report[key]) == {"p50", "p99", "max", "min", "mean"}
         assert 0 < report[key]["p50"] <= report[key]["p99"] <= report[key]["max"]
     assert isinstance(report["within_target"], bool) and report["target_p99_period_ms"] == [8.0, 12.0]
+    assert report["client_realtime"] == "granted" or report["client_realtime"].startswith("SCHED_FIFO")
 
 
 def test_bad_input_is_one_error_line() -> None:

@@ -43,7 +43,7 @@ def _echo(line: str) -> None:
 )
 @click.option("--no-viewer", is_flag=True, help="Do not start the viewer process (the stream only).")
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the simulated encoder noise.")
-@click.option("--realtime", is_flag=True, help=_RT_HELP + " Applies to the stream publisher.")
+@click.option("--realtime/--no-realtime", default=True, help=_RT_HELP + " Applies to the stream publisher.")
 def demo_cmd(
     port: int,
     stream_port: int,

@@ -19,7 +19,11 @@ from modman.cli._common import (
 )
 from modman.errors import ModmanError
 
-_RT_HELP = "Run the timing-critical thread under SCHED_FIFO when permitted (steadier on a busy machine)."
+_RT_HELP = (
+    "Run the timing-critical thread under SCHED_FIFO priority 10 when the system permits it, else"
+    " at normal priority with the reason printed (default: on; it is what keeps the 10 ms period"
+    " on a busy machine)."
+)
 _HOST_HELP = "Address to bind (default 127.0.0.1, this machine only); e.g. 0.0.0.0 for every interface."
 
 
@@ -63,7 +67,7 @@ def _stop_on_signals() -> threading.Event:
     default=None,
     help="Stop after S seconds (default: until Ctrl-C).",
 )
-@click.option("--realtime", is_flag=True, help=_RT_HELP)
+@click.option("--realtime/--no-realtime", default=True, help=_RT_HELP)
 @catalog_option
 def stream_serve_cmd(
     codes: tuple[str, ...],
@@ -138,7 +142,9 @@ def _fmt(x: float | None) -> str:
     is_flag=True,
     help="Exit with status 1 when the p99 period misses the target or frames were lost.",
 )
-@click.option("--realtime", is_flag=True, help=_RT_HELP + " Applies to the client and the started server.")
+@click.option(
+    "--realtime/--no-realtime", default=True, help=_RT_HELP + " Applies to the client and the started server."
+)
 @catalog_option
 @json_option
 def stream_check_cmd(

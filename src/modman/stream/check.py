@@ -39,7 +39,7 @@ def spawn_server(
         ModmanError: The server did not report its address within 30 s.
     """
     cmd = [sys.executable, "-c", "from modman.cli import main; main()", "stream-serve", codes, "--port", "0"]
-    cmd += ["--rate", str(rate_hz)] + (["--realtime"] if realtime else [])
+    cmd += ["--rate", str(rate_hz), "--realtime" if realtime else "--no-realtime"]
     if catalog_path:
         cmd += ["--catalog", catalog_path]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
