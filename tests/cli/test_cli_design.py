@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from modman.cli import main
+from tests.cli.helpers import run
 
 GOOD = {
     "name": "cli",
@@ -16,14 +16,6 @@ GOOD = {
     "goals": [{"name": "a", "xyz": [0.1, 0.1, 0.45]}],
     "search": {"max_modules": 4, "method": "exhaustive"},
 }
-
-
-def run(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
-    with pytest.raises(SystemExit) as info:
-        main(list(args))
-    out, err = capsys.readouterr()
-    code = info.value.code
-    return (code if isinstance(code, int) else 0), out, err
 
 
 def write(tmp_path: Path, data: dict) -> str:
