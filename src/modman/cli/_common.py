@@ -38,6 +38,11 @@ def json_option(f: F) -> F:
     return click.option("--json", "as_json", is_flag=True, help="Print one JSON document on stdout.")(f)
 
 
+def plot_option(help: str) -> Callable[[F], F]:
+    """``--plot PATH``: write a matplotlib figure (PNG), described by ``help``."""
+    return click.option("--plot", "plot_path", type=click.Path(dir_okay=False), default=None, help=help)
+
+
 def codes_argument(f: F) -> F:
     """The ``CODES`` argument: connection codes, or an assembly file path."""
     return click.argument("codes", metavar="CODES")(f)

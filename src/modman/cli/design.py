@@ -9,7 +9,7 @@ from typing import Any
 
 import click
 
-from modman.cli._common import catalog_option, emit_json, json_option, rich_console
+from modman.cli._common import catalog_option, emit_json, json_option, plot_option, rich_console
 from modman.design.errors import DesignError
 
 
@@ -24,13 +24,7 @@ from modman.design.errors import DesignError
 @click.option(
     "--top", type=int, default=5, show_default=True, help="Rows of the table (and of 'best' in --json)."
 )
-@click.option(
-    "--plot",
-    "plot_path",
-    type=click.Path(dir_okay=False),
-    default=None,
-    help="Write a plot of the Pareto front.",
-)
+@plot_option("Write a plot of the Pareto front.")
 @click.option(
     "--scheduler",
     default=None,

@@ -42,6 +42,7 @@ from modman.cli._common import (
     json_option,
     parse_floats,
     parse_q,
+    plot_option,
     rich_console,
 )
 from modman.errors import ConfigurationError, ModmanError
@@ -135,13 +136,7 @@ _out_options = [
         default=None,
         help="Write the sampled trajectory (.npz or .json), a plan file for `modman simulate --plan`.",
     ),
-    click.option(
-        "--plot",
-        "plot_path",
-        type=click.Path(dir_okay=False),
-        default=None,
-        help="Write a plot of joint positions and velocities (PNG).",
-    ),
+    plot_option("Write a plot of joint positions and velocities (PNG)."),
     click.option("--no-collision-check", is_flag=True, help="Do not reject self-colliding paths."),
 ]
 

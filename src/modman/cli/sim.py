@@ -15,6 +15,7 @@ from modman.cli._common import (
     get_model,
     json_option,
     parse_q,
+    plot_option,
     rich_console,
 )
 from modman.errors import ConfigurationError, ModmanError
@@ -90,13 +91,7 @@ def _sim_config(noise: float | None, rigid: bool) -> Any:
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the encoder noise.")
 @click.option("--noise", type=float, default=None, help="Encoder noise standard deviation (rad).")
 @click.option("--rigid", is_flag=True, help="Rigid transmissions (no compliance, no backlash).")
-@click.option(
-    "--plot",
-    "plot_path",
-    type=click.Path(dir_okay=False),
-    default=None,
-    help="Write a plot of positions, velocities, tracking error and PWM (PNG).",
-)
+@plot_option("Write a plot of positions, velocities, tracking error and PWM (PNG).")
 @catalog_option
 @json_option
 def simulate_cmd(
@@ -236,13 +231,7 @@ def simulate_cmd(
     help="Seconds at the second posture before the gauge is read.",
 )
 @click.option("--rigid", is_flag=True, help="Rigid transmissions (no compliance, no backlash).")
-@click.option(
-    "--plot",
-    "plot_path",
-    type=click.Path(dir_okay=False),
-    default=None,
-    help="Write a plot of the readings beside the paper's (PNG).",
-)
+@plot_option("Write a plot of the readings beside the paper's (PNG).")
 @catalog_option
 @json_option
 def repeatability_cmd(

@@ -7,7 +7,15 @@ from typing import Any
 
 import click
 
-from modman.cli._common import catalog_option, codes_argument, emit_json, get_model, json_option, rich_console
+from modman.cli._common import (
+    catalog_option,
+    codes_argument,
+    emit_json,
+    get_model,
+    json_option,
+    plot_option,
+    rich_console,
+)
 
 
 def _sampling_options(f: Any) -> Any:
@@ -39,7 +47,7 @@ def _sampling_options(f: Any) -> Any:
     show_default=True,
     help="Jacobian rows for manipulability and condition number.",
 )
-@click.option("--plot", "plot_path", type=click.Path(dir_okay=False), default=None, help="Save a PNG figure.")
+@plot_option("Save a PNG figure.")
 @catalog_option
 @json_option
 def workspace_cmd(
