@@ -86,6 +86,24 @@ def test_watchdog_brakes_and_holds_when_commands_stop() -> None:
     assert not np.allclose(r[-1], Q_GOAL, atol=0.05)  # stopped short of the goal, not jumped there
 
 
+def test_a_bad_clock_is_refused_and_the_watchdog_still_holds() -> None:
+    ctrl = JointController.for_model(MODEL, watchdog_timeout=0.05)
+    q = MODEL.zero()
+    ctrl.step(0.0, q, q)
+    for bad, match in ((math.nan, "finite"), (math.inf, "finite"), ("0.1", "number"), (True, "number")):
+        with pytest.raises(ConfigurationError, match=match):
+            ctrl.step(bad, q, q + 1e-3)  # type: ignore[arg-type]
+    ctrl.step(0.01, q, q)
+    with pytest.raises(ConfigurationError, match="ran backwards"):
+        ctrl.step(0.005, q)
+    for t in (0.02, 0.1, 1.0):  # the refused steps left the watchdog working
+        ctrl.step(t, q)
+    assert ctrl.state == "hold"
+    ctrl.step(np.float64(1.5), q)  # numpy scalars are numbers too
+    ctrl.reset(q)
+    ctrl.step(0.0, q)  # reset() restarts the clock
+
+
 def test_estop_ignores_commands_until_release() -> None:
     ctrl = JointController.for_model(MODEL)
     ctrl.step(0.0, Q_HOME)

@@ -25,6 +25,7 @@ compensation of the reference speed, both through the inverse actuator model.
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Callable, Sequence
 from typing import Literal
 
@@ -117,6 +118,7 @@ class JointController:
         self._ref = np.zeros(n)
         self._ref_v = np.zeros(n)
         self._last_command = -math.inf
+        self._t_last = -math.inf
 
     @classmethod
     def for_model(
@@ -240,6 +242,7 @@ class JointController:
         self._prev_target = self._ref.copy()
         self._started = True
         self._last_command = -math.inf
+        self._t_last = -math.inf
         self._estop_requested = False
         self._fault = None
         self._state = "idle"
@@ -253,7 +256,22 @@ class JointController:
             t: Current time (s), used by the watchdog.
             q_meas: ``(n,)`` measured joint angles.
             q_ref: ``(n,)`` position command of this period, or ``None`` when none arrived.
+
+        Raises:
+            ConfigurationError: ``t`` is not a finite number, or earlier than the last step's
+                (the watchdog needs a clock that does not run backwards); ``q_meas`` or ``q_ref``
+                is not ``(n,)`` finite.
         """
+        # a NaN time would switch the watchdog off for good (every comparison with it is false)
+        if type(t) is not float and (isinstance(t, bool) or not isinstance(t, numbers.Real)):
+            raise ConfigurationError(f"t must be a number of seconds, got {t!r}")
+        if not math.isfinite(t):
+            raise ConfigurationError(f"t must be finite, got {t!r}")
+        if t < self._t_last:
+            raise ConfigurationError(
+                f"t ran backwards: {t!r} s after {self._t_last!r} s (reset() restarts the clock)"
+            )
+        self._t_last = t
         y = joint_vector(q_meas, self.dof, "q_meas")
         if not self._started:
             self.pid.reset(y)

@@ -186,6 +186,8 @@ def run_fused(
     wall = time.perf_counter() - wall0
     hw._ticks = ticks0 + steps
     hw._tau = tau
+    if steps:
+        ctrl._t_last = float(t_log[-1])
     if took_last >= 0:
         ctrl._last_command = float(t_log[took_last])
         if ctrl._state in _TAKES_COMMANDS:
