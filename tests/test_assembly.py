@@ -202,6 +202,10 @@ def test_corrupt_assembly_files(builtin: Catalog, tmp_path: Path) -> None:
     bad_yaml.write_text("- {module: [")
     with pytest.raises(AssemblyError, match=r"x.yaml: not valid YAML"):
         Assembly.from_file(bad_yaml, builtin)
+    for text in ("[" * 100_000 + "]" * 100_000, '[{"module": "000", "offset": 1' + "0" * 5000 + "}]"):
+        bad_json.write_text(text)  # nested past Python's recursion limit; past its int digit limit
+        with pytest.raises(AssemblyError, match=r"x.json: not valid JSON"):
+            Assembly.from_file(bad_json, builtin)
 
 
 def test_seven_dof_variant(builtin: Catalog) -> None:

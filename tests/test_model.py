@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -136,14 +138,36 @@ def test_base_pose_and_tool_offsets(builtin: Catalog) -> None:
         build_model(PAPER_6DOF, catalog=builtin, T_world_base=2 * np.eye(4))
 
 
+def test_wrong_arguments_to_build_model_are_named(builtin: Catalog) -> None:
+    for bad in (None, 123, b"00010", ["00010"]):
+        with pytest.raises(ConfigurationError, match=r"connection codes .* or an Assembly"):
+            build_model(bad)  # type: ignore[arg-type]
+    with pytest.raises(ConfigurationError, match="catalog must be a Catalog"):
+        build_model(PAPER_6DOF, catalog="modman.yaml")  # type: ignore[arg-type]
+    for key, value in (
+        ("T_world_base", "x"),
+        ("T_ee_tool", [[1, 0], [0]]),
+        ("T_world_base", np.full((4, 4), np.nan)),
+    ):
+        with pytest.raises(ConfigurationError, match=key):
+            build_model(PAPER_6DOF, catalog=builtin, **{key: value})
+
+
 def test_wrong_joint_values_are_rejected(builtin: Catalog) -> None:
     model = build_model(PAPER_6DOF, catalog=builtin)
     with pytest.raises(ConfigurationError, match=r"expected 6 joint values .* got 5"):
         forward_kinematics(model, np.zeros(5))
     with pytest.raises(ConfigurationError, match=r"expected 6 joint values"):
         forward_kinematics(model, np.zeros((3, 7)))
-    with pytest.raises(ConfigurationError, match="numeric"):
-        forward_kinematics(model, ["a"] * 6)
+    for not_real in (["a"] * 6, np.zeros(6) + 1j, [[0.0] * 6, [0.0] * 5]):
+        with pytest.raises(ConfigurationError, match="real numbers"):
+            forward_kinematics(model, not_real)  # type: ignore[arg-type]
+    assert model.ee_index(np.int64(0)) == 0 and model.ee_index(0) == 0
+    with pytest.raises(UnknownNameError):
+        model.ee_index(True)  # type: ignore[arg-type]
+    for tol in ("x", -1.0, math.nan):
+        with pytest.raises(ConfigurationError, match="tol"):
+            model.within_limits(np.zeros(6), tol=tol)  # type: ignore[arg-type]
     for backend in ("numpy", "numba"):
         for q in (np.full(6, np.nan), np.full((2, 6), np.inf)):
             with pytest.raises(ConfigurationError, match="finite"):

@@ -26,7 +26,7 @@ def test_paper_example_parses() -> None:
     [
         ("", "empty connection code"),
         ("0001", r"chain 1, module 1 \('0001'\): a module code is five digits, this one has 4"),
-        ("00010-2111x", r"chain 1, module 2 \('2111x'\): .* characters other than digits"),
+        ("00010-2111x", r"chain 1, module 2 \('2111x'\): .* characters other than digits 0-9"),
         ("00010--21114", r"chain 1, module 2 \(''\)"),
         ("00010-21114;", r"chain 2 is empty"),
         ("00010;;00010", r"chain 2 is empty"),

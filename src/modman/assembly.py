@@ -19,7 +19,7 @@ from typing import Any
 
 from modman.catalog import Catalog, ModuleSpec, builtin_catalog
 from modman.catalog.loader import read_yaml
-from modman.errors import AssemblyError, CatalogError, CodeError, ModmanError, one_of
+from modman.errors import AssemblyError, CatalogError, CodeError, ConfigurationError, ModmanError, one_of
 from modman.protocol import ModuleCode, format_chains, parse_chains, where
 
 __all__ = ["Assembly", "ChainEnd", "Instance", "assemble"]
@@ -159,6 +159,10 @@ class Assembly:
             data = json.loads(text) if p.suffix.lower() == ".json" else read_yaml(text, p.name)
         except json.JSONDecodeError as exc:
             raise AssemblyError(f"{p.name}: not valid JSON at line {exc.lineno}: {exc.msg}") from None
+        except RecursionError:
+            raise AssemblyError(f"{p.name}: not valid JSON: nested too deeply") from None
+        except ValueError as exc:  # e.g. an integer beyond Python's 4300-digit conversion limit
+            raise AssemblyError(f"{p.name}: not valid JSON: {exc}") from None
         except CatalogError as exc:
             raise AssemblyError(str(exc)) from None
         return cls.from_data(data, catalog, source=p.name)
@@ -323,6 +327,11 @@ def assemble(codes: str, catalog: Catalog | None = None) -> Assembly:
         AssemblyError: Chains that put different modules on one port, a chain ending on a port
             another chain continues through, or a duplicate chain.
     """
+    if catalog is not None and not isinstance(catalog, Catalog):
+        raise ConfigurationError(
+            "catalog must be a Catalog (modman.catalog.load_catalog reads a file), "
+            f"got {type(catalog).__name__}"
+        )
     catalog = catalog or builtin_catalog()
     chains = parse_chains(codes)
     instances: list[Instance] = []

@@ -15,6 +15,7 @@ model joint with its axis along z, so that each joint contributes ``Rz(q)`` or `
 
 from __future__ import annotations
 
+import numbers
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -22,6 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from modman import se3
+from modman._numbers import is_finite_real
 from modman.assembly import Assembly, assemble
 from modman.catalog import Catalog, JointLimits
 from modman.errors import ConfigurationError, UnknownNameError, one_of
@@ -184,10 +186,10 @@ class Model:
         return self.assembly.codes()
 
     def ee_index(self, name: str | int) -> int:
-        """Index of an end effector given by name (``"ee1"``) or index."""
-        if isinstance(name, int) and not isinstance(name, bool):
+        """Index of an end effector given by name (``"ee1"``) or index (numpy integers too)."""
+        if isinstance(name, numbers.Integral) and not isinstance(name, bool | np.bool_):
             if 0 <= name < len(self.end_effectors):
-                return name
+                return int(name)
         elif name in self.end_effectors:
             return self.end_effectors.index(name)
         raise UnknownNameError(f"unknown end effector {name!r}, {one_of(self.end_effectors)}")
@@ -198,10 +200,16 @@ class Model:
         Raises:
             ConfigurationError: Non-numeric values, NaN, or a last axis that is not ``n``.
         """
-        try:
-            arr = np.asarray(q, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise ConfigurationError(f"joint values must be numeric, got {q!r:.80}") from None
+        if type(q) is np.ndarray and q.dtype == np.float64:
+            arr = q  # the common case, checked without a conversion
+        else:
+            try:
+                raw = np.asarray(q)
+                if raw.dtype.kind not in "biuf":  # complex would lose its imaginary part, text parse
+                    raise TypeError
+                arr = raw.astype(np.float64, copy=False)
+            except (TypeError, ValueError):
+                raise ConfigurationError(f"joint values must be real numbers, got {q!r:.80}") from None
         if arr.ndim == 0 or arr.shape[-1] != self.dof:
             got = "a scalar" if arr.ndim == 0 else f"{arr.shape[-1]} values (shape {arr.shape})"
             raise ConfigurationError(
@@ -216,7 +224,9 @@ class Model:
         return np.zeros(self.dof)
 
     def within_limits(self, q: ArrayLike, tol: float = 0.0) -> NDArray[np.bool_]:
-        """``(...)`` True where every joint value of ``q (..., n)`` is within its limits."""
+        """``(...)`` True where every joint value of ``q (..., n)`` is within its limits (+ ``tol``)."""
+        if not is_finite_real(tol) or tol < 0:
+            raise ConfigurationError(f"tol must be a non-negative number, got {tol!r:.40}")
         arr = self.check_q(q)
         return np.all((arr >= self.lower - tol) & (arr <= self.upper + tol), axis=-1)
 
@@ -240,13 +250,17 @@ def build_model(
     Returns:
         The immutable :class:`Model`.
     """
+    if not isinstance(assembly, str | Assembly):
+        raise ConfigurationError(
+            f"build_model needs connection codes (a str) or an Assembly, got {type(assembly).__name__}"
+        )
     asm = assemble(assembly, catalog) if isinstance(assembly, str) else assembly
     base = np.eye(4) if T_world_base is None else _transform(T_world_base, "T_world_base")
     n_ee = len(asm.chains)
     if T_ee_tool is None:
         tools = np.broadcast_to(np.eye(4), (n_ee, 4, 4))
     else:
-        t = np.asarray(T_ee_tool, dtype=np.float64)
+        t = _float_array(T_ee_tool, "T_ee_tool")
         if t.shape == (4, 4):
             t = np.broadcast_to(t, (n_ee, 4, 4))
         if t.shape != (n_ee, 4, 4):
@@ -361,8 +375,18 @@ def _cross(a: Array, b: Array) -> Array:
     return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=1)
 
 
+def _float_array(x: ArrayLike, name: str) -> Array:
+    try:
+        arr = np.asarray(x, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ConfigurationError(f"{name} must be numeric, got {x!r:.80}") from None
+    if not np.all(np.isfinite(arr)):
+        raise ConfigurationError(f"{name} must be finite (no NaN or inf)")
+    return arr
+
+
 def _transform(T: ArrayLike, name: str) -> Array:
-    arr = np.asarray(T, dtype=np.float64)
+    arr = _float_array(T, name)
     if arr.shape != (4, 4):
         raise ConfigurationError(f"{name} must be a 4x4 transform, got shape {arr.shape}")
     R = arr[:3, :3]

@@ -49,8 +49,8 @@ class ModuleCode:
         if not _FIVE.match(token):
             problem = (
                 f"has {len(token)} characters"
-                if token.isdigit() or not token
-                else "contains characters other than digits"
+                if (token.isascii() and token.isdigit()) or not token
+                else "contains characters other than digits 0-9"
             )
             raise CodeError(
                 f"{where(chain, position, token)}: a module code is five digits, this one {problem}"

@@ -145,9 +145,11 @@ def test_good_fixture_loads(tmp_path: Path) -> None:
         ("xyz: [0, 0, 1]", "xyz: [0, 0, x]", r"module '500', port 1: 'xyz' must be a finite number"),
         ("schema: modman-catalog/1", "schema: other/2", r"unsupported 'schema' 'other/2'"),
         ("point: [0, 0, 0]}", "point: [0, 0, 0], lmits: {}}", r"joint 'q': unknown key 'lmits'"),
-        ("links: [a, b]", "links: [a, b, b]", r"module '500': duplicate link name"),
+        ("links: [a, b]", "links: [a, b, b]", r"module '500': 'links' names 'b' more than once"),
         ("links: [a, b]", "links: [a, b, c]", r"module '500': link 'c' is the child of no joint"),
         ("modules:", "modules: [", r"not valid YAML"),
+        ("xyz: [0, 0, 1]", "xyz: [0, 0, 1" + "0" * 400 + "]", r"port 1: 'xyz' must be a finite number"),
+        ("modules:", "deep: " + "[" * 20000 + "]" * 20000 + "\nmodules:", r"not valid YAML"),
     ],
 )
 def test_bad_catalog_is_named(tmp_path: Path, old: str, new: str, message: str) -> None:

@@ -107,7 +107,7 @@ def test_codes_and_assembly_files(capsys: pytest.CaptureFixture[str], tmp_path: 
     ("args", "needle"),
     [
         (["fk", "0001-21114", "--q=1"], "module code is five digits"),
-        (["fk", "00010-2111a", "--q=1"], "characters other than digits"),
+        (["fk", "00010-2111a", "--q=1"], "characters other than digits 0-9"),
         (["fk", "00010-99914", "--q=1"], "unknown module ID '999'"),
         (["fk", "00010-21134-00101", "--q=1,2"], "branch digit 3 is out of range"),
         (["fk", "00010-21110-00101", "--q=1,2"], "offset digit must be 1..4"),

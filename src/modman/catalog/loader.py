@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import functools
 import math
+import os
 import re
 from collections.abc import Mapping
 from importlib import resources
@@ -17,6 +18,7 @@ from typing import Any
 
 import yaml
 
+from modman._numbers import is_finite_real
 from modman.catalog.geometry import parse_geometry
 from modman.catalog.schema import (
     JOINT_TYPES,
@@ -73,6 +75,8 @@ def read_yaml(text: str, where: str) -> Any:
         return yaml.load(text, Loader=_UniqueKeyLoader)
     except CatalogError as exc:
         raise CatalogError(f"{where}: {exc}") from None
+    except RecursionError:
+        raise CatalogError(f"{where}: not valid YAML: nested too deeply") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
@@ -88,6 +92,8 @@ def load_catalog(path: str | Path | None = None) -> Catalog:
     """
     if path is None:
         return builtin_catalog()
+    if not isinstance(path, str | os.PathLike):
+        raise CatalogError(f"a catalog path must be a str or a path, got {type(path).__name__}")
     p = Path(path)
     try:
         text = p.read_text(encoding="utf-8")
@@ -153,8 +159,8 @@ def _check_keys(entry: Mapping[str, Any], allowed: set[str], where: str) -> None
 
 
 def _number(value: Any, where: str, key: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise CatalogError(f"{where}: {key!r} must be a finite number, got {value!r}")
+    if not is_finite_real(value):
+        raise CatalogError(f"{where}: {key!r} must be a finite number, got {value!r:.40}")
     return float(value)
 
 
@@ -249,6 +255,9 @@ def _module(module_id: str, entry: Any, where: str) -> ModuleSpec:
     if not isinstance(links, list) or not links:
         raise CatalogError(f"{where}: 'links' must be a non-empty list of link names")
     links_t = tuple(_name(v, where, "links") for v in links)
+    repeated = sorted({name for name in links_t if links_t.count(name) > 1})
+    if repeated:  # before the geometry and joints, whose errors would name the wrong problem
+        raise CatalogError(f"{where}: 'links' names {', '.join(map(repr, repeated))} more than once")
     joints_raw = entry.get("joints", []) or []
     if not isinstance(joints_raw, list):
         raise CatalogError(f"{where}: 'joints' must be a list")

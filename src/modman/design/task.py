@@ -39,6 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from modman import se3, so3
+from modman._numbers import is_finite_real
 from modman.catalog import Catalog, load_catalog
 from modman.catalog.loader import read_yaml
 from modman.design.errors import TaskError
@@ -310,9 +311,9 @@ def _known_keys(data: Mapping[Any, Any], allowed: tuple[str, ...], where: str) -
 
 def _number(value: Any, where: str, key: str) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
-        raise TaskError(f"{where}: {key!r} must be a number, got {value!r}")
-    if not math.isfinite(value):
-        raise TaskError(f"{where}: {key!r} must be a finite number, got {value!r}")
+        raise TaskError(f"{where}: {key!r} must be a number, got {value!r:.40}")
+    if not is_finite_real(value):
+        raise TaskError(f"{where}: {key!r} must be a finite number, got {value!r:.40}")
     return float(value)
 
 
