@@ -186,3 +186,18 @@ def test_bad_options_are_modman_errors() -> None:
         to_mjcf(model, integrator="verlet")
     with pytest.raises(ConfigurationError, match="gravity"):
         to_mjcf(model, gravity=(0.0, 9.81))
+    for bad in ({"gravity": "abc"}, {"timestep": "x"}, {"name": ""}, {"name": None}):
+        with pytest.raises(ConfigurationError, match=next(iter(bad))):
+            to_mjcf(model, **bad)  # type: ignore[arg-type]
+    with pytest.raises(ConfigurationError, match="name"):
+        to_urdf(model, name=None)  # type: ignore[arg-type]
+
+
+def test_write_mjcf_names_the_file_it_cannot_write(tmp_path: Path) -> None:
+    from modman.errors import ModmanError
+
+    model = build_model(PAPER_6DOF)
+    with pytest.raises(ModmanError, match="does not exist"):
+        write_mjcf(model, tmp_path / "missing" / "robot.xml")
+    with pytest.raises(ModmanError, match=r"cannot write .*: Is a directory"):
+        write_mjcf(model, tmp_path)

@@ -34,8 +34,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from modman import se3, so3
+from modman._numbers import is_finite_real
 from modman.catalog.geometry import Cylinder
 from modman.errors import ConfigurationError, UnknownNameError, one_of
+from modman.export._files import check_name, write_document
 from modman.export.urdf import link_offsets
 from modman.inertia import link_mass_properties
 from modman.meshes import link_color
@@ -128,12 +130,17 @@ def to_mjcf(
         meshes: Add the link meshes as visuals (inline assets); False: the capsules are drawn.
 
     Raises:
-        ConfigurationError: A non-positive time step, bad gravity or per-joint values.
+        ConfigurationError: A non-positive time step, bad gravity or per-joint values, an empty
+            name.
         UnknownNameError: An unknown integrator.
     """
-    if not (np.isfinite(timestep) and timestep > 0.0):
+    if not (is_finite_real(timestep) and timestep > 0.0):
         raise ConfigurationError(f"timestep must be a positive number of seconds, got {timestep!r}")
-    g = np.asarray(gravity, dtype=np.float64)
+    check_name(name)
+    try:
+        g = np.asarray(gravity, dtype=np.float64)
+    except (TypeError, ValueError):
+        g = np.full(0, np.nan)
     if g.shape != (3,) or not np.all(np.isfinite(g)):
         raise ConfigurationError(f"gravity must be 3 finite numbers, got {gravity!r}")
     if integrator not in INTEGRATORS:
@@ -273,10 +280,13 @@ def _mesh_assets(model: Model) -> dict[str, trimesh.Trimesh]:
 
 
 def write_mjcf(model: Model, path: str | Path, **kwargs: Any) -> Path:
-    """Write :func:`to_mjcf` to ``path`` and return it."""
-    p = Path(path)
-    p.write_text(to_mjcf(model, **kwargs), encoding="utf-8")
-    return p
+    """Write :func:`to_mjcf` to ``path`` and return it.
+
+    Raises:
+        ModmanError: The directory does not exist or the file cannot be written (and what
+            :func:`to_mjcf` raises).
+    """
+    return write_document(path, lambda: to_mjcf(model, **kwargs))
 
 
 def compile_mjcf(model: Model, **kwargs: Any) -> mujoco.MjModel:

@@ -33,7 +33,7 @@ from numpy.typing import NDArray
 
 from modman import se3
 from modman.catalog.geometry import Cylinder, Shape
-from modman.errors import ModmanError
+from modman.export._files import check_name, write_document
 from modman.inertia import link_mass_properties
 from modman.meshes import link_color
 from modman.model import Model
@@ -110,7 +110,11 @@ def to_urdf(model: Model, *, name: str = "modman", visuals: bool = True, mesh_di
             ``"robot_meshes"``: the visuals reference ``{mesh_dir}/{module}_{link}.stl``
             (:func:`write_urdf` writes them). ``None``: the visuals are the catalog's cylinders
             and spheres, and the document stands alone.
+
+    Raises:
+        ConfigurationError: An empty or non-string name.
     """
+    check_name(name)
     asm = model.assembly
     D = link_offsets(model)
     D_inv = se3.inverse(D)
@@ -232,16 +236,13 @@ def write_urdf(
         ModmanError: A file cannot be written.
     """
     p = Path(path)
-    if not p.parent.is_dir():
-        raise ModmanError(f"cannot write {str(p)!r}: directory {str(p.parent)!r} does not exist")
     mesh_dir = f"{p.stem}_meshes" if visuals and meshes else None
-    try:
-        if mesh_dir is not None:
-            write_link_meshes(model, p.parent / mesh_dir)
-        p.write_text(to_urdf(model, name=name, visuals=visuals, mesh_dir=mesh_dir), encoding="utf-8")
-    except OSError as exc:
-        raise ModmanError(f"cannot write {str(exc.filename or p)!r}: {exc.strerror or exc}") from None
-    return p
+    check_name(name)  # before any mesh file is written
+    return write_document(
+        p,
+        lambda: to_urdf(model, name=name, visuals=visuals, mesh_dir=mesh_dir),
+        before=None if mesh_dir is None else lambda: write_link_meshes(model, p.parent / mesh_dir),
+    )
 
 
 def write_link_meshes(model: Model, directory: str | Path) -> list[Path]:
