@@ -68,7 +68,12 @@ def test_targets_are_packed_per_end_effector() -> None:
         (lambda: solve(MODEL, np.eye(4), rest=np.zeros((2, 6))), "rest must have shape"),
         (lambda: solve(MODEL, np.eye(4), method="lm"), "unknown IK method 'lm', one of: dls, nr"),  # type: ignore[arg-type]
         (lambda: solve(MODEL, np.eye(4), tol_position=0.0), "tol_position must be a finite number > 0"),
-        (lambda: solve(MODEL, np.eye(4), restarts=-1), "restarts must be an integer >= 0"),
+        (lambda: solve(MODEL, np.eye(4), restarts=-1), r"restarts must be an integer in \[0, 10000\]"),
+        (lambda: solve(MODEL, np.eye(4), restarts=10**9), r"restarts must be an integer in \[0, 10000\]"),
+        (
+            lambda: solve(MODEL, np.eye(4), max_iterations=10**6),
+            r"max_iterations must be an integer in \[1, 10000\]",
+        ),
         (lambda: solve(MODEL, np.eye(4), max_iterations=2.5), "max_iterations must be an integer"),  # type: ignore[arg-type]
         (lambda: solve(MODEL, np.eye(4), seed=-3), "seed must be an integer in"),
         (lambda: solve(MODEL, np.eye(4), backend="gpu"), "unknown backend 'gpu'"),

@@ -225,10 +225,10 @@ def _print(model: Model, res: Any, names: list[str], batch: bool) -> None:
     "--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Seed of the restarts."
 )
 @click.option(
-    "--restarts", type=click.IntRange(min=0), default=100, show_default=True, help="Random restarts."
+    "--restarts", type=click.IntRange(0, 10_000), default=100, show_default=True, help="Random restarts."
 )
 @click.option(
-    "--max-iterations", type=click.IntRange(min=1), default=30, show_default=True, help="Per attempt."
+    "--max-iterations", type=click.IntRange(1, 10_000), default=30, show_default=True, help="Per attempt."
 )
 @click.option("--tol-position", type=float, default=1e-6, show_default=True, help="Success threshold, m.")
 @click.option(

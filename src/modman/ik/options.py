@@ -17,12 +17,16 @@ from numpy.typing import NDArray
 from modman.errors import ConfigurationError, UnknownNameError, one_of
 from modman.ik import layout
 
-__all__ = ["Method", "SolverOptions", "Start"]
+__all__ = ["MAX_ITERATIONS", "MAX_RESTARTS", "Method", "SolverOptions", "Start"]
 
 Method = Literal["dls", "nr"]
 Start = Literal["nearest", "random"]
 METHODS: tuple[str, ...] = ("dls", "nr")
 STARTS: tuple[str, ...] = ("nearest", "random")
+MAX_ITERATIONS = 10_000
+"""Most steps per attempt (an attempt costs about a microsecond a step)."""
+MAX_RESTARTS = 10_000
+"""Most restarts per target: with the iteration cap, a worst-case target ends within minutes."""
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -38,8 +42,9 @@ class SolverOptions:
             whole turns; limits are checked on the answer.
         tol_position: Success threshold on the position error of every target, m.
         tol_orientation: Success threshold on the orientation error of every target, rad.
-        max_iterations: Steps per attempt.
-        restarts: Attempts after the first, each from a random configuration within limits.
+        max_iterations: Steps per attempt, at most :data:`MAX_ITERATIONS`.
+        restarts: Attempts after the first, each from a random configuration within limits, at
+            most :data:`MAX_RESTARTS`.
         start: First attempt without ``q0``: ``nearest``, from the configuration of the model's
             seed table (:mod:`modman.ik.seeds`) whose poses are nearest the targets, or ``random``.
         seed: Seed of the random restarts; the k-th restart depends on ``seed`` and ``k`` only,
@@ -80,8 +85,9 @@ class SolverOptions:
             _positive(name, getattr(self, name), allow_zero=True)
         if not (isinstance(self.stall_ratio, float | int) and 0.0 < self.stall_ratio <= 1.0):
             raise ConfigurationError(f"stall_ratio must be in (0, 1], got {self.stall_ratio!r}")
-        _integer("max_iterations", self.max_iterations, 1)
-        _integer("restarts", self.restarts, 0)
+        # bounded so that a solve always ends: a compiled batch cannot be interrupted
+        _integer("max_iterations", self.max_iterations, 1, MAX_ITERATIONS)
+        _integer("restarts", self.restarts, 0, MAX_RESTARTS)
         _integer("stall_iterations", self.stall_iterations, 1)
         _integer("seed", self.seed, 0, 2**63 - 1)
 
