@@ -38,9 +38,41 @@ def json_option(f: F) -> F:
     return click.option("--json", "as_json", is_flag=True, help="Print one JSON document on stdout.")(f)
 
 
+PLOT_FORMATS = (
+    *("eps", "jpeg", "jpg", "pdf", "pgf", "png", "ps"),
+    *("raw", "rgba", "svg", "svgz", "tif", "tiff", "webp"),
+)
+"""File types matplotlib writes without extra packages (by the file's extension; none: PNG)."""
+
+
+def _check_plot_path(ctx: click.Context, param: click.Parameter, value: str | None) -> str | None:
+    # checked before the work, so a long run does not end on a path it cannot write
+    if value is None:
+        return None
+    path = Path(value)
+    suffix = path.suffix.lower().lstrip(".")
+    if suffix and suffix not in PLOT_FORMATS:
+        raise click.BadParameter(f"cannot write a .{suffix} figure, use one of: {', '.join(PLOT_FORMATS)}")
+    if not path.parent.is_dir():
+        raise click.BadParameter(f"directory {str(path.parent)!r} does not exist")
+    return value
+
+
+def seed_option(help: str) -> Callable[[F], F]:
+    """``--seed N``: a non-negative seed, 0 by default."""
+    return click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True, help=help)
+
+
 def plot_option(help: str) -> Callable[[F], F]:
-    """``--plot PATH``: write a matplotlib figure (PNG), described by ``help``."""
-    return click.option("--plot", "plot_path", type=click.Path(dir_okay=False), default=None, help=help)
+    """``--plot PATH``: write a matplotlib figure (PNG unless the extension says otherwise)."""
+    return click.option(
+        "--plot",
+        "plot_path",
+        type=click.Path(dir_okay=False),
+        default=None,
+        callback=_check_plot_path,
+        help=help,
+    )
 
 
 def codes_argument(f: F) -> F:

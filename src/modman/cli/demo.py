@@ -6,6 +6,7 @@ import sys
 
 import click
 
+from modman.cli._common import seed_option
 from modman.cli.stream import _HOST_HELP, _RT_HELP, _stop_on_signals
 
 
@@ -42,7 +43,7 @@ def _echo(line: str) -> None:
     help="The short story: shorter pauses and lines, 7 DOF about 5 s after the start.",
 )
 @click.option("--no-viewer", is_flag=True, help="Do not start the viewer process (the stream only).")
-@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the simulated encoder noise.")
+@seed_option("Seed of the simulated encoder noise.")
 @click.option("--realtime/--no-realtime", default=True, help=_RT_HELP + " Applies to the stream publisher.")
 def demo_cmd(
     port: int,

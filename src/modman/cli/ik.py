@@ -21,6 +21,7 @@ from modman.cli._common import (
     parse_q,
     rich_console,
     save_npy,
+    seed_option,
 )
 from modman.errors import ConfigurationError
 from modman.model import Model
@@ -75,6 +76,8 @@ def load_targets(path: str, k: int) -> Array:
         if not np.issubdtype(arr.dtype, np.number) or np.iscomplexobj(arr):
             raise ConfigurationError(f"{option}: {path!r} holds {arr.dtype} values, expected real numbers")
         arr = arr.astype(np.float64)
+        if arr.ndim >= 1 and len(arr) == 0:
+            raise ConfigurationError(f"{option}: {path!r} holds no targets")
         if arr.ndim in (2, 3) and arr.shape[-1] == 7 and (arr.ndim == 2 or arr.shape[1] == k):
             rows = arr.reshape(len(arr), -1, 7)
         elif arr.shape[-2:] == (4, 4) and (arr.ndim == 3 or (arr.ndim == 4 and arr.shape[1] == k)):
@@ -221,9 +224,7 @@ def _print(model: Model, res: Any, names: list[str], batch: bool) -> None:
     show_default=True,
     help="What to reach: the pose, the position only, or position + approach (z) axis.",
 )
-@click.option(
-    "--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Seed of the restarts."
-)
+@seed_option("Seed of the restarts.")
 @click.option(
     "--restarts", type=click.IntRange(0, 10_000), default=100, show_default=True, help="Random restarts."
 )

@@ -26,6 +26,7 @@ from modman.cli._common import (
     load_q_batch,
     parse_q,
     rich_console,
+    seed_option,
 )
 from modman.errors import ConfigurationError
 
@@ -45,7 +46,7 @@ def _fmt_q(q: np.ndarray) -> str:
 @click.option("--q-file", default=None, type=click.Path(dir_okay=False), help="Configurations: .npy (B, n).")
 @click.option("--deg", is_flag=True, help="Revolute values of --q / --q-file in degrees.")
 @click.option("--samples", type=int, default=2000, show_default=True, help="Workspace sample size.")
-@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the workspace sample.")
+@seed_option("Seed of the workspace sample.")
 @click.option(
     "--include-colliding", is_flag=True, help="Keep self-colliding samples in the workspace sample."
 )
@@ -85,6 +86,8 @@ def loads_cmd(
         source = "given configuration"
     elif q_file is not None:
         q = load_q_batch(q_file, model, deg=deg)
+        if len(q) == 0:
+            raise ConfigurationError(f"--q-file: {q_file!r} holds no configurations")
         source = f"{len(q)} configurations from {q_file}"
     else:
         if samples < 1:

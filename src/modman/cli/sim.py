@@ -17,6 +17,7 @@ from modman.cli._common import (
     parse_q,
     plot_option,
     rich_console,
+    seed_option,
 )
 from modman.errors import ConfigurationError, ModmanError
 
@@ -88,7 +89,7 @@ def _sim_config(noise: float | None, rigid: bool) -> Any:
     default=None,
     help="Seconds to simulate (default: the trajectory plus 0.5 s, or 1 s holding).",
 )
-@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the encoder noise.")
+@seed_option("Seed of the encoder noise.")
 @click.option("--noise", type=float, default=None, help="Encoder noise standard deviation (rad).")
 @click.option("--rigid", is_flag=True, help="Rigid transmissions (no compliance, no backlash).")
 @plot_option("Write a plot of positions, velocities, tracking error and PWM (PNG).")
@@ -222,7 +223,7 @@ def simulate_cmd(
 @click.command("repeatability")
 @click.argument("codes", metavar="[CODES]", required=False, default=None)
 @click.option("--trials", type=int, default=20, show_default=True, help="Number of trials.")
-@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the encoder noise.")
+@seed_option("Seed of the encoder noise.")
 @click.option(
     "--dwell",
     type=float,

@@ -15,15 +15,14 @@ from modman.cli._common import (
     json_option,
     plot_option,
     rich_console,
+    seed_option,
 )
 
 
 def _sampling_options(f: Any) -> Any:
     from modman.workspace.analysis import DEFAULT_SAMPLES, DEFAULT_VOXEL
 
-    f = click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Sample seed.")(
-        f
-    )
+    f = seed_option("Sample seed.")(f)
     f = click.option("--voxel", type=float, default=DEFAULT_VOXEL, show_default=True, help="Voxel edge, m.")(
         f
     )
