@@ -207,3 +207,34 @@ def test_loads_errors(capsys: pytest.CaptureFixture[str]) -> None:
     ]:
         code, out, err = run(capsys, *args)
         assert code == 2 and out == "" and err.startswith("error: ") and message in err
+
+
+def _yaml_example(text: str, first_line: str) -> str:
+    """The indented example block of a docstring (or a fenced block) starting at ``first_line``."""
+    lines = text.splitlines()
+    start = next(k for k, line in enumerate(lines) if line.strip().startswith(first_line))
+    indent = len(lines[start]) - len(lines[start].lstrip())
+    block = []
+    for line in lines[start:]:
+        if line.strip() in ("", "```") or len(line) - len(line.lstrip()) < indent:
+            break
+        block.append(line[indent:])
+    return "\n".join(block) + "\n"
+
+
+def test_the_documented_waypoint_files_are_valid(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    import modman.cli.plan as plan_cli
+
+    docs = Path(__file__).resolve().parents[2] / "docs" / "planning-control.md"
+    examples = [
+        _yaml_example(plan_cli.__doc__ or "", "schema: modman-waypoints/1"),
+        _yaml_example(plan_cli.plan_cartesian_cmd.help or "", "start:"),
+        _yaml_example(docs.read_text(), "start: [0.0, 0.5"),
+    ]
+    for k, text in enumerate(examples):
+        assert "waypoints:" in text and "xyz" in text, text
+        path = tmp_path / f"example{k}.yaml"
+        path.write_text(text)
+        code, out, err = run(capsys, "plan", "cartesian", PAPER_7DOF, "--waypoints", str(path), "--json")
+        assert code == 0, (text, err)
+        assert json.loads(out)["max_deviation_mm"] < 0.1

@@ -12,8 +12,8 @@ from modman import PAPER_7DOF, build_model, forward_kinematics, jacobian
 from modman.catalog import load_catalog
 from modman.errors import ConfigurationError, UnknownNameError
 from modman.export import to_urdf
-from modman.planning import CollisionError, PlanningError
-from modman.planning.cartesian import plan_cartesian
+from modman.planning import MAX_SAMPLES, CollisionError, PlanningError
+from modman.planning.cartesian import MAX_PATH_LENGTH, MAX_PATH_SAMPLES, plan_cartesian
 from modman.planning.trapezoid import joint_limits
 from tests.conftest import DATA
 
@@ -176,3 +176,57 @@ def test_errors() -> None:
         plan_cartesian(MODEL, Q0, [P0 + 0.05], speed=0.0)
     with pytest.raises(PlanningError, match="start configuration: joint m1_j2"):
         plan_cartesian(MODEL, np.array([0, 3.0, 0, 0, 0, 0, 0]), [P0])
+
+
+def test_argument_errors_are_configuration_errors() -> None:
+    end = [P0 + 0.05]
+    # each used to escape as a numpy ValueError
+    with pytest.raises(ConfigurationError, match=r"v_max must be a positive number or 7 positive numbers"):
+        plan_cartesian(MODEL, Q0, end, v_max=[1.0, 2.0])
+    with pytest.raises(ConfigurationError, match=r"a_max must be positive and finite"):
+        plan_cartesian(MODEL, Q0, end, a_max=[1.0, 1.0, 1.0, -1.0, 1.0, 1.0, 1.0])
+    for bad in ("abc", [[0.1, 0.2, 0.3], [0.1, 0.2]]):
+        with pytest.raises(ConfigurationError, match="waypoints must be real numbers"):
+            plan_cartesian(MODEL, Q0, bad)
+    for orientations in ("x", [[1.0, 0.0, 0.0, 0.0], [1.0, 0.0]]):
+        with pytest.raises(ConfigurationError, match="orientations must be real numbers"):
+            plan_cartesian(MODEL, Q0, end, orientations=orientations, orientation="slerp")
+    with pytest.raises(UnknownNameError, match="unknown task"):
+        plan_cartesian(MODEL, Q0, end, task=np.array([1, 2]))  # type: ignore[arg-type]
+    # booleans are not numbers here
+    with pytest.raises(ConfigurationError, match="speed must be a positive number, got True"):
+        plan_cartesian(MODEL, Q0, end, speed=True)
+
+
+def test_numpy_scalars_are_accepted_as_numbers() -> None:
+    end = [P0 + np.array([0.05, 0.0, 0.0])]
+    plan = plan_cartesian(MODEL, Q0, end, speed=0.1)
+    same = plan_cartesian(
+        MODEL,
+        Q0,
+        end,
+        speed=np.float32(0.1),
+        acceleration=np.float64(0.5),
+        step=np.float32(1e-3),
+        rate_hz=np.int64(1000),
+    )
+    assert same.duration == pytest.approx(plan.duration, rel=1e-6)
+
+
+def test_sizes_and_durations_are_bounded() -> None:
+    end = [P0 + np.array([0.05, 0.0, 0.0])]
+    # used to be a MemoryError: 1.6 TiB of path samples
+    with pytest.raises(
+        ConfigurationError, match=f"step=1e-12 m would sample .* more than {MAX_PATH_SAMPLES}"
+    ):
+        plan_cartesian(MODEL, Q0, end, step=1e-12)
+    with pytest.raises(ConfigurationError, match=f"more than {MAX_PATH_LENGTH:g} m"):
+        plan_cartesian(MODEL, Q0, [P0 + np.array([1e9, 0.0, 0.0])])
+    # tiny limits: the duration, not numpy's "Maximum allowed size exceeded"
+    for kwargs in ({"v_max": 1e-300}, {"a_max": 1e-300}, {"speed": 1e-300}, {"acceleration": 1e-300}):
+        with pytest.raises(PlanningError, match=r"the path would take .* s, more than 1e\+06 s"):
+            plan_cartesian(MODEL, Q0, end, **kwargs)  # type: ignore[arg-type]
+    with pytest.raises(
+        ConfigurationError, match=f"rate_hz=1e\\+12 would give .* more than the limit {MAX_SAMPLES}"
+    ):
+        plan_cartesian(MODEL, Q0, end, rate_hz=1e12)

@@ -155,5 +155,9 @@ def test_errors() -> None:
     model = build_model(PAPER_6DOF)
     with pytest.raises(ConfigurationError, match="clearance"):
         CollisionModel.for_model(model, clearance=-1.0)
+    with pytest.raises(ConfigurationError, match="clearance must be a non-negative number, got True"):
+        CollisionModel.for_model(model, clearance=True)
+    # a numpy scalar is a number (it used to be rejected as "not a non-negative number")
+    assert CollisionModel.for_model(model, clearance=np.float32(0.5)).clearance == 0.5
     with pytest.raises(ConfigurationError, match="one configuration"):
         collision_model(model).colliding(np.zeros((2, 6)))

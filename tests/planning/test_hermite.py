@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from modman.errors import ConfigurationError
-from modman.planning import HermiteTrajectory
+from modman.planning import MAX_SAMPLES, HermiteTrajectory
 
 
 def test_knots_and_derivatives() -> None:
@@ -38,3 +38,23 @@ def test_errors() -> None:
         HermiteTrajectory(t=np.array([0.0, 0.0]), q=np.zeros((2, 1)), qd=np.zeros((2, 1)))
     with pytest.raises(ConfigurationError, match="K >= 2"):
         HermiteTrajectory(t=np.array([0.0]), q=np.zeros((1, 1)), qd=np.zeros((1, 1)))
+    with pytest.raises(ConfigurationError, match=r"got shapes \(2,\), \(\), \(\)"):
+        HermiteTrajectory(t=np.array([0.0, 1.0]), q=np.zeros(()), qd=np.zeros(()))  # was IndexError
+    with pytest.raises(ConfigurationError, match="knot positions q must be real numbers"):
+        HermiteTrajectory(t=np.array([0.0, 1.0]), q=[["a"], ["b"]], qd=np.zeros((2, 1)))  # type: ignore[arg-type]
+    with pytest.raises(ConfigurationError, match="knots must be finite"):
+        HermiteTrajectory(t=np.array([0.0, 1.0]), q=np.array([[0.0], [np.nan]]), qd=np.zeros((2, 1)))
+
+
+def test_sampling_errors() -> None:
+    traj = HermiteTrajectory(t=np.array([0.0, 2.0]), q=np.array([[0.0], [1.0]]), qd=np.zeros((2, 1)))
+    for bad in ("x", [0.0, "x"], 1j, None):
+        with pytest.raises(ConfigurationError, match="sample times must be real numbers"):
+            traj.sample(bad)  # type: ignore[arg-type]
+    with pytest.raises(ConfigurationError, match="sample times must be finite"):
+        traj.sample(np.nan)
+    with pytest.raises(ConfigurationError, match=f"more than the limit {MAX_SAMPLES}"):
+        traj.sampled(1e12)  # 2e12 samples: used to be a MemoryError
+    assert len(traj.times(MAX_SAMPLES / 2 - 1)) <= MAX_SAMPLES
+    t, q, _, _ = traj.sampled(np.int64(2))
+    assert t.tolist() == [0.0, 0.5, 1.0, 1.5, 2.0] and q[-1, 0] == 1.0

@@ -2,15 +2,17 @@
 
 from __future__ import annotations
 
+from fractions import Fraction
+
 import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 from ruckig import InputParameter, Result, Ruckig, Synchronization, Trajectory
 
-from modman import PAPER_7DOF, build_model
+from modman import PAPER_6DOF, PAPER_7DOF, build_model
 from modman.errors import ConfigurationError, UnknownNameError
-from modman.planning import DEFAULT_RAMP_TIME, PlanningError, plan_joint_move
+from modman.planning import DEFAULT_RAMP_TIME, MAX_DURATION, MAX_SAMPLES, PlanningError, plan_joint_move
 
 REL = 1e-9  # relative slack on the limits: floating-point rounding only
 
@@ -187,3 +189,60 @@ def test_errors() -> None:
     traj = plan_joint_move([0.0], [1.0], v_max=1.0, a_max=1.0)
     with pytest.raises(ConfigurationError, match="rate_hz"):
         traj.sampled(0.0)
+
+
+def test_a_batch_of_configurations_is_rejected_with_or_without_a_model() -> None:
+    # with a model, the batch used to reach the joint-limit check: "truth value ... is ambiguous"
+    model = build_model(PAPER_6DOF)
+    for m in (model, None):
+        with pytest.raises(ConfigurationError, match=r"q_from must be a 1-D array .* got shape \(2, 6\)"):
+            plan_joint_move(np.zeros((2, 6)), np.zeros((2, 6)), model=m, v_max=1.0, a_max=1.0)
+    with pytest.raises(ConfigurationError, match="q_to must be real numbers"):
+        plan_joint_move(np.zeros(6), "abc", model=model)
+    with pytest.raises(ConfigurationError, match="q_from must be real numbers"):
+        plan_joint_move([[0.0], [0.0, 1.0]], [0.0, 1.0], v_max=1.0, a_max=1.0)
+
+
+def test_limits_too_small_for_the_move_are_a_planning_error() -> None:
+    model = build_model(PAPER_6DOF)
+    # 1e-300 rad/s used to divide by zero in the kernel: T**2 overflowed
+    with pytest.raises(PlanningError, match=r"would take at least 3e\+299 s, more than 1e\+06 s"):
+        plan_joint_move(np.zeros(6), np.full(6, 0.3), model=model, v_max=1e-300)
+    with pytest.raises(PlanningError, match="more than 1e"):
+        plan_joint_move([0.0], [1.0], v_max=1.0, a_max=1e-300)
+    # just within MAX_DURATION: plans, and the duration is the analytic D / v + v / a
+    slow = plan_joint_move([0.0], [1.0], v_max=1.0 / (MAX_DURATION - 1.0), a_max=1.0)
+    assert slow.duration == pytest.approx(MAX_DURATION - 1.0 + 1.0 / (MAX_DURATION - 1.0), rel=1e-12)
+    # a finite duration but a ratio that underflows (1e-200 m at 1e200 m/s^2): acceleration time 0
+    for sync in ("time", "phase"):
+        with pytest.raises(PlanningError, match="acceleration phase rounds to 0 s"):
+            plan_joint_move([0.0], [1e-200], v_max=1e-200, a_max=1e200, sync=sync)  # type: ignore[arg-type]
+
+
+def test_sampling_rate_is_bounded_and_times_must_be_real() -> None:
+    traj = plan_joint_move([0.0], [1.0], v_max=2.0, a_max=4.0)  # 0.5 s up to 2 rad/s, 0.5 s down
+    assert traj.duration == 1.0
+    # the largest grid: MAX_SAMPLES - 2 intervals, plus the end sample
+    assert len(traj.times(MAX_SAMPLES - 2)) <= MAX_SAMPLES
+    with pytest.raises(ConfigurationError, match=f"more than the limit {MAX_SAMPLES}: lower rate_hz"):
+        traj.times(float(MAX_SAMPLES))
+    with pytest.raises(ConfigurationError, match="more than the limit"):
+        traj.sampled(1e12)  # used to be a MemoryError (3.8 TiB)
+    long = plan_joint_move([0.0], [1.0], v_max=1e-5, a_max=1.0)  # 1e5 s: inf samples at 1e305 Hz
+    with pytest.raises(ConfigurationError, match="more than the limit"):
+        long.sampled(1e305)
+    # numpy scalars are rates, booleans are not
+    t, _, _, _ = traj.sampled(np.float32(4.0))
+    assert t.tolist() == [0.0, 0.25, 0.5, 0.75, 1.0]
+    with pytest.raises(ConfigurationError, match="rate_hz must be a positive number, got True"):
+        traj.sampled(True)
+    for bad in ("x", [0.1, "x"], 1 + 2j, None, [[0.1], [0.1, 0.2]], True):
+        with pytest.raises(ConfigurationError, match="sample times must be real numbers"):
+            traj.sample(bad)  # type: ignore[arg-type]
+    with pytest.raises(ConfigurationError, match="sample times must be finite"):
+        traj.sample([0.0, np.inf])
+    with pytest.raises(ConfigurationError, match=r"scalar or a 1-D array, got shape \(1, 2\)"):
+        traj.sample([[0.0, 0.5]])
+    # integer and Fraction times are real numbers
+    np.testing.assert_array_equal(traj.sample([0, 1])[0], [[0.0], [1.0]])
+    assert traj.sample(np.array([Fraction(1, 2)], dtype=object))[0][0, 0] == pytest.approx(0.5)

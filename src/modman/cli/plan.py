@@ -9,13 +9,13 @@ Waypoint files (``.yaml``/``.yml``/``.json``) for ``modman plan cartesian``::
     schema: modman-waypoints/1        # optional
     start: [0.0, 0.5, 0.0, 1.2, 0.0, 0.8, 0.0]   # optional start configuration (rad); else --from
     end_effector: ee0                 # optional
-    orientation: constant             # constant (default) or slerp
+    orientation: slerp                # constant (default: no rpy/quat) or slerp (one per waypoint)
     relative: true                    # xyz are offsets from the start position (default false)
     speed: 0.1                        # optional, m/s (overridden by --speed)
     acceleration: 0.5                 # optional, m/s^2
     waypoints:                        # positions in the world frame (m)
-      - {xyz: [0.1, 0.0, 0.0]}
-      - {xyz: [0.1, 0.1, 0.0], rpy: [0.0, 0.0, 0.3]}     # slerp: roll, pitch, yaw (rad) ...
+      - {xyz: [0.1, 0.0, 0.0], rpy: [0.0, 0.0, 0.0]}     # roll, pitch, yaw (rad) ...
+      - {xyz: [0.1, 0.1, 0.0], rpy: [0.0, 0.0, 0.3]}
       - {xyz: [0.0, 0.1, 0.0], quat: [1.0, 0.0, 0.0, 0.0]}  # ... or a quaternion (w, x, y, z)
 
 With ``relative: true`` an orientation rotates the start orientation about the world axes
@@ -391,12 +391,12 @@ def plan_cartesian_cmd(
     \b
       start: [0.0, 0.5, 0.0, 1.2, 0.0, 0.8, 0.0]   # optional, rad (else --from)
       end_effector: ee0                 # optional
-      orientation: constant             # or slerp
+      orientation: constant             # or slerp: then rpy or quat on every waypoint
       relative: true                    # xyz offsets from the start position
       speed: 0.1                        # optional, m/s
       waypoints:
         - {xyz: [0.1, 0.0, 0.0]}
-        - {xyz: [0.1, 0.1, 0.0], rpy: [0, 0, 0.3]}     # slerp: rpy (rad) or quat (w, x, y, z)
+        - {xyz: [0.1, 0.1, 0.0]}        # slerp: rpy: [0, 0, 0.3] (rad) or quat: [w, x, y, z]
     """
     from modman.kinematics import forward_kinematics
     from modman.planning.cartesian import plan_cartesian

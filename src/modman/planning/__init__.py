@@ -6,8 +6,10 @@
 - :class:`CollisionModel`: self-collision of the catalog geometry, batched over configurations.
 
 Every trajectory has ``duration``, ``sample(t) -> (q, qd, qdd)`` and ``sampled(rate_hz)``.
+Moves and paths last at most :data:`MAX_DURATION`; ``sampled`` returns at most :data:`MAX_SAMPLES`.
 """
 
+from modman.planning._checks import MAX_DURATION, MAX_SAMPLES
 from modman.planning.cartesian import CartesianPath, CartesianPlan, plan_cartesian
 from modman.planning.collision import CollisionModel, collision_model
 from modman.planning.errors import CollisionError, PlanningError
@@ -16,6 +18,8 @@ from modman.planning.trapezoid import DEFAULT_RAMP_TIME, JointTrajectory, joint_
 
 __all__ = [
     "DEFAULT_RAMP_TIME",
+    "MAX_DURATION",
+    "MAX_SAMPLES",
     "CartesianPath",
     "CartesianPlan",
     "CollisionError",

@@ -14,7 +14,11 @@ __all__ = ["profiles"]
 
 @njit(cache=True)
 def profiles(q0, q1, v, a, phase, t_acc, v_peak, acc):  # type: ignore[no-untyped-def]
-    """Fill ``t_acc, v_peak, acc (n,)`` (zeros for joints that stay) and return the duration."""
+    """Fill ``t_acc, v_peak, acc (n,)`` (zeros for joints that stay) and return the duration.
+
+    Returns -1.0 when a joint's acceleration time (or ``T`` minus it) rounds to 0 s (limits whose ratios
+    underflow float64), where the profile would divide by zero; the caller raises the error.
+    """
     n = q0.shape[0]
     T = 0.0
     k = -1
@@ -61,6 +65,8 @@ def profiles(q0, q1, v, a, phase, t_acc, v_peak, acc):  # type: ignore[no-untype
             lo = (2.0 * D / a[i]) / (T + math.sqrt(max(T * T - 4.0 * D / a[i], 0.0)))
             hi = max(min(T / 2.0, T - D / v[i]), lo)
             ta = min(max(common, lo), hi)
+        if not (ta > 0.0 and T - ta > 0.0):
+            return -1.0
         s = 1.0 if q1[i] > q0[i] else -1.0
         vp = D / (T - ta)
         t_acc[i] = ta

@@ -37,11 +37,14 @@ from modman import so3
 from modman.errors import ConfigurationError, UnknownNameError, one_of
 from modman.kinematics import forward_kinematics
 from modman.model import Model
+from modman.planning._checks import MAX_DURATION, RealNumber, limit_array, positive_number, real_array
 from modman.planning.errors import CollisionError, PlanningError
 from modman.planning.hermite import HermiteTrajectory
 from modman.planning.trapezoid import check_within_limits, joint_limits
 
 __all__ = [
+    "MAX_PATH_LENGTH",
+    "MAX_PATH_SAMPLES",
     "ROTATION_LENGTH",
     "CartesianPath",
     "CartesianPlan",
@@ -55,6 +58,11 @@ Task = Literal["pose", "position"]
 
 ROTATION_LENGTH = 0.1
 """m per rad: how rotation counts in the path parameter (1 rad of rotation weighs as 0.1 m)."""
+MAX_PATH_LENGTH = 200.0
+"""m: the longest path parameter accepted (position plus :data:`ROTATION_LENGTH` per radian), far
+beyond any arm's reach; it bounds the arc-length table (an entry every 0.2 mm) at 1e6 entries."""
+MAX_PATH_SAMPLES = 1_000_000
+"""The most IK samples along a path (``length / step``): 1 km at the default 1 mm ``step``."""
 _VELOCITY_MARGIN = 0.95  # of the joint speed limits: the Hermite interpolation may overshoot a little
 _IK_TOL = 1e-10  # m and rad
 _IK_ITERATIONS = 25
@@ -84,7 +92,12 @@ class CartesianPath:
 
     @classmethod
     def through(cls, points: Array, rotations: Array, orientation: OrientationMode) -> CartesianPath:
-        """The path through ``points (m, 3)`` with ``rotations (m, 3, 3)``."""
+        """The path through ``points (m, 3)`` with ``rotations (m, 3, 3)``.
+
+        Raises:
+            ConfigurationError: Two consecutive points coincide, or the path is longer than
+                :data:`MAX_PATH_LENGTH`.
+        """
         from scipy.interpolate import make_interp_spline
         from scipy.spatial.transform import Rotation, Slerp
 
@@ -92,10 +105,15 @@ class CartesianPath:
         dp = np.linalg.norm(np.diff(points, axis=0), axis=1)
         rel = np.einsum("kji,kjl->kil", rotations[:-1], rotations[1:])
         dth = np.linalg.norm(so3.log(rel), axis=1)
-        chord = np.sqrt(dp**2 + (ROTATION_LENGTH * dth) ** 2)
+        chord = np.hypot(dp, ROTATION_LENGTH * dth)
         for k in np.flatnonzero(chord < 1e-9):
             raise ConfigurationError(f"waypoints {k} and {k + 1} (counting the start as 0) coincide")
         knots = np.concatenate([[0.0], np.cumsum(chord)])
+        if not knots[-1] <= MAX_PATH_LENGTH:  # also inf: the table below would not fit in memory
+            raise ConfigurationError(
+                f"the path through the waypoints is {knots[-1]:.4g} m long (rotation counted at "
+                f"{ROTATION_LENGTH:g} m/rad), more than {MAX_PATH_LENGTH:g} m"
+            )
         spline = make_interp_spline(knots, points, k=min(3, m - 1), axis=0)
         slerp = Slerp(knots, Rotation.from_matrix(rotations)) if orientation == "slerp" else None
         # arc length of the spline, tabulated densely enough for interpolation to sub-micrometre
@@ -187,7 +205,7 @@ class CartesianPlan:
         """Joint ``(q, qd, qdd)`` at times ``t`` (see :meth:`HermiteTrajectory.sample`)."""
         return self.trajectory.sample(t)
 
-    def sampled(self, rate_hz: float = 1000.0) -> tuple[Array, Array, Array, Array]:
+    def sampled(self, rate_hz: RealNumber = 1000.0) -> tuple[Array, Array, Array, Array]:
         """Joint samples ``(t, q, qd, qdd)`` at ``rate_hz``."""
         return self.trajectory.sampled(rate_hz)
 
@@ -202,7 +220,7 @@ def _rotations(R0: Array, count: int, orientations: ArrayLike | None, mode: str)
         return np.broadcast_to(R0, (count + 1, 3, 3)).copy()
     if orientations is None:
         raise ConfigurationError("orientation='slerp' needs an orientation for every waypoint")
-    arr = np.asarray(orientations, dtype=np.float64)
+    arr = real_array(orientations, "orientations")
     if arr.shape == (count, 4):
         norms = np.linalg.norm(arr, axis=1)
         if not np.all(np.abs(norms - 1.0) < 1e-6):
@@ -228,16 +246,16 @@ def plan_cartesian(
     orientation: OrientationMode = "constant",
     ee: str | int = 0,
     task: Task = "pose",
-    speed: float = 0.1,
-    acceleration: float = 0.5,
-    angular_speed: float = 1.0,
-    step: float = 1e-3,
+    speed: RealNumber = 0.1,
+    acceleration: RealNumber = 0.5,
+    angular_speed: RealNumber = 1.0,
+    step: RealNumber = 1e-3,
     v_max: ArrayLike | None = None,
     a_max: ArrayLike | None = None,
-    min_singular: float = 0.005,
-    max_joint_step: float = 0.05,
+    min_singular: RealNumber = 0.005,
+    max_joint_step: RealNumber = 0.05,
     check_collisions: bool = True,
-    rate_hz: float = 1000.0,
+    rate_hz: RealNumber = 1000.0,
 ) -> CartesianPlan:
     """Plan a Cartesian path from the pose of ``q_start`` through ``waypoints``.
 
@@ -255,7 +273,8 @@ def plan_cartesian(
         angular_speed: Tool angular speed limit (rad/s).
         step: Path sampling for the IK (m of the path parameter).
         v_max: Joint speed limits, default the rated speeds.
-        a_max: Joint acceleration limits, default as :func:`~modman.planning.plan_joint_move`.
+        a_max: Joint acceleration limits; default: the rated speed / ramp time of
+            :func:`~modman.planning.joint_limits`, whatever ``v_max`` is.
         min_singular: Stop before the task Jacobian's smallest singular value (orientation rows
             scaled by :data:`ROTATION_LENGTH`, m/rad) falls below this.
         max_joint_step: Stop where a joint would move more than this (rad) between samples.
@@ -266,26 +285,24 @@ def plan_cartesian(
         The :class:`CartesianPlan`.
 
     Raises:
-        ConfigurationError: Bad arguments (shapes, limits, coinciding waypoints).
+        ConfigurationError: Bad arguments (shapes, limits, coinciding waypoints, a path longer than
+            :data:`MAX_PATH_LENGTH` or sampled at more than :data:`MAX_PATH_SAMPLES` points).
         PlanningError: The path is infeasible (singularity, joint limit, IK); the message says
-            where along the path.
+            where along the path. Or the limits are so low that it would take longer than
+            :data:`~modman.planning.MAX_DURATION`.
         CollisionError: The path makes the robot collide with itself.
     """
-    if orientation not in ("constant", "slerp"):
+    if not isinstance(orientation, str) or orientation not in ("constant", "slerp"):
         raise UnknownNameError(f"unknown orientation mode {orientation!r}, {one_of(('constant', 'slerp'))}")
-    if task not in ("pose", "position"):
+    if not isinstance(task, str) or task not in ("pose", "position"):
         raise UnknownNameError(f"unknown task {task!r}, {one_of(('pose', 'position'))}")
-    for name, value in (
-        ("speed", speed),
-        ("acceleration", acceleration),
-        ("angular_speed", angular_speed),
-        ("step", step),
-        ("min_singular", min_singular),
-        ("max_joint_step", max_joint_step),
-        ("rate_hz", rate_hz),
-    ):
-        if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-            raise ConfigurationError(f"{name} must be a positive number, got {value!r}")
+    speed = positive_number(speed, "speed")
+    acceleration = positive_number(acceleration, "acceleration")
+    angular_speed = positive_number(angular_speed, "angular_speed")
+    step = positive_number(step, "step")
+    min_singular = positive_number(min_singular, "min_singular")
+    max_joint_step = positive_number(max_joint_step, "max_joint_step")
+    rate_hz = positive_number(rate_hz, "rate_hz")
     e = model.ee_index(ee)
     if task == "pose" and model.dof < 6:
         raise ConfigurationError(
@@ -295,23 +312,28 @@ def plan_cartesian(
     if q0.shape != (model.dof,):
         raise ConfigurationError(f"q_start must have shape ({model.dof},), got {q0.shape}")
     check_within_limits(model, q0, "start configuration")
-    pts = np.asarray(waypoints, dtype=np.float64)
+    pts = real_array(waypoints, "waypoints")
     if pts.ndim != 2 or pts.shape[1] != 3 or len(pts) == 0 or not np.all(np.isfinite(pts)):
         raise ConfigurationError(
             f"waypoints must be a (k, 3) array of finite positions, got shape {pts.shape}"
         )
-    v_default, a_default = joint_limits(model)
-    v_lim = np.broadcast_to(np.asarray(v_default if v_max is None else v_max, dtype=np.float64), (model.dof,))
-    a_lim = np.broadcast_to(np.asarray(a_default if a_max is None else a_max, dtype=np.float64), (model.dof,))
-    if not (np.all(v_lim > 0) and np.all(a_lim > 0)):
-        raise ConfigurationError("joint v_max and a_max must be positive")
+    # the catalog's limits only when needed: a joint without one is fine if the caller gives both
+    v_default, a_default = joint_limits(model) if v_max is None or a_max is None else (v_max, a_max)
+    v_lim = limit_array(v_default if v_max is None else v_max, model.dof, "v_max")
+    a_lim = limit_array(a_default if a_max is None else a_max, model.dof, "a_max")
 
     T0 = forward_kinematics(model, q0, backend="numpy")[e]
     rotations = _rotations(T0[:3, :3], len(pts), orientations, orientation)
     points = np.concatenate([T0[None, :3, 3], pts])
     path = CartesianPath.through(points, rotations, orientation)
 
-    K = max(2, math.ceil(path.length / step) + 1)
+    intervals = path.length / step  # compared first: a tiny step would allocate terabytes
+    if not intervals <= MAX_PATH_SAMPLES - 1:
+        raise ConfigurationError(
+            f"step={step:g} m would sample the {path.length:.4g} m path at {intervals:.3g} points, "
+            f"more than {MAX_PATH_SAMPLES}: increase step"
+        )
+    K = max(2, math.ceil(intervals) + 1)
     s = np.linspace(0.0, path.length, K)
     p_ref, R_ref = path.poses(s)
     q, sigma = _ik_along(model, e, q0, s, p_ref, R_ref, path, task, min_singular, max_joint_step)
@@ -327,6 +349,11 @@ def plan_cartesian(
             raise CollisionError(f"{_where(path, s[k], position_length, s)}: {a} and {b} collide")
 
     s_dot, t = _timing(q, s, p_ref, R_ref, v_lim, a_lim, speed, acceleration, angular_speed)
+    if not t[-1] <= MAX_DURATION:  # also inf or NaN, from speeds that underflow to 0
+        raise PlanningError(
+            f"the path would take {t[-1]:.3g} s, more than {MAX_DURATION:g} s: speed, acceleration, "
+            "angular_speed, v_max or a_max is too small"
+        )
     dq_ds = np.gradient(q, s, axis=0, edge_order=2)
     qd = dq_ds * s_dot[:, None]
     qd[0] = qd[-1] = 0.0
@@ -467,5 +494,6 @@ def _timing(
         v[k] = min(v[k], math.sqrt(v[k - 1] ** 2 + 2.0 * min(acc[k - 1], acc[k]) * ds[k - 1]))
     for k in range(len(s) - 2, -1, -1):  # backward: brake to rest
         v[k] = min(v[k], math.sqrt(v[k + 1] ** 2 + 2.0 * min(acc[k], acc[k + 1]) * ds[k]))
-    dt = 2.0 * ds / (v[1:] + v[:-1])
+    with np.errstate(divide="ignore", over="ignore"):  # inf: the caller rejects such a duration
+        dt = 2.0 * ds / (v[1:] + v[:-1])
     return v, np.concatenate([[0.0], np.cumsum(dt)])

@@ -33,6 +33,7 @@ from modman.catalog.geometry import Cylinder
 from modman.errors import ConfigurationError
 from modman.kinematics import link_poses
 from modman.model import Model
+from modman.planning._checks import RealNumber, positive_number
 from modman.planning.errors import CollisionError
 
 __all__ = ["DEFAULT_RESOLUTION", "CollisionModel", "check_configurations", "collision_model"]
@@ -69,10 +70,9 @@ class CollisionModel:
     clearance: float = 0.0
 
     @classmethod
-    def for_model(cls, model: Model, *, clearance: float = 0.0) -> CollisionModel:
+    def for_model(cls, model: Model, *, clearance: RealNumber = 0.0) -> CollisionModel:
         """Shapes from the catalog geometry and the pair list (rules in the module docstring)."""
-        if not (isinstance(clearance, int | float) and math.isfinite(clearance) and clearance >= 0):
-            raise ConfigurationError(f"clearance must be a non-negative number, got {clearance!r}")
+        clearance = positive_number(clearance, "clearance", allow_zero=True)
         node, start, end, radius, kind = [], [], [], [], []
         for k, link in enumerate(model.links):
             spec = model.assembly.module(link.instance)

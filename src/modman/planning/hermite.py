@@ -6,7 +6,6 @@ The interface is :class:`~modman.planning.trapezoid.JointTrajectory`'s: ``durati
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -14,6 +13,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from modman.errors import ConfigurationError
+from modman.planning._checks import RealNumber, real_array, sample_times, time_grid
 
 __all__ = ["HermiteTrajectory"]
 
@@ -40,11 +40,16 @@ class HermiteTrajectory:
     def __post_init__(self) -> None:
         from scipy.interpolate import CubicHermiteSpline
 
-        t = np.asarray(self.t, dtype=np.float64)
-        q = np.asarray(self.q, dtype=np.float64)
-        qd = np.asarray(self.qd, dtype=np.float64)
-        if t.ndim != 1 or len(t) < 2 or q.shape != (len(t), q.shape[-1]) or qd.shape != q.shape:
-            raise ConfigurationError("knots must be t (K,), q (K, n), qd (K, n) with K >= 2")
+        t = real_array(self.t, "knot times t")
+        q = real_array(self.q, "knot positions q")
+        qd = real_array(self.qd, "knot velocities qd")
+        if t.ndim != 1 or len(t) < 2 or q.ndim != 2 or q.shape[0] != len(t) or qd.shape != q.shape:
+            raise ConfigurationError(
+                f"knots must be t (K,), q (K, n), qd (K, n) with K >= 2, got shapes {t.shape}, "
+                f"{q.shape}, {qd.shape}"
+            )
+        if not (np.isfinite(t).all() and np.isfinite(q).all() and np.isfinite(qd).all()):
+            raise ConfigurationError("knots must be finite numbers (no NaN or inf)")
         if t[0] != 0.0 or not np.all(np.diff(t) > 0):
             raise ConfigurationError("knot times must start at 0 and increase strictly")
         for name, arr in (("t", t), ("q", q), ("qd", qd)):
@@ -76,10 +81,11 @@ class HermiteTrajectory:
         """``(q, qd, qdd)`` at times ``t`` (scalar -> ``(n,)``, ``(T,)`` -> ``(T, n)``).
 
         Outside ``[0, duration]`` the trajectory rests at its end points.
+
+        Raises:
+            ConfigurationError: ``t`` is not finite real numbers, or has more than one axis.
         """
-        tt = np.asarray(t, dtype=np.float64)
-        if tt.ndim > 1 or not np.all(np.isfinite(tt)):
-            raise ConfigurationError("sample times must be a finite scalar or a 1-D array")
+        tt = sample_times(t)
         ts = np.atleast_1d(tt)
         tc = np.clip(ts, 0.0, self.duration)
         q = self._spline(tc)
@@ -94,17 +100,21 @@ class HermiteTrajectory:
             return q[0], qd[0], qdd[0]
         return q, qd, qdd
 
-    def times(self, rate_hz: float = 1000.0) -> Array:
-        """``(T,)`` sample times ``k / rate_hz`` from 0 up to the first one at or after the end."""
-        if not (isinstance(rate_hz, int | float) and math.isfinite(rate_hz) and rate_hz > 0):
-            raise ConfigurationError(f"rate_hz must be a positive number, got {rate_hz!r}")
-        steps = math.ceil(self.duration * rate_hz)
-        if steps / rate_hz < self.duration:
-            steps += 1
-        return np.arange(steps + 1, dtype=np.float64) / rate_hz
+    def times(self, rate_hz: RealNumber = 1000.0) -> Array:
+        """``(T,)`` sample times ``k / rate_hz`` from 0 up to the first one at or after the end.
 
-    def sampled(self, rate_hz: float = 1000.0) -> tuple[Array, Array, Array, Array]:
-        """``(t (T,), q (T, n), qd (T, n), qdd (T, n))`` on a uniform grid at ``rate_hz``."""
+        Raises:
+            ConfigurationError: ``rate_hz`` is not a positive number, or the grid would hold more
+                than :data:`~modman.planning.MAX_SAMPLES` samples.
+        """
+        return time_grid(self.duration, rate_hz)
+
+    def sampled(self, rate_hz: RealNumber = 1000.0) -> tuple[Array, Array, Array, Array]:
+        """``(t (T,), q (T, n), qd (T, n), qdd (T, n))`` on a uniform grid at ``rate_hz``.
+
+        Raises:
+            ConfigurationError: As :meth:`times`.
+        """
         t = self.times(rate_hz)
         q, qd, qdd = self.sample(t)
         return t, q, qd, qdd

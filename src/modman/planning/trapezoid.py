@@ -30,6 +30,14 @@ from numpy.typing import ArrayLike, NDArray
 
 from modman.errors import ConfigurationError, UnknownNameError, one_of
 from modman.model import Model
+from modman.planning._checks import (
+    MAX_DURATION,
+    RealNumber,
+    limit_array,
+    real_array,
+    sample_times,
+    time_grid,
+)
 from modman.planning.errors import PlanningError
 
 __all__ = ["DEFAULT_RAMP_TIME", "JointTrajectory", "Sync", "joint_limits", "plan_joint_move"]
@@ -94,10 +102,11 @@ class JointTrajectory:
 
         Returns:
             ``(q, qd, qdd)``, each ``(n,)`` for a scalar ``t`` or ``(T, n)``.
+
+        Raises:
+            ConfigurationError: ``t`` is not finite real numbers, or has more than one axis.
         """
-        tt = np.asarray(t, dtype=np.float64)
-        if tt.ndim > 1 or not np.all(np.isfinite(tt)):
-            raise ConfigurationError("sample times must be a finite scalar or a 1-D array")
+        tt = sample_times(t)
         ts = np.atleast_1d(tt)[:, None]
         T = self.duration
         ta, v, a = self.t_acc, self.v_peak, self.a
@@ -119,21 +128,24 @@ class JointTrajectory:
             return q[0], qd[0], qdd[0]
         return q, qd, qdd
 
-    def times(self, rate_hz: float = 1000.0) -> Array:
-        """``(T,)`` sample times ``k / rate_hz`` from 0 up to the first one at or after the end."""
-        if not (isinstance(rate_hz, int | float) and math.isfinite(rate_hz) and rate_hz > 0):
-            raise ConfigurationError(f"rate_hz must be a positive number, got {rate_hz!r}")
-        steps = math.ceil(self.duration * rate_hz)
-        if steps / rate_hz < self.duration:  # rounding: the last sample must not precede the end
-            steps += 1
-        return np.arange(steps + 1, dtype=np.float64) / rate_hz
+    def times(self, rate_hz: RealNumber = 1000.0) -> Array:
+        """``(T,)`` sample times ``k / rate_hz`` from 0 up to the first one at or after the end.
 
-    def sampled(self, rate_hz: float = 1000.0) -> tuple[Array, Array, Array, Array]:
+        Raises:
+            ConfigurationError: ``rate_hz`` is not a positive number, or the grid would hold more
+                than :data:`~modman.planning.MAX_SAMPLES` samples.
+        """
+        return time_grid(self.duration, rate_hz)
+
+    def sampled(self, rate_hz: RealNumber = 1000.0) -> tuple[Array, Array, Array, Array]:
         """The move sampled on a uniform grid at ``rate_hz`` (1 kHz, the joint control rate).
 
         Returns:
             ``(t (T,), q (T, n), qd (T, n), qdd (T, n))``; the last sample is the first grid time at
             or after the end, where the robot rests exactly at ``q_to``.
+
+        Raises:
+            ConfigurationError: As :meth:`times`.
         """
         t = self.times(rate_hz)
         q, qd, qdd = self.sample(t)
@@ -157,36 +169,17 @@ def joint_limits(model: Model) -> tuple[Array, Array]:
     return v_max, v_max / DEFAULT_RAMP_TIME
 
 
-def _limit(value: ArrayLike, n: int, name: str) -> Array:
-    try:
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        arr = np.zeros(0)
-    if arr.ndim == 0 or arr.shape == (1,):
-        arr = np.full(n, float(arr.reshape(-1)[0]))
-    elif arr.shape == (n,):
-        arr = arr.copy()
-    else:
-        raise ConfigurationError(
-            f"{name} must be a positive number or {n} positive numbers, got {value!r:.60}"
-        )
-    if not (np.isfinite(arr).all() and (arr > 0.0).all()):
-        raise ConfigurationError(f"{name} must be positive and finite, got {arr.tolist()}")
-    return arr
-
-
 def _configuration(q: ArrayLike, name: str, model: Model | None) -> Array:
-    if model is not None:
-        try:
-            return model.check_q(q)
-        except ConfigurationError as exc:
-            raise ConfigurationError(f"{name}: {exc}") from None
-    try:
-        arr = np.asarray(q, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ConfigurationError(f"{name} must be numeric, got {q!r:.60}") from None
+    arr = real_array(q, name)
+    # one configuration, checked before the model: Model.check_q takes batches (..., n), whose
+    # comparisons against the joint limits would then be ambiguous
     if arr.ndim != 1 or not np.isfinite(arr).all():
         raise ConfigurationError(f"{name} must be a 1-D array of finite joint values, got shape {arr.shape}")
+    if model is not None:
+        try:
+            return model.check_q(arr)
+        except ConfigurationError as exc:
+            raise ConfigurationError(f"{name}: {exc}") from None
     return arr
 
 
@@ -227,10 +220,11 @@ def plan_joint_move(
 
     Raises:
         ConfigurationError: Bad shapes or limits.
-        PlanningError: An end point outside the joint limits, or no limits to plan with.
+        PlanningError: An end point outside the joint limits, no limits to plan with, or limits so
+            small that the move would take more than :data:`~modman.planning.MAX_DURATION`.
         CollisionError: The path collides (with a model and ``check_collisions``).
     """
-    if sync not in ("time", "phase"):
+    if not isinstance(sync, str) or sync not in ("time", "phase"):
         raise UnknownNameError(f"unknown synchronisation {sync!r}, {one_of(('time', 'phase'))}")
     q0 = _configuration(q_from, "q_from", model)
     q1 = _configuration(q_to, "q_to", model)
@@ -244,13 +238,19 @@ def plan_joint_move(
         if model is None:
             raise ConfigurationError("give v_max and a_max, or a model to take the joints' limits from")
         v_default, _ = joint_limits(model)
-    v = _limit(v_default if v_max is None else v_max, n, "v_max")
-    a = _limit(v / DEFAULT_RAMP_TIME if a_max is None else a_max, n, "a_max")
+    v = limit_array(v_default if v_max is None else v_max, n, "v_max")
+    a = limit_array(v / DEFAULT_RAMP_TIME if a_max is None else a_max, n, "a_max")
+    _check_duration(q0, q1, v, a)
 
     from modman.planning._trapezoid_kernel import profiles
 
     t_acc, v_peak, acc = np.zeros(n), np.zeros(n), np.zeros(n)
     T = float(profiles(q0, q1, v, a, sync == "phase", t_acc, v_peak, acc))
+    if T < 0.0:  # the kernel's sentinel: a phase time rounded to 0, the profile would divide by it
+        raise PlanningError(
+            "v_max and a_max are too far apart in scale for this move: its acceleration phase "
+            "rounds to 0 s in floating point"
+        )
     traj = JointTrajectory(
         q_from=_frozen(q0),
         q_to=_frozen(q1),
@@ -269,6 +269,23 @@ def plan_joint_move(
         steps = max(1, math.ceil(2.0 * float(np.abs(q1 - q0).max(initial=0.0)) / DEFAULT_RESOLUTION))
         check_configurations(model, traj.sample(np.linspace(0.0, T, steps + 1))[0], what="joint move")
     return traj
+
+
+def _check_duration(q0: Array, q1: Array, v: Array, a: Array) -> None:
+    """Reject limits that make the move longer than :data:`MAX_DURATION` (or overflow).
+
+    The bound used, ``max_i max(D_i / v_i, 2 sqrt(D_i / a_i))``, never exceeds the duration: no
+    joint can travel ``D_i`` faster at its speed limit, or from rest to rest at its acceleration
+    limit. It is checked before the kernel, whose ``T**2`` and ``D / a`` would overflow.
+    """
+    D = np.abs(q1 - q0)
+    with np.errstate(over="ignore"):  # an overflow to inf is what the check below catches
+        lower = float(np.max(np.maximum(D / v, 2.0 * np.sqrt(D / a)), initial=0.0))
+    if not lower <= MAX_DURATION:
+        raise PlanningError(
+            f"the move would take at least {lower:.3g} s, more than {MAX_DURATION:g} s: "
+            "v_max or a_max is too small"
+        )
 
 
 def _frozen(a: Array, copy: bool = True) -> Array:

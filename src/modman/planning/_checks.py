@@ -1,0 +1,143 @@
+"""Argument checks shared by the planners and their trajectories.
+
+One helper per kind of argument, so that :func:`~modman.planning.plan_joint_move`,
+:func:`~modman.planning.plan_cartesian` and both trajectory classes reject the same bad input with
+the same one-line :class:`~modman.errors.ConfigurationError`, instead of letting numpy fail later
+with a broadcast error, a ``MemoryError`` or a division by zero.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from typing import Any, TypeAlias
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from modman.errors import ConfigurationError
+
+__all__ = [
+    "MAX_DURATION",
+    "MAX_SAMPLES",
+    "RealNumber",
+    "limit_array",
+    "positive_number",
+    "real_array",
+    "sample_times",
+    "time_grid",
+]
+
+Array = NDArray[np.float64]
+RealNumber: TypeAlias = float | np.floating[Any] | np.integer[Any]
+"""What the planners take as a number: Python and numpy reals (checked by :func:`positive_number`)."""
+
+MAX_DURATION = 1.0e6
+"""s: the longest move or path the planners accept (about 11.6 days). Far beyond any real move, so
+longer ones come from limits in the wrong unit; it also keeps the profile arithmetic (``T**2``,
+``D / a``) well inside the float64 range."""
+
+MAX_SAMPLES = 2_000_000
+"""The most samples :meth:`~modman.planning.JointTrajectory.sampled` (and ``times``) return: 33 min
+at 1 kHz. A ``(T, 7)`` float64 array of that many is 112 MB; sampling builds several of them."""
+
+
+def positive_number(value: object, name: str, *, allow_zero: bool = False) -> float:
+    """``value`` as a float, checked to be a finite real number > 0 (or >= 0 with ``allow_zero``).
+
+    Any :class:`numbers.Real` is accepted (``np.float32``, ``np.int64``, ...), but not ``bool``:
+    ``True`` as a speed is a mistake, not 1 m/s.
+
+    Raises:
+        ConfigurationError: ``value`` is not such a number.
+    """
+    kind = "non-negative" if allow_zero else "positive"
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
+        raise ConfigurationError(f"{name} must be a {kind} number, got {value!r:.60}")
+    x = float(value)
+    if not (math.isfinite(x) and (x >= 0.0 if allow_zero else x > 0.0)):
+        raise ConfigurationError(f"{name} must be a {kind} number, got {x!r}")
+    return x
+
+
+def real_array(value: ArrayLike, name: str) -> Array:
+    """``value`` as a float64 array of any shape, checked to hold real numbers only.
+
+    Strings (which numpy would parse: ``"1.5"``), booleans, complex numbers, ``None`` and ragged
+    nestings are rejected; shape and finiteness are left to the caller, whose message says what
+    shape it wants.
+
+    Raises:
+        ConfigurationError: ``value`` is not an array of real numbers.
+    """
+    bad = ConfigurationError(f"{name} must be real numbers, got {value!r:.60}")
+    try:
+        raw = np.asarray(value)
+    except (TypeError, ValueError):  # ragged nesting
+        raise bad from None
+    if raw.dtype.kind == "O" and all(
+        isinstance(x, numbers.Real) and not isinstance(x, bool | np.bool_) for x in raw.flat
+    ):  # e.g. Fraction objects: real, but numpy keeps them as objects
+        raw = raw.astype(np.float64)
+    if raw.dtype.kind not in "iuf":
+        raise bad
+    return np.asarray(raw, dtype=np.float64)
+
+
+def limit_array(value: ArrayLike, n: int, name: str) -> Array:
+    """A speed or acceleration limit, a scalar or ``(n,)``, as a fresh ``(n,)`` positive array.
+
+    Raises:
+        ConfigurationError: Not real numbers, a shape other than scalar or ``(n,)``, or a value
+            that is not finite and positive.
+    """
+    try:
+        arr = real_array(value, name)
+    except ConfigurationError:
+        arr = np.zeros(0)  # reported below, with the expected shape
+    if arr.ndim == 0 or arr.shape == (1,):
+        arr = np.full(n, float(arr.reshape(-1)[0]))
+    elif arr.shape == (n,):
+        arr = arr.copy()
+    else:
+        raise ConfigurationError(
+            f"{name} must be a positive number or {n} positive numbers, got {value!r:.60}"
+        )
+    if not (np.isfinite(arr).all() and (arr > 0.0).all()):
+        raise ConfigurationError(f"{name} must be positive and finite, got {arr.tolist()}")
+    return arr
+
+
+def sample_times(t: ArrayLike) -> Array:
+    """Sample times: a finite real scalar or ``(T,)``, as float64 (0-D for a scalar).
+
+    Raises:
+        ConfigurationError: Anything else.
+    """
+    tt = real_array(t, "sample times")
+    if tt.ndim > 1:
+        raise ConfigurationError(f"sample times must be a scalar or a 1-D array, got shape {tt.shape}")
+    if not np.all(np.isfinite(tt)):
+        raise ConfigurationError("sample times must be finite numbers (no NaN or inf)")
+    return tt
+
+
+def time_grid(duration: float, rate_hz: object) -> Array:
+    """``(T,)`` times ``k / rate_hz`` from 0 up to the first one at or after ``duration``.
+
+    Raises:
+        ConfigurationError: ``rate_hz`` is not a positive number, or the grid would have more than
+            :data:`MAX_SAMPLES` samples.
+    """
+    rate = positive_number(rate_hz, "rate_hz")
+    intervals = duration * rate  # may be inf: compared before math.ceil, which would overflow
+    # at most MAX_SAMPLES - 2 intervals: ceil and the rounding step below add up to 2 samples
+    if not intervals <= MAX_SAMPLES - 2:
+        raise ConfigurationError(
+            f"sampling {duration:.6g} s at rate_hz={rate:g} would give {intervals + 1:.3g} samples, "
+            f"more than the limit {MAX_SAMPLES}: lower rate_hz, or sample(t) at chosen times"
+        )
+    steps = math.ceil(intervals)
+    if steps / rate < duration:  # rounding: the last sample must not precede the end
+        steps += 1
+    return np.arange(steps + 1, dtype=np.float64) / rate
