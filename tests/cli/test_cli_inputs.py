@@ -79,3 +79,14 @@ def test_empty_batch_files_are_refused(capsys: pytest.CaptureFixture[str], tmp_p
     csv.write_text("")
     code, _, err = run(capsys, "ik", PAPER_6DOF, "--targets", str(csv))
     assert _is_one_error_line(code, err), err
+
+
+def test_codes_to_file_needs_an_assembly_file_extension(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    code, _, err = run(capsys, "codes", PAPER_6DOF, "--to-file", str(tmp_path / "robot.txt"))
+    assert _is_one_error_line(code, err) and ".json, .yaml, .yml" in err, err
+    assert not list(tmp_path.iterdir())
+    code, _, _ = run(capsys, "codes", PAPER_6DOF, "--to-file", str(tmp_path / "robot.yml"))
+    assert code == 0
+    assert run(capsys, "codes", str(tmp_path / "robot.yml"))[1].strip() == PAPER_6DOF

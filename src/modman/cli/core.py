@@ -10,6 +10,7 @@ import click
 import numpy as np
 
 from modman.cli._common import (
+    ASSEMBLY_SUFFIXES,
     catalog_option,
     codes_argument,
     emit_json,
@@ -412,6 +413,10 @@ def codes_cmd(
     asm = get_assembly(codes, catalog_path)
     if canonical:
         asm = asm.canonical()
+    if to_file is not None and Path(to_file).suffix.lower() not in ASSEMBLY_SUFFIXES:
+        raise ConfigurationError(
+            f"--to-file: {to_file!r} must end in {', '.join(ASSEMBLY_SUFFIXES)} (the assembly file formats)"
+        )
     if to_file is not None:
         data = asm.to_data()
         try:

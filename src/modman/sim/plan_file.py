@@ -117,7 +117,7 @@ def load_plan(path: str | Path, model: Model) -> SampledTrajectory:
     names = data.get("joints")
     if names is not None and list(names) != list(model.joint_names):
         raise ConfigurationError(
-            f"{where}: its joints {list(names)} are not the model's {list(model.joint_names)}"
+            f"{where}: its joints {[str(n) for n in names]} are not the model's {list(model.joint_names)}"
         )
     try:
         traj = SampledTrajectory.from_samples(data["t"], data["q"], data.get("qd"))
