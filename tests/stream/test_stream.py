@@ -7,10 +7,13 @@ import time
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from modman import PAPER_6DOF, PAPER_7DOF, build_model
 from modman.errors import ConfigurationError, ModmanError
 from modman.stream import ManualSource, ScriptedSource, Snapshot, StreamClient, StreamServer, parse_address
+from modman.stream.client import format_address
 
 TIMEOUT = 5.0
 
@@ -165,10 +168,88 @@ def test_parse_address(text: str, expected: tuple[str, int]) -> None:
     assert parse_address(text) == expected
 
 
-@pytest.mark.parametrize("text", ["5800", ":5800", "host:", "host:0", "host:70000", "host:x"])
+@pytest.mark.parametrize(
+    "text",
+    [
+        "5800",
+        ":5800",
+        "host:",
+        "host:0",
+        "host:70000",
+        "host:x",
+        "host: 80",
+        "host:+80",
+        "host:8_0",
+        "[]:80",
+        "[::1]",
+        "[::1]5800",
+        "[::1:5800",
+        "[[::1]]:80",
+    ],
+)
 def test_parse_address_rejects(text: str) -> None:
     with pytest.raises(ConfigurationError, match="HOST:PORT"):
         parse_address(text)
+
+
+@pytest.mark.parametrize("text", ["::1", "::1:5800", "fe80::1:80", "2001:db8::7:5800"])
+def test_parse_address_refuses_an_unbracketed_ipv6_host(text: str) -> None:
+    with pytest.raises(ConfigurationError, match=r"IPv6 host in brackets \(e\.g\. \[::1\]:5800\)"):
+        parse_address(text)
+
+
+@pytest.mark.parametrize(
+    ("address", "expected"),
+    [
+        (("127.0.0.1", 5800), ("127.0.0.1", 5800)),
+        (("::1", 80), ("::1", 80)),
+        (("localhost", "80"), ("localhost", 80)),
+        (("localhost", np.int64(80)), ("localhost", 80)),
+        ("[2001:db8::7]:5800", ("2001:db8::7", 5800)),
+    ],
+)
+def test_parse_address_forms(address: tuple[str, int] | str, expected: tuple[str, int]) -> None:
+    assert parse_address(address) == expected
+
+
+@pytest.mark.parametrize(
+    ("address", "match"),
+    [
+        (None, "a HOST:PORT string or a \\(host, port\\) tuple, got NoneType"),
+        (123, "got int"),
+        (b"host:80", "got bytes"),
+        (["host", 80], "got list"),
+        (("h",), "HOST:PORT or a \\(host, port\\) tuple, got \\('h',\\)"),
+        (("h", 80, 1), "got \\('h', 80, 1\\)"),
+        ((80, "h"), "the host of \\(host, port\\) must be a str, got 80"),
+        ((None, 80), "must be a str, got None"),
+        (("h", True), "port in 1..65535"),
+        (("h", 80.0), "port in 1..65535"),
+        (("h", 0), "port in 1..65535"),
+        (("h", None), "port in 1..65535"),
+        (("", 80), "port in 1..65535"),
+    ],
+)
+def test_parse_address_rejects_other_types(address: object, match: str) -> None:
+    with pytest.raises(ConfigurationError, match="^--connect: .*" + match):
+        parse_address(address, option="--connect")  # type: ignore[arg-type]
+
+
+@given(
+    st.one_of(st.ip_addresses().map(str), st.from_regex(r"[a-z][a-z0-9.-]{0,20}", fullmatch=True)),
+    st.integers(1, 65535),
+)
+def test_format_address_is_read_back_by_parse_address(host: str, port: int) -> None:
+    text = format_address(host, port)
+    assert parse_address(text) == (host, port)
+    assert text.startswith("[") == (":" in host)
+
+
+def test_client_and_server_addresses_bracket_an_ipv6_host() -> None:
+    assert StreamClient(("::1", 5800)).address == "[::1]:5800"
+    assert StreamClient("[::1]:5800").address == "[::1]:5800"
+    assert StreamServer(ManualSource(PAPER_6DOF), host="::1", port=5800).address == "[::1]:5800"
+    assert StreamServer(ManualSource(PAPER_6DOF), port=5800).address == "127.0.0.1:5800"
 
 
 def test_manual_source_validates() -> None:

@@ -27,32 +27,77 @@ from modman.stream._ratelimit import RateLimitedLog
 from modman.stream._realtime import make_current_thread_realtime
 from modman.stream.wire import FrameReader, FrameTooLargeError, Hello, Joints, Topology, WireError, decode
 
-__all__ = ["ClientStats", "StreamClient", "StreamState", "parse_address"]
+__all__ = ["ClientStats", "StreamClient", "StreamState", "format_address", "parse_address"]
 
 Array = NDArray[np.float64]
 _log = logging.getLogger("modman.stream.client")
 
 
 def parse_address(address: str | tuple[str, int], *, option: str = "address") -> tuple[str, int]:
-    """``"host:port"`` (or ``(host, port)``) as ``(host, port)``; ``[v6]:port`` is accepted.
+    """``"host:port"`` (or ``(host, port)``) as ``(host, port)``.
+
+    An IPv6 host goes in brackets, ``"[::1]:5800"`` (host ``::1``): unbracketed, ``"::1:5800"``
+    could be the address ``::1:5800`` without a port, so it is refused rather than guessed at.
+    In a tuple the host is taken as it is (``("::1", 5800)``).
+
+    Args:
+        address: ``"HOST:PORT"``, ``"[IPV6]:PORT"`` or ``(host, port)``.
+        option: Name of the option or argument, for the error message.
 
     Raises:
-        ConfigurationError: Not ``HOST:PORT`` with a port in 1..65535.
+        ConfigurationError: Not one of those forms, or a port outside 1..65535.
     """
     if isinstance(address, tuple):
-        host, port_text = address[0], str(address[1])
+        if len(address) != 2:
+            raise ConfigurationError(
+                f"{option}: expected HOST:PORT or a (host, port) tuple, got {address!r:.80}"
+            )
+        host, port_value = address
+        if not isinstance(host, str):
+            raise ConfigurationError(f"{option}: the host of (host, port) must be a str, got {host!r:.60}")
+        port = _port(port_value)
+    elif isinstance(address, str):
+        if address.startswith("["):
+            close = address.find("]")
+            if close < 0 or address[close + 1 : close + 2] != ":" or "[" in address[1:close]:
+                raise ConfigurationError(f"{option}: expected HOST:PORT or [IPV6]:PORT, got {address!r:.80}")
+            host, port_text = address[1:close], address[close + 2 :]
+        else:
+            host, sep, port_text = address.rpartition(":")
+            if not sep:
+                raise ConfigurationError(f"{option}: expected HOST:PORT, got {address!r:.80}")
+            if ":" in host:
+                raise ConfigurationError(
+                    f"{option}: expected HOST:PORT with an IPv6 host in brackets (e.g. [::1]:5800), "
+                    f"got {address!r:.80}"
+                )
+        port = _port(port_text)
     else:
-        host, sep, port_text = address.rpartition(":")
-        if not sep:
-            raise ConfigurationError(f"{option}: expected HOST:PORT, got {address!r}")
-        host = host[1:-1] if host.startswith("[") and host.endswith("]") else host
-    try:
-        port = int(port_text)
-    except ValueError:
-        port = -1
-    if not host or not 1 <= port <= 65535:
-        raise ConfigurationError(f"{option}: expected HOST:PORT with a port in 1..65535, got {address!r}")
+        raise ConfigurationError(
+            f"{option}: expected a HOST:PORT string or a (host, port) tuple, got {type(address).__name__}"
+        )
+    if not host or port is None:
+        raise ConfigurationError(f"{option}: expected HOST:PORT with a port in 1..65535, got {address!r:.80}")
     return host, port
+
+
+def _port(value: object) -> int | None:
+    """A TCP port 1..65535 from an int or a string of ASCII digits, else ``None``."""
+    if isinstance(value, bool):  # True is an int, but not a port anyone meant
+        return None
+    if isinstance(value, int | np.integer):
+        port = int(value)
+    elif isinstance(value, str) and value.isascii() and value.isdigit():
+        # int() alone would also take " 80", "+80" and "8_0".
+        port = int(value)
+    else:
+        return None
+    return port if 1 <= port <= 65535 else None
+
+
+def format_address(host: str, port: int) -> str:
+    """``host:port``, with an IPv6 host in brackets (``[::1]:5800``), as :func:`parse_address` reads it."""
+    return f"[{host}]:{port}" if ":" in host else f"{host}:{port}"
 
 
 @dataclass(frozen=True, slots=True)
@@ -244,7 +289,7 @@ class StreamClient:
     @property
     def address(self) -> str:
         """``host:port`` of the server."""
-        return f"{self._host}:{self._port}"
+        return format_address(self._host, self._port)
 
     @property
     def state(self) -> StreamState | None:

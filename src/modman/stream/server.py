@@ -26,6 +26,7 @@ from modman import __version__
 from modman.errors import ConfigurationError, ModmanError
 from modman.stream._ratelimit import RateLimitedLog
 from modman.stream._realtime import make_current_thread_realtime
+from modman.stream.client import format_address
 from modman.stream.source import Snapshot, StreamSource
 from modman.stream.ticker import Ticker
 from modman.stream.wire import MAX_DOF, Hello, Joints, Message, Topology, WireError, encode
@@ -213,7 +214,7 @@ class StreamServer:
     @property
     def address(self) -> str:
         """``host:port``, as ``modman view --connect`` takes it."""
-        return f"{self._host}:{self._bound_port}"
+        return format_address(self._host, self._bound_port)
 
     @property
     def rate_hz(self) -> float:
