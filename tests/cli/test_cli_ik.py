@@ -219,7 +219,7 @@ def test_compare_table_and_json(capsys: pytest.CaptureFixture[str]) -> None:
         (["workspace", PAPER_6DOF, "--ee", "ee3"], "unknown end effector 'ee3'"),
         (
             ["workspace", PAPER_6DOF, "--samples", "100", "--plot", "/nonexistent/dir/x.png"],
-            "cannot write the plot",
+            "directory '/nonexistent/dir' does not exist",
         ),
         (["compare"], "Missing argument"),
         (["compare", PAPER_6DOF, "00010-21134"], "branch digit 3 is out of range"),

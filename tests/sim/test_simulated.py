@@ -7,10 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from modman import PAPER_6DOF, build_model
+from modman import PAPER_6DOF, PAPER_7DOF, build_model
 from modman.control import ActuatorModel
 from modman.errors import ConfigurationError
 from modman.sim import Hardware, Instrumented, SimConfig, SimulatedHardware
+from modman.sim.simulated import LIMIT_SLACK
 
 pytest.importorskip("mujoco")
 STEP = math.radians(0.002)  # Table 2's stated resolution
@@ -90,3 +91,122 @@ def test_brakes_and_reset() -> None:
     for _ in range(300):
         hw.wait()
     assert np.abs(hw.q_true - q0).max() < 2e-3
+
+
+@pytest.mark.parametrize(
+    ("duty", "message"),
+    [
+        ("abc", "PWM duty must be 6 finite values, got 'abc'"),
+        ([[0.1, 0.2], [0.3]], "PWM duty must be 6 finite values"),
+        (None, "PWM duty must be 6 finite values"),
+        (np.full(6, np.inf, dtype=np.float32), "6 finite values"),
+    ],
+)
+def test_pwm_that_is_no_numbers_is_a_configuration_error(duty: object, message: str) -> None:
+    hw = SimulatedHardware(build_model(PAPER_6DOF))
+    hw.write_pwm(np.full(6, 0.25, dtype=np.float32))  # other dtypes are converted
+    np.testing.assert_array_equal(hw.pwm, np.full(6, 0.25))
+    with pytest.raises(ConfigurationError, match=message):
+        hw.write_pwm(duty)  # type: ignore[arg-type]
+    np.testing.assert_array_equal(hw.pwm, np.full(6, 0.25))  # the held duty is kept
+
+
+def test_brakes_take_bools_only() -> None:
+    hw = SimulatedHardware(build_model(PAPER_6DOF))
+    mask = [True, False, True, False, False, True]
+    hw.set_brakes(mask)
+    np.testing.assert_array_equal(hw.physics.brakes, mask)
+    hw.set_brakes(np.bool_(False))
+    assert not hw.physics.brakes.any()
+    hw.set_brakes(np.ones(6, dtype=bool))
+    assert hw.physics.brakes.all()
+    hw.set_brakes(np.array(False))  # a 0-d bool array is a scalar
+    assert not hw.physics.brakes.any()
+    for bad, message in [
+        ([True] * 3, r"brakes must be a bool or 6 bools, got shape \(3,\) of bool"),
+        ("no", "brakes must be a bool or 6 bools, got 'no'"),
+        (1, "got 1"),
+        ([1, 0, 1, 0, 0, 1], r"got shape \(6,\) of int64"),
+        (np.ones((2, 6), dtype=bool), r"got shape \(2, 6\)"),
+        ([[True], [False, True]], "brakes must be a bool or 6 bools"),
+    ]:
+        with pytest.raises(ConfigurationError, match=message):
+            hw.set_brakes(bad)  # type: ignore[arg-type]
+        assert not hw.physics.brakes.any(), bad  # a rejected command changes nothing
+
+
+def test_reset_rejects_positions_outside_the_limits() -> None:
+    model = build_model(PAPER_6DOF)
+    hw = SimulatedHardware(model)
+    with pytest.raises(
+        ConfigurationError, match=r"joint m1_j1 position 10 is outside its limits \[-3.0543, 3.0543\]"
+    ):
+        hw.reset(np.full(6, 10.0))
+    q = model.zero()
+    q[4] = model.lower[4] - 0.2
+    with pytest.raises(ConfigurationError, match=f"joint {model.joint_names[4]} position"):
+        hw.reset(q)
+    with pytest.raises(ConfigurationError, match="outside its limits"):
+        SimulatedHardware(model, q0=np.full(6, -10.0))
+    with pytest.raises(ConfigurationError, match=r"q must have shape \(6,\)"):
+        hw.reset(np.zeros((2, 6)))
+    with pytest.raises(ConfigurationError, match="state must be a JointState"):
+        hw.reset(model.zero(), state=model.zero())  # type: ignore[arg-type]
+    # at the limits, and the soft limits' overshoot that the simulation itself produces, reset
+    hw.reset(model.upper)
+    hw.reset(model.lower - 0.9 * LIMIT_SLACK)
+    np.testing.assert_allclose(hw.q_true, model.lower - 0.9 * LIMIT_SLACK)
+    # a saved state is restored as it was, even beyond the limits
+    beyond = hw.state()
+    beyond.q[0] = model.upper[0] + 0.5
+    hw.reset(model.zero(), state=beyond)
+    assert hw.q_true[0] == model.upper[0] + 0.5
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"seed": "x"}, "seed must be an integer >= 0 or None, got 'x'"),
+        ({"seed": -1}, "seed must be an integer >= 0"),
+        ({"seed": 1.5}, "seed must be an integer"),
+        ({"seed": True}, "seed must be an integer"),
+        ({"config": {"period": 1e-3}}, "config must be a SimConfig, got dict"),
+        ({"actuator": "x"}, "actuator must be of type ActuatorModel, got str"),
+        ({"encoder": 3}, "encoder must be of type Encoder, got int"),
+        ({"drivetrain": []}, "drivetrain must be of type Drivetrain, got list"),
+    ],
+)
+def test_bad_constructor_arguments(kwargs: dict, message: str) -> None:  # type: ignore[type-arg]
+    with pytest.raises(ConfigurationError, match=message):
+        SimulatedHardware(build_model(PAPER_6DOF), **kwargs)
+
+
+def test_models_of_another_size_are_rejected() -> None:
+    seven = build_model(PAPER_7DOF)
+    with pytest.raises(ConfigurationError, match="actuator model has 7 joints, the model 6"):
+        SimulatedHardware(build_model(PAPER_6DOF), actuator=ActuatorModel.for_model(seven))
+
+
+def test_codes_and_assemblies_are_built_and_other_robots_rejected() -> None:
+    from modman.assembly import assemble
+
+    model = build_model(PAPER_6DOF)
+    for robot in (PAPER_6DOF, assemble(PAPER_6DOF)):
+        hw = SimulatedHardware(robot, seed=np.int64(4))
+        assert hw.model.codes == model.codes and hw.model.dof == 6
+    a = SimulatedHardware(PAPER_6DOF, seed=4, config=SimConfig(encoder_noise=3 * STEP))
+    b = SimulatedHardware(model, seed=4, config=SimConfig(encoder_noise=3 * STEP))
+    np.testing.assert_array_equal(a.read_encoders(), b.read_encoders())
+    with pytest.raises(
+        ConfigurationError, match="expected a Model, an Assembly or connection codes, got int"
+    ):
+        SimulatedHardware(6)  # type: ignore[arg-type]
+
+
+def test_config_takes_numpy_numbers_but_not_bools() -> None:
+    cfg = SimConfig(period=np.float64(2e-3), substeps=np.int64(4))
+    assert cfg.timestep == pytest.approx(5e-4)
+    with pytest.raises(ConfigurationError, match="period must be a positive number"):
+        SimConfig(period=True)
+    with pytest.raises(ConfigurationError, match="substeps must be a positive integer"):
+        SimConfig(substeps=2.0)  # type: ignore[arg-type]

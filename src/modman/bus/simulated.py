@@ -450,7 +450,9 @@ class SimulatedBus:
         asm, serials = self._physical_assembly()
         model = build_model(asm)
         keys = tuple((serials[j.instance], j.module_joint) for j in model.joints)
-        q0 = np.array([self._angles.get(key, 0.0) for key in keys])
+        # a joint pushed into its (soft) limit may sit past it; the state of the modules that stay is
+        # restored exactly below, so the starting angles need only be valid
+        q0 = np.clip([self._angles.get(key, 0.0) for key in keys], model.lower, model.upper)
         encoder_seed = int(self._rng.integers(2**63))
         hw = SimulatedHardware(model, config=self.config, q0=q0, seed=encoder_seed)
         if old_state is not None:

@@ -256,8 +256,13 @@ class Physics:
         self._mujoco.mj_step(self.mj_model, self.mj_data, nstep)
 
     def set_brakes(self, engaged: ArrayLike) -> None:
-        """Engage (True) or release (False) each joint's brake, ``(n,)`` bool or a scalar."""
-        mask = np.broadcast_to(np.asarray(engaged, dtype=bool), (self.model.dof,))
+        """Engage (True) or release (False) each joint's brake, ``(n,)`` bool or a scalar bool.
+
+        Raises:
+            ConfigurationError: Not a bool or ``n`` bools (numbers and strings are no brake
+                commands: casting them to bool would engage a brake for ``"no"``).
+        """
+        mask = _brake_mask(engaged, self.model.dof)
         d = self.mj_data
         was = d.eq_active[self._eq].astype(bool)
         newly = mask & ~was
@@ -291,3 +296,24 @@ class Physics:
         d.qvel[:] = qvel
         self._mujoco.mj_forward(self.mj_model, d)
         return g
+
+
+def _brake_mask(engaged: object, n: int) -> NDArray[np.bool_]:
+    """``(n,)`` bool mask of a brake command: a bool, or ``n`` of them (a sequence or an array)."""
+    if type(engaged) is np.ndarray and engaged.dtype == np.bool_ and engaged.shape == (n,):
+        return engaged  # the bus's path (on every change of a brake): no conversion, no copy
+    if isinstance(engaged, bool | np.bool_):
+        return np.full(n, bool(engaged))
+    if type(engaged) is np.ndarray:
+        arr = engaged
+    elif isinstance(engaged, Sequence | np.ndarray) and not isinstance(engaged, str | bytes):
+        try:
+            arr = np.asarray(engaged)
+        except ValueError:  # ragged
+            arr = np.asarray(None)
+    else:
+        arr = np.asarray(None)
+    if arr.dtype != np.bool_ or arr.shape not in ((n,), ()):
+        got = f"shape {arr.shape} of {arr.dtype}" if arr.dtype != object else f"{engaged!r:.60}"
+        raise ConfigurationError(f"brakes must be a bool or {n} bools, got {got}")
+    return np.broadcast_to(arr, (n,))

@@ -19,26 +19,33 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from numbers import Real
 from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from modman.assembly import Assembly
 from modman.control.actuator import ActuatorModel
 from modman.control.encoder import Encoder
 from modman.errors import ConfigurationError
 from modman.export.mjcf import GRAVITY
-from modman.model import Model
+from modman.model import Model, build_model
 from modman.sim.drivetrain import Drivetrain
 from modman.sim.physics import JointState, Physics
 
-__all__ = ["DEFAULT_ENCODER_NOISE", "SimConfig", "SimulatedHardware"]
+__all__ = ["DEFAULT_ENCODER_NOISE", "LIMIT_SLACK", "SimConfig", "SimulatedHardware"]
 
 Array = NDArray[np.float64]
 
 DEFAULT_ENCODER_NOISE = 1.0e-5
 """rad: standard deviation of the encoder noise, about 0.3 of the 0.002 deg step (our estimate:
 the last count flickers, as on a real absolute encoder)."""
+LIMIT_SLACK = 0.05
+"""rad (or m): how far beyond a joint limit :meth:`SimulatedHardware.reset` still accepts a position.
+MuJoCo's limits are soft, so the simulation's own links overshoot them (a few hundredths of a
+radian under a controller; measured up to 0.76 rad at full PWM into a limit): positions read back
+from a run must be restorable, while a unit or order mistake (degrees, say) is far beyond."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -66,9 +73,11 @@ class SimConfig:
     gravity: Sequence[float] = GRAVITY
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.period, int | float) and math.isfinite(self.period) and self.period > 0):
+        period_ok = isinstance(self.period, Real) and not isinstance(self.period, bool)  # numpy's too
+        if not (period_ok and math.isfinite(self.period) and self.period > 0):
             raise ConfigurationError(f"period must be a positive number of seconds, got {self.period!r}")
-        if isinstance(self.substeps, bool) or not isinstance(self.substeps, int) or self.substeps < 1:
+        substeps_ok = isinstance(self.substeps, int | np.integer) and not isinstance(self.substeps, bool)
+        if not substeps_ok or self.substeps < 1:
             raise ConfigurationError(f"substeps must be a positive integer, got {self.substeps!r}")
 
     @property
@@ -81,19 +90,26 @@ class SimulatedHardware:
     """A simulated robot behind the :class:`~modman.sim.hardware.Hardware` boundary.
 
     Args:
-        model: The robot.
+        model: The robot: a :class:`Model`, or an :class:`Assembly` or connection codes to build
+            one from (built-in catalog, base at the world origin).
         config: Simulation options.
-        q0: ``(n,)`` initial joint positions (at rest, the transmissions preloaded against
-            gravity); zeros by default.
-        seed: Seed of the encoder noise (reproducible runs).
+        q0: ``(n,)`` initial joint positions within the limits (at rest, the transmissions
+            preloaded against gravity); zeros by default.
+        seed: Seed of the encoder noise (reproducible runs): an integer >= 0, or None for a fresh
+            one.
         actuator: Actuator model (default :meth:`ActuatorModel.for_model`).
         drivetrain: Drivetrain (default :meth:`Drivetrain.for_model` with the config's options).
         encoder: Encoders (default :meth:`Encoder.for_model` with the config's noise).
+
+    Raises:
+        ConfigurationError: An argument of the wrong type, a seed that is not an integer >= 0,
+            models of another number of joints, or ``q0`` not valid for :meth:`reset`.
+        CodeError: Malformed connection codes.
     """
 
     def __init__(
         self,
-        model: Model,
+        model: Model | Assembly | str,
         *,
         config: SimConfig | None = None,
         q0: ArrayLike | None = None,
@@ -102,6 +118,26 @@ class SimulatedHardware:
         drivetrain: Drivetrain | None = None,
         encoder: Encoder | None = None,
     ) -> None:
+        model = _as_model(model)
+        if config is not None and not isinstance(config, SimConfig):
+            raise ConfigurationError(f"config must be a SimConfig, got {type(config).__name__}")
+        if seed is not None and (
+            isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0
+        ):
+            raise ConfigurationError(f"seed must be an integer >= 0 or None, got {seed!r}")
+        for name, value, kind in (
+            ("actuator", actuator, ActuatorModel),
+            ("drivetrain", drivetrain, Drivetrain),
+            ("encoder", encoder, Encoder),
+        ):
+            if value is not None and not isinstance(value, kind):
+                raise ConfigurationError(
+                    f"{name} must be of type {kind.__name__}, got {type(value).__name__}"
+                )
+        if actuator is not None and actuator.dof != model.dof:
+            raise ConfigurationError(f"actuator model has {actuator.dof} joints, the model {model.dof}")
+        if encoder is not None and encoder.resolution.shape != (model.dof,):
+            raise ConfigurationError(f"encoder has {len(encoder.resolution)} joints, the model {model.dof}")
         cfg = config if config is not None else SimConfig()
         self.config = cfg
         self.actuator = actuator if actuator is not None else ActuatorModel.for_model(model)
@@ -159,12 +195,20 @@ class SimulatedHardware:
         return fast.read()
 
     def write_pwm(self, duty: ArrayLike) -> None:
-        """Set the PWM duty ``(n,)`` (clipped to ``[-1, 1]`` like the driver) until the next write."""
-        u = (
-            duty
-            if type(duty) is np.ndarray and duty.dtype == np.float64
-            else np.asarray(duty, dtype=np.float64)
-        )
+        """Set the PWM duty ``(n,)`` (clipped to ``[-1, 1]`` like the driver) until the next write.
+
+        Raises:
+            ConfigurationError: Not ``n`` finite numbers.
+        """
+        if type(duty) is np.ndarray and duty.dtype == np.float64:
+            u = duty  # the per-period path: no conversion, the shape and finiteness checks below
+        else:
+            try:
+                u = np.asarray(duty, dtype=np.float64)
+            except (TypeError, ValueError):
+                raise ConfigurationError(
+                    f"PWM duty must be {self.model.dof} finite values, got {duty!r:.60}"
+                ) from None
         fast = self._io
         ok = u.shape == self._pwm.shape and (fast.clip(u) if fast is not None else bool(np.isfinite(u).all()))
         if not ok:
@@ -209,22 +253,61 @@ class SimulatedHardware:
         return self.physics.state()
 
     def reset(self, q: ArrayLike, *, state: JointState | None = None) -> None:
-        """Put the robot at rest at ``q (n,)`` with preloaded transmissions (or restore ``state``)."""
+        """Put the robot at rest at ``q (n,)`` with preloaded transmissions (or restore ``state``).
+
+        Args:
+            q: ``(n,)`` joint positions within the joint limits (up to :data:`LIMIT_SLACK`
+                beyond them); ignored when ``state`` is given.
+            state: A full joint state to restore as is (e.g. from :meth:`state`).
+
+        Raises:
+            ConfigurationError: ``q`` is not ``n`` finite values or lies outside the limits, or
+                ``state`` is not a :class:`JointState`.
+        """
         if state is not None:
+            if not isinstance(state, JointState):
+                raise ConfigurationError(f"state must be a JointState, got {type(state).__name__}")
+            # a saved state is restored as the physics had it, overshoot of soft limits and all
             self.physics.set_state(state.q, state.qd, rotor_q=state.rotor_q, rotor_qd=state.rotor_qd)
         else:
-            self.physics.set_state(q)
+            model = self.model
+            q_arr = model.check_q(q)
+            if q_arr.ndim != 1:
+                raise ConfigurationError(f"q must have shape ({model.dof},), got shape {q_arr.shape}")
+            outside = (q_arr < model.lower - LIMIT_SLACK) | (q_arr > model.upper + LIMIT_SLACK)
+            if outside.any():
+                j = int(np.flatnonzero(outside)[0])
+                raise ConfigurationError(
+                    f"joint {model.joint_names[j]} position {q_arr[j]:.6g} is outside its limits"
+                    f" [{model.lower[j]:.6g}, {model.upper[j]:.6g}]"
+                )
+            self.physics.set_state(q_arr)
             self.physics.settle_springs()
         self._pwm[:] = 0.0
         self._tau[:] = 0.0
 
     def set_brakes(self, engaged: ArrayLike) -> None:
-        """Engage or release the joint brakes, ``(n,)`` bool or a scalar."""
+        """Engage or release the joint brakes, ``(n,)`` bool or a scalar bool.
+
+        Raises:
+            ConfigurationError: Not a bool or ``n`` bools.
+        """
         self.physics.set_brakes(engaged)
 
     def ee_poses(self) -> Array:
         """``(n_ee, 4, 4)`` true end-effector poses (MuJoCo sites)."""
         return self.physics.ee_poses()
+
+
+def _as_model(robot: Model | Assembly | str) -> Model:
+    """A model as is, an assembly or connection codes built (built-in catalog)."""
+    if isinstance(robot, Model):
+        return robot
+    if isinstance(robot, Assembly | str):
+        return build_model(robot)
+    raise ConfigurationError(
+        f"expected a Model, an Assembly or connection codes, got {type(robot).__name__} {robot!r:.60}"
+    )
 
 
 class _FastIO:

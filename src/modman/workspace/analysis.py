@@ -16,17 +16,19 @@ import math
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from numbers import Real
 
 import numpy as np
 from numpy.typing import NDArray
 
+from modman.assembly import Assembly
 from modman.errors import ConfigurationError
-from modman.model import Model
+from modman.model import Model, build_model
 from modman.workspace.grid import VoxelAccumulator
 from modman.workspace.metrics import AXES, Axes, sample_metrics
 from modman.workspace.result import ReachProfile, Workspace
 
-__all__ = ["DEFAULT_SAMPLES", "DEFAULT_VOXEL", "analyze"]
+__all__ = ["DEFAULT_SAMPLES", "DEFAULT_VOXEL", "analyze", "as_model"]
 
 Array = NDArray[np.float64]
 DEFAULT_SAMPLES = 1 << 21
@@ -38,10 +40,28 @@ DEFAULT_VOXEL = 0.1
 CHUNK = 65_536
 _FLAT = 1e-9  # m: principal spreads below this are no dimension of the workspace
 _MEDIAN_SAMPLES = 1 << 17  # dexterity medians over the first 131,072 samples (uniform draws)
+_MAX_BAND = 1 << 20  # height bands from the base, as far as the grid reaches (its packed keys)
+
+
+def as_model(robot: Model | Assembly | str) -> Model:
+    """The model of ``robot``: a :class:`Model` as is, an :class:`Assembly` or connection codes built
+    with the built-in catalog (:func:`modman.build_model`).
+
+    Raises:
+        ConfigurationError: ``robot`` is none of these.
+        CodeError: Malformed connection codes.
+    """
+    if isinstance(robot, Model):
+        return robot
+    if isinstance(robot, Assembly | str):
+        return build_model(robot)
+    raise ConfigurationError(
+        f"expected a Model, an Assembly or connection codes, got {type(robot).__name__} {robot!r:.60}"
+    )
 
 
 def analyze(
-    model: Model,
+    model: Model | Assembly | str,
     *,
     ee: str | int | None = None,
     samples: int = DEFAULT_SAMPLES,
@@ -55,7 +75,8 @@ def analyze(
     """Characterise the workspace of one end effector by Monte-Carlo sampling of joint space.
 
     Args:
-        model: The robot.
+        model: The robot: a :class:`Model`, or an :class:`Assembly` or connection codes to build
+            one from (built-in catalog, base at the world origin).
         ee: End effector name or index (default: the first, ``ee0``).
         samples: Joint configurations to draw, uniform within the limits.
         voxel: Voxel edge, m.
@@ -71,17 +92,23 @@ def analyze(
         per-voxel dexterity, reach-vs-height profile.
 
     Raises:
-        ConfigurationError: A sample count, voxel size or chunk out of range.
+        ConfigurationError: Not a model, a sample count, voxel size or chunk out of range, or a
+            voxel too small for the workspace (more than 2^20 voxels from the grid origin).
+        CodeError: Malformed connection codes.
         UnknownNameError: An unknown end effector, axes or backend.
     """
     start = time.perf_counter()
+    model = as_model(model)
     e = model.ee_index(0 if ee is None else ee)
     _check_int("samples", samples, 1)
     _check_int("chunk", chunk, 1)
     _check_int("seed", seed, 0)
-    if not (isinstance(voxel, float | int) and math.isfinite(voxel) and voxel > 0.0):
+    # any real scalar (numpy's too: np.float32(0.1)); a bool is no size
+    if isinstance(voxel, bool) or not (isinstance(voxel, Real) and math.isfinite(voxel) and voxel > 0.0):
         raise ConfigurationError(f"voxel must be a finite size > 0 in metres, got {voxel!r}")
-    if axes not in AXES:
+    # numpy scalars become Python numbers: float64 arithmetic and JSON-ready results throughout
+    samples, chunk, seed, voxel = int(samples), int(chunk), int(seed), float(voxel)
+    if not isinstance(axes, str) or axes not in AXES:  # a list is unhashable: no lookup
         sample_metrics(model, np.zeros((0, model.dof)), axes=axes)  # raises the naming error
     rng = np.random.default_rng(seed)
     lower, upper = model.lower, model.upper
@@ -192,7 +219,15 @@ class _Profile:
     def add(self, p_base: Array, up: Array) -> None:
         h = p_base @ up
         r = np.linalg.norm(p_base - h[:, None] * up, axis=1)
-        band = np.floor(h / self.width).astype(np.int64)
+        scaled = np.floor(h / self.width)
+        # a workspace without the grid's spatial extent (a point, a line) skips the grid's range
+        # check: a tiny voxel would wrap the integer cast here instead
+        if not bool(np.all(np.abs(scaled) < _MAX_BAND)):
+            raise ConfigurationError(
+                f"positions are more than {_MAX_BAND} voxels above or below the base"
+                f" (voxel {self.width:g} m is too small for this workspace)"
+            )
+        band = scaled.astype(np.int64)
         lo, hi = int(band.min()), int(band.max())
         if len(self.r_min) == 0:
             self.first = lo

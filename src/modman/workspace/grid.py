@@ -2,17 +2,23 @@
 
 A grid has ``d`` axes (3 for a spatial workspace, fewer for one that lies in a plane or on a
 line): voxel ``i`` (integer coordinates ``(d,)``) is the cube ``origin + (i + [0, 1)) * voxel``
-along the orthonormal ``basis`` rows. :class:`VoxelAccumulator` collects samples chunk by chunk
+along the orthonormal ``basis`` rows. A 0-D grid (every position the same point, e.g. a tool on its
+only joint's axis) has no axes: its one voxel holds every sample, with measure 0 and no boundary
+(no face has a neighbour). :class:`VoxelAccumulator` collects samples chunk by chunk
 with memory bounded by the number of occupied voxels, not of samples.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
+from numbers import Real
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+
+from modman.errors import ConfigurationError
 
 __all__ = ["N_DIRECTIONS", "VoxelAccumulator", "VoxelGrid", "approach_cell"]
 
@@ -93,7 +99,10 @@ class VoxelGrid:
 
     @property
     def measure(self) -> float:
-        """Occupied volume (``d = 3``, m^3), area (``d = 2``, m^2) or length (``d = 1``, m)."""
+        """Occupied volume (``d = 3``, m^3), area (``d = 2``, m^2) or length (``d = 1``, m); 0 for a
+        point (``d = 0``)."""
+        if self.dimension == 0:
+            return 0.0  # voxel**0 would count the point's one voxel as a measure of 1
         return float(len(self) * self.voxel**self.dimension)
 
     def centers(self) -> Array:
@@ -131,9 +140,22 @@ class VoxelGrid:
         Returns:
             The image (rows: the second remaining axis, NaN where empty) and its extent
             ``(left, right, bottom, top)`` in world metres, for ``matplotlib.imshow``.
+
+        Raises:
+            ConfigurationError: The grid is not 3-D, or a bad axis, coordinate or ``values``.
         """
         if self.dimension != 3:
-            raise ValueError("sections are defined for 3-D grids")
+            raise ConfigurationError(f"sections are defined for 3-D grids, this one is {self.dimension}-D")
+        if isinstance(axis, bool) or not isinstance(axis, int | np.integer) or not 0 <= axis < 3:
+            raise ConfigurationError(f"section axis must be 0, 1 or 2, got {axis!r}")
+        if isinstance(value, bool) or not isinstance(value, Real) or not math.isfinite(value):
+            raise ConfigurationError(f"section coordinate must be a finite number in metres, got {value!r}")
+        try:
+            values = np.asarray(values, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ConfigurationError(f"section values must be numeric, got {values!r:.80}") from None
+        if values.shape != (len(self),):
+            raise ConfigurationError(f"section values must have shape ({len(self)},), got {values.shape}")
         layer = int(np.floor((value - self.origin[axis]) / self.voxel))
         keep = self.index[:, axis] == layer
         a, b = [c for c in range(3) if c != axis]
@@ -174,9 +196,15 @@ class VoxelAccumulator:
         if len(positions) == 0:
             return
         local = (positions - self.origin) @ self.basis.T
-        index = np.floor(local / self.voxel).astype(np.int64)
-        if np.abs(index).max() >= _OFFSET:
-            raise ValueError(f"positions are more than {_OFFSET} voxels from the grid origin")
+        scaled = np.floor(local / self.voxel)
+        # checked before the cast: an out-of-range float (or inf) wraps to a wrong integer. A
+        # 0-D grid (every position one point) has no axes, so nothing can be out of range.
+        if scaled.size and not bool(np.all(np.abs(scaled) < _OFFSET)):
+            raise ConfigurationError(
+                f"positions are more than {_OFFSET} voxels from the grid origin"
+                f" (voxel {self.voxel:g} m is too small for this workspace)"
+            )
+        index = scaled.astype(np.int64)
         bits = np.left_shift(np.uint64(1), approach_cell(approach).astype(np.uint64))
         one = np.ones(len(positions), dtype=np.int64)
         chunk = _reduce(_pack(index), one, manipulability, manipulability, condition, bits)

@@ -21,7 +21,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from modman.errors import UnknownNameError, one_of
+from modman.errors import ConfigurationError, UnknownNameError, one_of
 from modman.kinematics import fk_and_jacobian
 from modman.model import Model
 
@@ -40,15 +40,34 @@ _kernels: Any = None
 
 
 def _rows(axes: str) -> tuple[int, int]:
-    if axes not in AXES:
+    if not isinstance(axes, str) or axes not in AXES:  # an unhashable value cannot be looked up
         raise UnknownNameError(f"unknown Jacobian axes {axes!r}, {one_of(AXES)}")
     return AXES[axes]
 
 
+def _jacobians(J: ArrayLike) -> Array:
+    """``J`` as float64 Jacobians ``(..., 6, n)``, checked where users hand them in."""
+    try:
+        arr = np.asarray(J, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ConfigurationError(f"Jacobians must be numeric, got {J!r:.80}") from None
+    if arr.ndim < 2 or arr.shape[-2] != 6:
+        raise ConfigurationError(f"Jacobians must have shape (..., 6, n), got shape {arr.shape}")
+    # the eigensolver fails to converge on NaN and returns noise for inf
+    if not np.all(np.isfinite(arr)):
+        raise ConfigurationError("Jacobians must be finite numbers (no NaN or inf)")
+    return arr
+
+
 def singular_values(J: ArrayLike, axes: Axes = "all") -> Array:
-    """The ``min(rows, n)`` singular values of Jacobians ``(..., 6, n)``, descending, ``(..., d)``."""
+    """The ``min(rows, n)`` singular values of Jacobians ``(..., 6, n)``, descending, ``(..., d)``.
+
+    Raises:
+        ConfigurationError: ``J`` is not numeric, not finite or not shaped ``(..., 6, n)``.
+        UnknownNameError: Unknown ``axes``.
+    """
     r0, r1 = _rows(axes)
-    Jr = np.asarray(J, dtype=np.float64)[..., r0:r1, :]
+    Jr = _jacobians(J)[..., r0:r1, :]
     rows, n = Jr.shape[-2], Jr.shape[-1]
     Jt = np.swapaxes(Jr, -1, -2)
     G = Jr @ Jt if rows <= n else Jt @ Jr
@@ -60,7 +79,12 @@ def singular_values(J: ArrayLike, axes: Axes = "all") -> Array:
 
 
 def manipulability(J: ArrayLike, axes: Axes = "all") -> Array:
-    """Yoshikawa's manipulability ``prod(s)`` of Jacobians ``(..., 6, n) -> (...)``; 0 without joints."""
+    """Yoshikawa's manipulability ``prod(s)`` of Jacobians ``(..., 6, n) -> (...)``; 0 without joints.
+
+    Raises:
+        ConfigurationError: ``J`` is not numeric, not finite or not shaped ``(..., 6, n)``.
+        UnknownNameError: Unknown ``axes``.
+    """
     s = singular_values(J, axes)
     if s.shape[-1] == 0:
         return np.zeros(s.shape[:-1])
@@ -68,7 +92,12 @@ def manipulability(J: ArrayLike, axes: Axes = "all") -> Array:
 
 
 def condition_number(J: ArrayLike, axes: Axes = "all") -> Array:
-    """``max(s) / min(s)`` of Jacobians ``(..., 6, n) -> (...)``; ``inf`` at a singularity."""
+    """``max(s) / min(s)`` of Jacobians ``(..., 6, n) -> (...)``; ``inf`` at a singularity.
+
+    Raises:
+        ConfigurationError: ``J`` is not numeric, not finite or not shaped ``(..., 6, n)``.
+        UnknownNameError: Unknown ``axes``.
+    """
     s = singular_values(J, axes)
     if s.shape[-1] == 0:
         return np.full(s.shape[:-1], np.inf)
@@ -92,10 +121,23 @@ def sample_metrics(
     Returns:
         ``(N, 8)``: columns ``px, py, pz`` (world, m), ``ax, ay, az`` (unit), manipulability,
         condition number.
+
+    Raises:
+        ConfigurationError: ``q`` not finite ``(N, n)`` joint values, or an end-effector index
+            out of range.
+        UnknownNameError: Unknown ``axes`` or ``backend``.
     """
     r0, r1 = _rows(axes)
-    if backend not in ("auto", "numba", "numpy"):
+    if not isinstance(backend, str) or backend not in ("auto", "numba", "numpy"):
         raise UnknownNameError(f"unknown backend {backend!r}, {one_of(('auto', 'numba', 'numpy'))}")
+    # the compiled kernels index without bounds checks: a bad q or ee would read out of bounds
+    q = model.check_q(q)
+    if q.ndim != 2:
+        raise ConfigurationError(f"configurations must have shape (N, {model.dof}), got shape {q.shape}")
+    n_ee = len(model.end_effectors)
+    if isinstance(ee, bool) or not isinstance(ee, int | np.integer) or not 0 <= ee < n_ee:
+        raise ConfigurationError(f"end-effector index must be an integer in [0, {n_ee}), got {ee!r}")
+    ee = int(ee)
     if (backend == "auto" and _HAVE_NUMBA) or backend == "numba":
         return _compiled_metrics(model, q, ee, r0, r1)
     T, J = fk_and_jacobian(model, q, frame="body", backend="numpy")

@@ -3,12 +3,13 @@ reach-vs-height profile, in one PNG."""
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from modman.errors import ModmanError
+from modman.errors import ConfigurationError, ModmanError
 from modman.workspace.result import Workspace
 
 __all__ = ["plot"]
@@ -29,8 +30,17 @@ def plot(workspace: Workspace, path: str | Path, *, dpi: int = 120) -> Path:
         The path written.
 
     Raises:
+        ConfigurationError: ``workspace`` is not a :class:`Workspace`, or ``dpi`` not a positive
+            integer.
         ModmanError: The file cannot be written.
     """
+    # checked before matplotlib is imported and a figure is built
+    if not isinstance(workspace, Workspace):
+        raise ConfigurationError(f"expected a Workspace (from analyze), got {type(workspace).__name__}")
+    if isinstance(dpi, bool) or not isinstance(dpi, int | np.integer) or dpi < 1:
+        raise ConfigurationError(f"dpi must be a positive integer, got {dpi!r}")
+    if not isinstance(path, str | os.PathLike):
+        raise ConfigurationError(f"path must be a file name, got {type(path).__name__}")
     import matplotlib
 
     matplotlib.use("Agg")
