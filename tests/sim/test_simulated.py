@@ -210,3 +210,24 @@ def test_config_takes_numpy_numbers_but_not_bools() -> None:
         SimConfig(period=True)
     with pytest.raises(ConfigurationError, match="substeps must be a positive integer"):
         SimConfig(substeps=2.0)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("compliance", [True, False])
+def test_a_joint_driven_into_its_limit_at_full_duty_stops_there(compliance: bool) -> None:
+    # the wrist has the least link inertia behind the most reflected rotor inertia: MuJoCo's
+    # default limit softness let it pass the limit by 0.76 rad
+    model = build_model(PAPER_6DOF)
+    config = SimConfig(compliance=compliance, backlash=compliance)
+    for j in (0, 5):
+        q0 = model.zero()
+        q0[j] = model.upper[j] - 0.05
+        hw = SimulatedHardware(model, config=config, q0=q0, seed=0)
+        duty = np.zeros(model.dof)
+        duty[j] = 1.0
+        past = []
+        for _ in range(1000):
+            hw.write_pwm(duty)
+            hw.wait()
+            past.append(hw.q_true[j] - model.upper[j])
+        assert np.all(np.isfinite(past))
+        assert max(past) < 0.01 and past[-1] > -0.01, (j, max(past), past[-1])  # at the stop, not past it

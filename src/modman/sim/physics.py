@@ -35,6 +35,9 @@ Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 _ROTOR_MASS = 1e-6  # kg: the rotor's inertia is its armature; the body only needs to exist
+LIMIT_TIMECONST_FACTOR = 2.0
+"""Joint limits as stiff as the physics step allows: time constant 2 steps (MuJoCo's stability floor);
+its default 0.02 s let a wrist driven at full duty into a limit pass it by 0.76 rad."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -98,6 +101,7 @@ class Physics:
             j = int(model.node_joint[k])
             name = model.joint_names[j]
             target = name
+            spec.joint(name).solref_limit = [LIMIT_TIMECONST_FACTOR * timestep, 1.0]
             if not rigid:
                 link_body = spec.body(model.links[k].name)
                 link_joint = spec.joint(name)
