@@ -70,17 +70,22 @@ def real_array(value: ArrayLike, name: str) -> Array:
     Raises:
         ConfigurationError: ``value`` is not an array of real numbers.
     """
-    bad = ConfigurationError(f"{name} must be real numbers, got {value!r:.60}")
+    if type(value) is np.ndarray and value.dtype == np.float64:
+        return value  # the common case: nothing to convert or check
+
+    def bad() -> ConfigurationError:  # built only when raised: the repr of a large array is slow
+        return ConfigurationError(f"{name} must be real numbers, got {value!r:.60}")
+
     try:
         raw = np.asarray(value)
     except (TypeError, ValueError):  # ragged nesting
-        raise bad from None
+        raise bad() from None
     if raw.dtype.kind == "O" and all(
         isinstance(x, numbers.Real) and not isinstance(x, bool | np.bool_) for x in raw.flat
     ):  # e.g. Fraction objects: real, but numpy keeps them as objects
         raw = raw.astype(np.float64)
     if raw.dtype.kind not in "iuf":
-        raise bad
+        raise bad()
     return np.asarray(raw, dtype=np.float64)
 
 

@@ -278,9 +278,11 @@ def _check_duration(q0: Array, q1: Array, v: Array, a: Array) -> None:
     joint can travel ``D_i`` faster at its speed limit, or from rest to rest at its acceleration
     limit. It is checked before the kernel, whose ``T**2`` and ``D / a`` would overflow.
     """
-    D = np.abs(q1 - q0)
-    with np.errstate(over="ignore"):  # an overflow to inf is what the check below catches
-        lower = float(np.max(np.maximum(D / v, 2.0 * np.sqrt(D / a)), initial=0.0))
+    # plain floats over n joints: cheaper than numpy's errstate, and an overflow to inf is what
+    # the check below catches
+    lower = 0.0
+    for d, vi, ai in zip(np.abs(q1 - q0).tolist(), v.tolist(), a.tolist(), strict=True):
+        lower = max(lower, d / vi, 2.0 * math.sqrt(d / ai))
     if not lower <= MAX_DURATION:
         raise PlanningError(
             f"the move would take at least {lower:.3g} s, more than {MAX_DURATION:g} s: "
