@@ -28,7 +28,7 @@ from modman.assembly import Assembly, assemble
 from modman.catalog import Catalog, JointLimits
 from modman.errors import ConfigurationError, UnknownNameError, one_of
 
-__all__ = ["JointInfo", "JointTree", "LinkInfo", "Model", "build_model"]
+__all__ = ["JointInfo", "JointTree", "LinkInfo", "Model", "as_model", "build_model"]
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -476,4 +476,21 @@ def _reduce(
         C_ee=_ro(C_ee),
         link_parent=_ro(link_parent, np.int64),
         C_link=_ro(C_link),
+    )
+
+
+def as_model(robot: Model | Assembly | str) -> Model:
+    """The model of ``robot``: a :class:`Model` as is, an :class:`Assembly` or connection codes built
+    with the built-in catalog (:func:`modman.build_model`).
+
+    Raises:
+        ConfigurationError: ``robot`` is none of these.
+        CodeError: Malformed connection codes.
+    """
+    if isinstance(robot, Model):
+        return robot
+    if isinstance(robot, Assembly | str):
+        return build_model(robot)
+    raise ConfigurationError(
+        f"expected a Model, an Assembly or connection codes, got {type(robot).__name__} {robot!r:.60}"
     )

@@ -30,7 +30,7 @@ from modman.control.actuator import ActuatorModel
 from modman.control.encoder import Encoder
 from modman.errors import ConfigurationError
 from modman.export.mjcf import GRAVITY
-from modman.model import Model, build_model
+from modman.model import Model, as_model
 from modman.sim.drivetrain import Drivetrain
 from modman.sim.physics import JointState, Physics
 
@@ -118,7 +118,7 @@ class SimulatedHardware:
         drivetrain: Drivetrain | None = None,
         encoder: Encoder | None = None,
     ) -> None:
-        model = _as_model(model)
+        model = as_model(model)
         if config is not None and not isinstance(config, SimConfig):
             raise ConfigurationError(f"config must be a SimConfig, got {type(config).__name__}")
         if seed is not None and (
@@ -297,17 +297,6 @@ class SimulatedHardware:
     def ee_poses(self) -> Array:
         """``(n_ee, 4, 4)`` true end-effector poses (MuJoCo sites)."""
         return self.physics.ee_poses()
-
-
-def _as_model(robot: Model | Assembly | str) -> Model:
-    """A model as is, an assembly or connection codes built (built-in catalog)."""
-    if isinstance(robot, Model):
-        return robot
-    if isinstance(robot, Assembly | str):
-        return build_model(robot)
-    raise ConfigurationError(
-        f"expected a Model, an Assembly or connection codes, got {type(robot).__name__} {robot!r:.60}"
-    )
 
 
 class _FastIO:

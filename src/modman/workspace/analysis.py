@@ -23,12 +23,12 @@ from numpy.typing import NDArray
 
 from modman.assembly import Assembly
 from modman.errors import ConfigurationError
-from modman.model import Model, build_model
+from modman.model import Model, as_model
 from modman.workspace.grid import VoxelAccumulator
 from modman.workspace.metrics import AXES, Axes, sample_metrics
 from modman.workspace.result import ReachProfile, Workspace
 
-__all__ = ["DEFAULT_SAMPLES", "DEFAULT_VOXEL", "analyze", "as_model"]
+__all__ = ["DEFAULT_SAMPLES", "DEFAULT_VOXEL", "analyze"]
 
 Array = NDArray[np.float64]
 DEFAULT_SAMPLES = 1 << 21
@@ -41,23 +41,6 @@ CHUNK = 65_536
 _FLAT = 1e-9  # m: principal spreads below this are no dimension of the workspace
 _MEDIAN_SAMPLES = 1 << 17  # dexterity medians over the first 131,072 samples (uniform draws)
 _MAX_BAND = 1 << 20  # height bands from the base, as far as the grid reaches (its packed keys)
-
-
-def as_model(robot: Model | Assembly | str) -> Model:
-    """The model of ``robot``: a :class:`Model` as is, an :class:`Assembly` or connection codes built
-    with the built-in catalog (:func:`modman.build_model`).
-
-    Raises:
-        ConfigurationError: ``robot`` is none of these.
-        CodeError: Malformed connection codes.
-    """
-    if isinstance(robot, Model):
-        return robot
-    if isinstance(robot, Assembly | str):
-        return build_model(robot)
-    raise ConfigurationError(
-        f"expected a Model, an Assembly or connection codes, got {type(robot).__name__} {robot!r:.60}"
-    )
 
 
 def analyze(

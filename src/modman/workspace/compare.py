@@ -8,8 +8,8 @@ from typing import Any
 from modman.assembly import Assembly
 from modman.errors import ConfigurationError
 from modman.inertia import DEFAULT_MODULE_MASS
-from modman.model import Model
-from modman.workspace.analysis import DEFAULT_SAMPLES, DEFAULT_VOXEL, analyze, as_model
+from modman.model import Model, as_model
+from modman.workspace.analysis import DEFAULT_SAMPLES, DEFAULT_VOXEL, analyze
 from modman.workspace.result import Workspace
 
 __all__ = ["compare", "mass_kg"]
