@@ -104,3 +104,51 @@ def test_compiled_single_configuration_matches_the_batched_model(act: ActuatorMo
             act.torque(pwm[k], qd[k], friction=False),
             act.torque(pwm[k : k + 1], qd[k : k + 1], friction=False)[0],
         )
+
+
+@pytest.mark.parametrize("value", ["1", None, math.nan, True, -1.0])
+def test_table_figures_must_be_positive_numbers(value: object) -> None:
+    with pytest.raises(ConfigurationError, match="rated_torque"):
+        ActuatorParams.from_table(rated_torque=value, peak_torque=2.0, rated_speed=1.0)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(
+    ("key", "value"),
+    [
+        ("torque_constant", 0.0),  # ZeroDivisionError in peak_current, before
+        ("resistance", 0.0),  # ZeroDivisionError in torque, before
+        ("resistance", -1.0),
+        ("resistance", math.nan),
+        ("torque_constant", "x"),
+        ("coulomb_friction", -0.1),
+        ("rotor_inertia", math.inf),
+    ],
+)
+def test_overrides_must_be_physical(key: str, value: object) -> None:
+    with pytest.raises(ConfigurationError, match=key):
+        ActuatorParams.from_table(rated_torque=1.0, peak_torque=2.0, rated_speed=1.0, **{key: value})  # type: ignore[arg-type]
+
+
+def test_frictionless_overrides_are_allowed() -> None:
+    p = ActuatorParams.from_table(
+        rated_torque=1.0, peak_torque=2.0, rated_speed=1.0, coulomb_friction=0, viscous_friction=0.0
+    )
+    assert p.coulomb_friction == 0.0 and isinstance(p.coulomb_friction, float)
+    with pytest.raises(ConfigurationError, match="size"):
+        ActuatorParams.from_table(rated_torque=1.0, peak_torque=2.0, rated_speed=1.0, size=3)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("params", ["abc", (1, 2), 5])
+def test_actuator_model_needs_actuator_params(params: object) -> None:
+    with pytest.raises(ConfigurationError, match="ActuatorParams"):
+        ActuatorModel(params)  # type: ignore[arg-type]
+
+
+def test_shapes_that_do_not_broadcast_are_refused(act: ActuatorModel) -> None:
+    for call in (act.torque, act.current, act.pwm_for_torque):
+        with pytest.raises(ConfigurationError, match="do not broadcast"):
+            call(np.zeros((2, 7)), np.zeros((3, 7)))
+    # documented broadcasting still works
+    assert act.torque(np.zeros((1, 7)), np.zeros((3, 7))).shape == (3, 7)
+    assert act.pwm_for_torque(np.zeros((3, 7)), np.zeros(7)).shape == (3, 7)
+    assert ActuatorModel(list(act.params)).params == act.params  # type: ignore[arg-type]

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from modman import PAPER_7DOF, build_model
-from modman.control import ActuatorModel, Encoder, JointController
+from modman.control import ActuatorModel, Encoder, JointController, JointPID
 from modman.errors import ConfigurationError
 from modman.planning import DEFAULT_RAMP_TIME, joint_limits, plan_joint_move
 from modman.statics import gravity_torques
@@ -233,3 +233,126 @@ def test_errors() -> None:
     with pytest.raises(ConfigurationError, match="watchdog_timeout"):
         JointController.for_model(MODEL, watchdog_timeout=0.0)
     assert DEFAULT_RAMP_TIME > 0
+
+
+def controller(**kw: object) -> JointController:
+    args: dict[str, object] = {"lower": MODEL.lower, "upper": MODEL.upper, "v_max": 1.0, "a_max": 1.0} | kw
+    gains = JointController.for_model(MODEL).pid.gains
+    return JointController(JointPID(gains, dt=DT), **args)  # type: ignore[arg-type]
+
+
+def state_of(ctrl: JointController) -> tuple[object, ...]:
+    pid = ctrl.pid
+    return (
+        ctrl.state,
+        ctrl._t_last,
+        ctrl._last_command,
+        ctrl._started,
+        pid._started,
+        *(
+            a.copy()
+            for a in (
+                ctrl._target,
+                ctrl._prev_target,
+                ctrl._ref,
+                ctrl._ref_v,
+                pid._q_prev,
+                pid._v,
+                pid._I,
+                pid._u,
+            )
+        ),
+    )
+
+
+def same_state(a: tuple[object, ...], b: tuple[object, ...]) -> None:
+    assert a[:5] == b[:5]
+    for x, y in zip(a[5:], b[5:], strict=True):
+        np.testing.assert_array_equal(x, y)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(
+    "duty", [np.zeros(3), np.full(7, np.nan), np.full(7, np.inf), "abc", None, np.zeros((2, 7))]
+)
+def test_a_bad_feedforward_duty_is_refused_and_changes_nothing(duty: object) -> None:
+    """A (3,) duty would be read out of bounds by the compiled period, a NaN one would be the PWM."""
+    ff = {"duty": np.zeros(7)}
+    ctrl = controller(feedforward=lambda q, v: ff["duty"])
+    ctrl.step(0.0, Q_HOME, Q_HOME)
+    ctrl.step(0.001, Q_HOME, Q_GOAL)
+    before = state_of(ctrl)
+    ff["duty"] = duty  # type: ignore[assignment]
+    with pytest.raises(ConfigurationError, match="feedforward duty"):
+        ctrl.step(0.002, Q_HOME + 0.01, Q_HOME)
+    same_state(before, state_of(ctrl))
+    fresh = controller(feedforward=lambda q, v: duty)
+    before = state_of(fresh)
+    with pytest.raises(ConfigurationError, match="feedforward duty"):
+        fresh.step(0.0, Q_HOME, Q_GOAL)  # the first period initialises the state: undone too
+    same_state(before, state_of(fresh))
+
+
+def test_a_feedforward_list_is_a_duty() -> None:
+    ctrl = controller(feedforward=lambda q, v: [0.1] * 7)
+    a = ctrl.step(0.0, Q_HOME, Q_HOME)
+    b = controller().step(0.0, Q_HOME, Q_HOME)
+    np.testing.assert_allclose(a - b, 0.1)
+
+
+def test_a_rejected_first_command_leaves_the_controller_fresh() -> None:
+    ctrl = controller()
+    before = state_of(ctrl)
+    with pytest.raises(ConfigurationError, match="q_ref"):
+        ctrl.step(0.0, Q_HOME, [1.0, 2.0])
+    same_state(before, state_of(ctrl))
+
+
+@pytest.mark.parametrize(
+    ("kw", "match"),
+    [
+        ({"watchdog_timeout": True}, "watchdog_timeout"),
+        ({"overspeed": "2"}, "overspeed"),
+        ({"limit_margin": np.nan}, "limit_margin"),
+        ({"lower": [0.0, 0.0, 0.0]}, "lower"),
+        ({"lower": "abc"}, "lower"),
+        ({"v_max": np.ones((2, 7))}, "v_max"),
+        ({"v_max": (2, 6)}, "v_max"),
+        ({"a_max": {"a": 1}}, "a_max"),
+        ({"joint_names": 5}, "joint_names"),
+        ({"joint_names": "abcdefg"}, "joint_names"),
+        ({"joint_names": [1, 2, 3, 4, 5, 6, 7]}, "joint_names"),
+        ({"feedforward": 3}, "feedforward"),
+    ],
+)
+def test_bad_constructor_arguments(kw: dict[str, object], match: str) -> None:
+    with pytest.raises(ConfigurationError, match=match):
+        controller(**kw)
+
+
+def test_limits_may_be_a_scalar_or_one_per_joint() -> None:
+    np.testing.assert_array_equal(controller(v_max=[2.0]).v_max, np.full(7, 2.0))
+    np.testing.assert_array_equal(controller(v_max=np.arange(1, 8)).v_max, np.arange(1.0, 8.0))
+
+
+@pytest.mark.parametrize(
+    ("kw", "match"),
+    [
+        ({"accel_factor": "x"}, "accel_factor"),
+        ({"accel_factor": True}, "accel_factor"),
+        ({"payload_kg": "x", "gravity_compensation": True}, "payload_kg"),
+        ({"payload_kg": np.nan}, "payload_kg"),  # refused even without gravity compensation
+        ({"payload_kg": -1.0}, "payload_kg"),
+        ({"gains": {"kp": 1.0}}, "gains must be PIDGains"),
+        ({"dt": True}, "dt"),
+    ],
+)
+def test_bad_for_model_arguments(kw: dict[str, object], match: str) -> None:
+    with pytest.raises(ConfigurationError, match=match):
+        JointController.for_model(MODEL, **kw)  # type: ignore[arg-type]
+
+
+def test_the_pid_and_the_model_must_be_what_they_say() -> None:
+    with pytest.raises(ConfigurationError, match="JointPID"):
+        JointController("x", lower=0, upper=1, v_max=1, a_max=1)  # type: ignore[arg-type]
+    with pytest.raises(ConfigurationError, match="Model"):
+        JointController.for_model("abc")  # type: ignore[arg-type]

@@ -59,3 +59,31 @@ def test_errors() -> None:
         Encoder.for_model(model).read(np.zeros(5))
     with pytest.raises(ConfigurationError, match="noise_std"):
         Encoder(resolution=np.ones(2), noise_std=np.array([-1.0, 0.0]))
+
+
+def test_bad_construction() -> None:
+    model = build_model(PAPER_6DOF)
+    with pytest.raises(ConfigurationError, match="noise_std"):
+        Encoder(resolution=np.ones(6) * 1e-5, noise_std=np.array([1.0, 2.0]))
+    for noise in ([1.0, 2.0], "x", np.nan):
+        with pytest.raises(ConfigurationError, match="noise_std"):
+            Encoder.for_model(model, noise_std=noise)
+    with pytest.raises(ConfigurationError, match="resolution"):
+        Encoder(resolution="a", noise_std=np.zeros(1))  # type: ignore[arg-type]
+    with pytest.raises(ConfigurationError, match="rng"):
+        Encoder(resolution=np.ones(1), noise_std=np.ones(1), rng=5)  # type: ignore[arg-type]
+    with pytest.raises(ConfigurationError, match="rng"):
+        Encoder.for_model(model, rng=5)  # type: ignore[arg-type]
+    # a scalar or one per joint
+    assert Encoder.for_model(model, noise_std=np.arange(6.0)).noise_std.tolist() == list(range(6))
+
+
+def test_bad_readings() -> None:
+    enc = Encoder.for_model(build_model(PAPER_6DOF))
+    for text in ("abc", ["1"] * 6):
+        with pytest.raises(ConfigurationError, match="encoder input"):
+            enc.read(text)
+    for bad in (np.full(6, np.nan), np.full(6, np.inf), np.full(6, 1e30)):  # would be INT64_MIN
+        with pytest.raises(ConfigurationError, match="encoder input must be finite"):
+            enc.counts(bad)
+    assert enc.counts(np.full(6, -1.0)).dtype == np.int64

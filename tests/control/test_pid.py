@@ -9,7 +9,7 @@ import pytest
 
 from modman import PAPER_7DOF, build_model
 from modman.catalog import load_catalog
-from modman.control import ActuatorModel, Encoder, JointPID, PIDGains
+from modman.control import ActuatorModel, Encoder, JointPID, PIDGains, design_gains
 from modman.errors import CatalogError, ConfigurationError
 from tests.conftest import DATA
 from tests.control.plants import RigidJoint
@@ -181,3 +181,57 @@ def test_bad_catalog_gains(tmp_path: object) -> None:
     model = build_model("91010-91112", catalog=load_catalog(path))
     with pytest.raises(CatalogError, match=r"module '911' \(planar_2r\), 'pid': missing key 'kd'"):
         PIDGains.for_model(model)
+
+
+@pytest.mark.parametrize("kp", ["a", [[1.0, 2.0], [1.0]], {"a": 1.0}, "1.5", None, 1j])
+def test_gains_that_are_not_real_numbers_are_refused(kp: object) -> None:
+    with pytest.raises(ConfigurationError, match="PID gain kp"):
+        PIDGains(kp=kp, ki=1.0, kd=1.0, i_limit=0.1, d_cutoff_hz=50.0)  # type: ignore[arg-type]
+
+
+def test_gains_do_not_freeze_the_callers_array() -> None:
+    kp = np.array([2.0])
+    PIDGains(kp=kp, ki=kp, kd=kp, i_limit=np.array([0.3]), d_cutoff_hz=kp)
+    kp[0] = 3.0  # still writable
+
+
+@pytest.mark.parametrize("dt", [True, "1", math.nan, -1e-3])
+def test_pid_dt_must_be_a_positive_number_not_a_bool(dt: object) -> None:
+    with pytest.raises(ConfigurationError, match="dt must be a positive number"):
+        JointPID(gains(), dt=dt)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("bad", ["abc", {"kp": 1.0}, None])
+def test_pid_needs_pid_gains(bad: object) -> None:
+    with pytest.raises(ConfigurationError, match="gains must be PIDGains"):
+        JointPID(bad)  # type: ignore[arg-type]
+
+
+def test_a_rejected_reset_leaves_the_state_as_it_was() -> None:
+    pid = JointPID(gains(ki=5.0), dt=DT)
+    pid.reset([0.0])
+    for _ in range(10):
+        pid.step([0.1], [0.0])
+    before = (pid._q_prev.copy(), pid.velocity, pid.integral, pid.output)
+    for bad in ([1.0, 2.0], [math.nan], "x"):
+        with pytest.raises(ConfigurationError, match="integral"):
+            pid.reset([1.0], integral=bad)
+        after = (pid._q_prev, pid.velocity, pid.integral, pid.output)
+        for a, b in zip(before, after, strict=True):
+            np.testing.assert_array_equal(a, b)
+
+
+def test_design_gains_refuses_what_would_make_negative_or_nan_gains() -> None:
+    act = ActuatorModel.for_model(build_model(PAPER_7DOF)).params[0]
+    assert design_gains(act, inertia=1.0)["kp"] > 0
+    for kw in (
+        {"inertia": -1.0},
+        {"inertia": 0.0},
+        {"inertia": math.nan},
+        {"bandwidth": math.nan},
+        {"bandwidth": "x"},
+    ):
+        with pytest.raises(ConfigurationError, match=next(iter(kw))):
+            design_gains(act, **kw)  # type: ignore[arg-type]
+    with pytest.raises(ConfigurationError, match="ActuatorParams"):
+        design_gains("x")  # type: ignore[arg-type]

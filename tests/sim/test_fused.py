@@ -160,3 +160,15 @@ def test_compiled_boundary_calls_equal_the_control_models() -> None:
         with pytest.raises(ConfigurationError, match="PWM duty"):
             fast.write_pwm(bad)
     np.testing.assert_array_equal(fast.pwm, slow.pwm)  # a rejected write changes nothing
+
+
+def test_the_fused_loop_refuses_a_bad_command_before_the_first_period() -> None:
+    model = build_model(PAPER_6DOF)
+    hw = SimulatedHardware(model, seed=0)
+    ctrl = JointController.for_model(model)
+    q = np.zeros((50, 6))
+    q[20, 3] = np.nan
+    for bad, match in ((q, "finite"), (np.zeros((50, 5)), r"\(T, 6\)"), (np.zeros(6), r"\(T, 6\)")):
+        with pytest.raises(ConfigurationError, match=match):
+            fused_module.run_fused(hw, ctrl, bad)
+    assert hw.time() == 0.0 and ctrl.state == "idle"

@@ -82,3 +82,13 @@ def test_bad_arguments() -> None:
         run_repeatability(trials=2, dwell=0.0)
     with pytest.raises(ConfigurationError, match="expected 6 joint values"):
         run_repeatability(trials=2, q_b=[0.1, 0.2])
+
+
+def test_bad_readings_and_gauge_positions() -> None:
+    for bad in ("abc", ["0.1", "0.2"], [0.1], [[0.1, 0.2]], [0.1, np.nan]):
+        with pytest.raises(ConfigurationError, match="two finite readings"):
+            RepeatabilityStats.of(bad)
+    gauge = DialGauge((0.0, 0.0, 0.0), (1.0, 0.0, 0.0))
+    for p in (np.array([np.nan, 0.0, 0.0]), [0.0, 0.0], "abc", [np.inf, 0.0, 0.0]):
+        with pytest.raises(ConfigurationError, match="tool position"):
+            gauge.read(p)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from typing import Any
 
 import numpy as np
 import pytest
@@ -12,6 +13,7 @@ from modman.control import JointController
 from modman.errors import ConfigurationError
 from modman.planning import plan_joint_move
 from modman.sim import RunLog, SimulatedHardware, run
+from modman.sim.runner import MAX_PERIODS
 
 pytest.importorskip("mujoco")
 LEFT_ARM = "00010-21214-00212-22114-00512-23212-00101"
@@ -89,3 +91,84 @@ def test_realtime_pacing_and_bad_input() -> None:
         run(hw, JointController.for_model(model))
     with pytest.raises(ConfigurationError, match="joints"):
         run(hw, JointController.for_model(model), plan_joint_move([0.0, 0.0], [0.1, 0.1], v_max=1, a_max=1))
+
+
+class Samples:
+    """A trajectory that returns whatever it is given, in place of a planned one."""
+
+    def __init__(self, duration: object, make: Any) -> None:
+        self.duration = duration
+        self._make = make
+
+    def sample(self, t: np.ndarray) -> Any:
+        return self._make(t)
+
+
+def turning_bad(value: float) -> Samples:
+    def make(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        q = np.tile(Q_A, (len(t), 1))
+        q[100:, 1] = value
+        return q, np.zeros_like(q), np.zeros_like(q)
+
+    return Samples(0.3, make)
+
+
+@pytest.mark.parametrize("value", [np.nan, np.inf])
+@pytest.mark.parametrize("feedforward", [False, True])  # the fused loop, the generic one
+def test_a_trajectory_that_turns_non_finite_is_refused_before_anything_moves(
+    value: float, feedforward: bool
+) -> None:
+    model = build_model(PAPER_6DOF)
+    hw = SimulatedHardware(model, q0=Q_A, seed=0)
+    ctrl = JointController.for_model(model, gravity_compensation=feedforward)
+    q0 = hw.q_true.copy()
+    with pytest.raises(ConfigurationError, match=r"not finite .* from t = 0\.1 s"):
+        run(hw, ctrl, turning_bad(value))  # type: ignore[arg-type]
+    assert hw.time() == 0.0 and ctrl.state == "idle"
+    np.testing.assert_array_equal(hw.q_true, q0)
+
+
+@pytest.mark.parametrize(
+    ("make", "match"),
+    [
+        (lambda t: (0.0, 0.0, 0.0), r"positions must have shape \(300, 6\)"),
+        (lambda t: 0.0, "must return"),
+        (lambda t: (np.zeros((len(t), 6)),), "must return"),
+        (lambda t: (np.zeros((len(t), 6)), None, None), "velocities"),
+        (lambda t: (np.zeros((len(t), 6)), np.full((len(t), 6), np.nan), None), "velocities must be finite"),
+        (lambda t: (np.full((len(t), 6), "a"), 0.0, 0.0), "positions must be real numbers"),
+        (lambda t: (np.zeros((len(t), 5)),) * 3, r"\(300, 6\)"),
+    ],
+)
+def test_a_trajectory_with_bad_samples_is_refused(make: Any, match: str) -> None:
+    model = build_model(PAPER_6DOF)
+    hw = SimulatedHardware(model, seed=0)
+    with pytest.raises(ConfigurationError, match=match):
+        run(hw, JointController.for_model(model), Samples(0.3, make), settle=0.0)  # type: ignore[arg-type]
+    assert hw.time() == 0.0
+
+
+def test_bad_run_arguments() -> None:
+    model = build_model(PAPER_6DOF)
+    hw = SimulatedHardware(model, seed=0)
+    ctrl = JointController.for_model(model)
+    traj = plan_joint_move(Q_A, Q_B, model=model)
+    for settle in ("x", -0.2, np.nan, True):
+        with pytest.raises(ConfigurationError, match="settle"):
+            run(hw, ctrl, traj, settle=settle)  # type: ignore[arg-type]
+    for duration in ("1", 0.0, np.inf):
+        with pytest.raises(ConfigurationError, match="duration must be a positive number"):
+            run(hw, ctrl, duration=duration)  # type: ignore[arg-type]
+    with pytest.raises(ConfigurationError, match="control periods"):
+        run(hw, ctrl, duration=1e9)  # before: a MemoryError for terabytes
+    with pytest.raises(ConfigurationError, match="control periods"):
+        run(hw, ctrl, duration=(MAX_PERIODS + 1) * hw.period)
+    with pytest.raises(ConfigurationError, match="trajectory duration"):
+        run(hw, ctrl, Samples("1", lambda t: None))  # type: ignore[arg-type]
+    with pytest.raises(ConfigurationError, match="Hardware"):
+        run(None, ctrl, duration=0.01)  # type: ignore[arg-type]
+    with pytest.raises(ConfigurationError, match="controller"):
+        run(hw, None, duration=0.01)  # type: ignore[arg-type]
+    with pytest.raises(ConfigurationError, match="trajectory"):
+        run(hw, ctrl, "abc")  # type: ignore[arg-type]
+    assert hw.time() == 0.0 and ctrl.state == "idle"

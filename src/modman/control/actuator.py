@@ -31,13 +31,14 @@ the link with N^2 k_t^2 / R = 85 Nm s/rad under voltage (PWM) control.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from modman._numbers import is_finite_real
 from modman.errors import CatalogError, ConfigurationError
 from modman.model import Model
 
@@ -54,6 +55,8 @@ _COULOMB_FRACTION = 0.03  # of the rated torque
 _VISCOUS_FRACTION = 0.02  # of the rated torque, at rated speed
 FRICTION_SMOOTHING = 1e-2
 """rad/s: width ``v_s`` of the tanh that smooths Coulomb friction through zero speed."""
+_MAY_BE_ZERO = frozenset({"rotor_inertia", "coulomb_friction", "viscous_friction"})
+"""Parameters that may be 0 (an ideal frictionless or massless drive); the rest divide or scale."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -72,6 +75,11 @@ class ActuatorParams:
         rotor_inertia: Motor-side rotor inertia (kg m^2).
         coulomb_friction: Link-side Coulomb friction (Nm).
         viscous_friction: Link-side viscous friction (Nm s/rad).
+
+    Raises:
+        ConfigurationError: ``size`` is not a string, or a parameter is not a finite real number,
+            positive (zero torque constant or resistance would divide by zero later) or, for the
+            rotor inertia and the frictions, non-negative.
     """
 
     size: str
@@ -85,6 +93,19 @@ class ActuatorParams:
     rotor_inertia: float
     coulomb_friction: float
     viscous_friction: float
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.size, str):
+            raise ConfigurationError(f"actuator size must be a string, got {self.size!r:.60}")
+        for f in fields(self):
+            if f.name == "size":
+                continue
+            value = getattr(self, f.name)
+            zero_ok = f.name in _MAY_BE_ZERO
+            if not (is_finite_real(value) and (value >= 0 if zero_ok else value > 0)):
+                kind = "non-negative" if zero_ok else "positive"
+                raise ConfigurationError(f"actuator {f.name} must be a {kind} number, got {value!r:.60}")
+            object.__setattr__(self, f.name, float(value))
 
     @property
     def peak_current(self) -> float:
@@ -108,7 +129,12 @@ class ActuatorParams:
         size: str = "generic",
         **overrides: float,
     ) -> ActuatorParams:
-        """Derive the motor constants from datasheet figures (see the module docstring)."""
+        """Derive the motor constants from datasheet figures (see the module docstring).
+
+        Raises:
+            ConfigurationError: A figure that is not a positive finite number, an unknown
+                override, or an override the constructor rejects (see :class:`ActuatorParams`).
+        """
         for name, value in (
             ("rated_torque", rated_torque),
             ("peak_torque", peak_torque),
@@ -116,8 +142,8 @@ class ActuatorParams:
             ("gear_ratio", gear_ratio),
             ("supply_voltage", supply_voltage),
         ):
-            if not (math.isfinite(value) and value > 0):
-                raise ConfigurationError(f"actuator {name} must be a positive number, got {value!r}")
+            if not (is_finite_real(value) and value > 0):
+                raise ConfigurationError(f"actuator {name} must be a positive number, got {value!r:.60}")
         N = gear_ratio
         k_t = _BACK_EMF_FRACTION * supply_voltage / (N * rated_speed)
         i_rated = rated_torque / (N * k_t)
@@ -138,7 +164,7 @@ class ActuatorParams:
         for key, value in overrides.items():
             if key not in known:
                 raise ConfigurationError(f"unknown actuator parameter {key!r}")
-            values[key] = float(value)
+            values[key] = value  # checked by __post_init__
         return cls(**values)
 
 
@@ -216,6 +242,19 @@ class ActuatorModel:
     params: tuple[ActuatorParams, ...]
 
     def __post_init__(self) -> None:
+        """Build the per-joint arrays.
+
+        Raises:
+            ConfigurationError: ``params`` is not a sequence of :class:`ActuatorParams`.
+        """
+        params = self.params
+        if isinstance(params, str | bytes) or not isinstance(params, Sequence):
+            raise ConfigurationError(
+                f"actuator params must be a sequence of ActuatorParams, got {params!r:.60}"
+            )
+        if not all(isinstance(p, ActuatorParams) for p in params):
+            raise ConfigurationError("actuator params must all be ActuatorParams")
+        object.__setattr__(self, "params", tuple(params))
         for name in (f.name for f in fields(ActuatorParams) if f.name != "size"):
             arr = np.array([getattr(p, name) for p in self.params], dtype=np.float64)
             arr.setflags(write=False)
@@ -294,10 +333,26 @@ class ActuatorModel:
             raise ConfigurationError(f"{name} must have shape (..., {self.dof}), got {arr.shape}")
         return arr
 
+    def _pair(self, x: ArrayLike, name: str, qd: ArrayLike) -> tuple[Array, Array]:
+        """``x`` and ``qd`` checked by :meth:`_check`, and checked to broadcast together."""
+        a, w = self._check(x, name), self._check(qd, "qd")
+        try:
+            np.broadcast_shapes(a.shape, w.shape)
+        except ValueError:
+            raise ConfigurationError(
+                f"{name} of shape {a.shape} and qd of shape {w.shape} do not broadcast together"
+            ) from None
+        return a, w
+
     def current(self, pwm: ArrayLike, qd: ArrayLike) -> Array:
-        """Motor current ``(..., n)`` (A) for duty ``pwm`` (clipped to [-1, 1]) at link speed ``qd``."""
-        u = np.clip(self._check(pwm, "pwm"), -1.0, 1.0)
-        w = self._check(qd, "qd")
+        """Motor current ``(..., n)`` (A) for duty ``pwm`` (clipped to [-1, 1]) at link speed ``qd``.
+
+        Raises:
+            ConfigurationError: ``pwm`` or ``qd`` is not numeric ``(..., n)``, or the two shapes
+                do not broadcast together.
+        """
+        u, w = self._pair(pwm, "pwm", qd)
+        u = np.clip(u, -1.0, 1.0)
         N, k_t, R = self.gear_ratio, self._a("torque_constant"), self._a("resistance")
         i_max = self._a("peak_torque") / (N * k_t)
         i = (u * self._a("supply_voltage") - k_t * N * w) / R
@@ -317,6 +372,10 @@ class ActuatorModel:
             friction: Subtract the joint friction; pass False when the simulator models it
                 (MuJoCo ``frictionloss`` and ``damping`` from :attr:`coulomb_friction` and
                 :attr:`viscous_friction`).
+
+        Raises:
+            ConfigurationError: ``pwm`` or ``qd`` is not numeric ``(..., n)``, or the two shapes
+                do not broadcast together.
         """
         n = self.dof
         if (
@@ -353,8 +412,15 @@ class ActuatorModel:
         """Duty ``(..., n)`` that makes the motor torque ``tau`` at speed ``qd`` (the inverse model).
 
         Friction is not compensated. The result may lie outside ``[-1, 1]`` (not reachable).
+
+        Raises:
+            ConfigurationError: ``tau`` or ``qd`` is not numeric ``(..., n)``, or the two shapes
+                do not broadcast together.
         """
-        t = self._check(tau, "tau")
-        w = np.zeros_like(t) if qd is None else self._check(qd, "qd")
+        if qd is None:
+            t = self._check(tau, "tau")
+            w = np.zeros_like(t)
+        else:
+            t, w = self._pair(tau, "tau", qd)
         N, k_t, R = self.gear_ratio, self._a("torque_constant"), self._a("resistance")
         return (R * t / (N * k_t) + k_t * N * w) / self._a("supply_voltage")  # type: ignore[no-any-return]

@@ -26,12 +26,13 @@ from __future__ import annotations
 
 import math
 import numbers
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from modman._numbers import is_finite_real, real_array
 from modman.control.actuator import ActuatorModel
 from modman.control.pid import JointPID, PIDGains, joint_vector
 from modman.errors import ConfigurationError
@@ -43,6 +44,8 @@ Array = NDArray[np.float64]
 ControllerState = Literal["idle", "tracking", "hold", "estop", "fault"]
 Feedforward = Callable[[Array, Array], Array]
 """``(q_ref (n,), qd_ref (n,)) -> duty (n,)`` added to the PID output before saturation."""
+_Saved = tuple[float, bool, float, ControllerState, Array, Array, Array, bool, Array, Array, Array, Array]
+"""The state :meth:`JointController.step` may change before it calls the feed-forward."""
 
 
 class JointController:
@@ -59,6 +62,12 @@ class JointController:
         limit_margin: How far (rad or m) a measured angle may pass a limit before a fault.
         feedforward: Optional duty feed-forward ``f(q_ref, qd_ref)``.
         joint_names: Names used in fault messages (default ``joint 0``, ``joint 1``, ...).
+
+    Raises:
+        ConfigurationError: ``pid`` is not a :class:`JointPID`; a limit that is not real numbers,
+            a scalar or ``(n,)``, finite (and positive for ``v_max``, ``a_max``); a timeout,
+            ``overspeed`` or margin that is not a positive number (``True`` is not one second);
+            ``joint_names`` that are not ``n`` strings; a ``feedforward`` that is not callable.
     """
 
     def __init__(
@@ -75,17 +84,34 @@ class JointController:
         feedforward: Feedforward | None = None,
         joint_names: Sequence[str] | None = None,
     ) -> None:
+        if not isinstance(pid, JointPID):
+            raise ConfigurationError(f"pid must be a JointPID, got {type(pid).__name__}")
         n = pid.dof
-        self.joint_names = (
-            tuple(joint_names) if joint_names is not None else tuple(f"joint {k}" for k in range(n))
-        )
+        if joint_names is None:
+            self.joint_names = tuple(f"joint {k}" for k in range(n))
+        else:
+            # a str is iterable too, but "abcdef" is not six joint names
+            if isinstance(joint_names, str) or not isinstance(joint_names, Iterable):
+                raise ConfigurationError(
+                    f"joint_names must be a sequence of strings, got {joint_names!r:.60}"
+                )
+            self.joint_names = tuple(joint_names)
+            if not all(isinstance(name, str) for name in self.joint_names):
+                raise ConfigurationError(f"joint_names must be strings, got {self.joint_names!r:.60}")
         if len(self.joint_names) != n:
             raise ConfigurationError(f"joint_names has {len(self.joint_names)} names for {n} joints")
+        if feedforward is not None and not callable(feedforward):
+            raise ConfigurationError(
+                f"feedforward must be a callable f(q_ref, qd_ref), got {feedforward!r:.60}"
+            )
         self.pid = pid
         self.dt = pid.dt
 
         def vec(x: ArrayLike, name: str, positive: bool = False) -> Array:
-            arr = np.broadcast_to(np.asarray(x, dtype=np.float64), (n,)).copy()
+            arr = real_array(x, name)
+            if arr.shape not in ((), (1,), (n,)):
+                raise ConfigurationError(f"{name} must be a number or {n} numbers, got shape {arr.shape}")
+            arr = np.broadcast_to(arr.reshape(-1) if arr.ndim else arr, (n,)).copy()
             if not np.all(np.isfinite(arr)) or (positive and np.any(arr <= 0)):
                 raise ConfigurationError(f"{name} must be {'positive ' if positive else ''}finite numbers")
             return arr
@@ -100,8 +126,8 @@ class JointController:
             ("overspeed", overspeed),
             ("limit_margin", limit_margin),
         ):
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-                raise ConfigurationError(f"{name} must be a positive number, got {value!r}")
+            if not (is_finite_real(value) and value > 0):
+                raise ConfigurationError(f"{name} must be a positive number, got {value!r:.60}")
         self.watchdog_timeout = float(watchdog_timeout)
         self.overspeed = float(overspeed)
         self.limit_margin = float(limit_margin)
@@ -146,9 +172,23 @@ class JointController:
             watchdog_timeout: Seconds without a command before holding.
             accel_factor: Reference acceleration limit as a multiple of the planner's default
                 acceleration (rated speed / :data:`~modman.planning.trapezoid.DEFAULT_RAMP_TIME`).
+
+        Raises:
+            ConfigurationError: ``model`` is not a :class:`~modman.model.Model`; ``gains`` is not
+                a :class:`PIDGains` for the model's joints; ``payload_kg`` is not a non-negative
+                finite number or ``accel_factor`` not a positive one (checked even when unused,
+                so a bad value is not silently ignored); and the constructor's errors.
         """
         from modman.planning.trapezoid import joint_limits
 
+        if not isinstance(model, Model):
+            raise ConfigurationError(f"model must be a Model, got {type(model).__name__}")
+        if not (is_finite_real(accel_factor) and accel_factor > 0):
+            raise ConfigurationError(f"accel_factor must be a positive number, got {accel_factor!r:.60}")
+        if not (is_finite_real(payload_kg) and payload_kg >= 0):
+            raise ConfigurationError(
+                f"payload_kg must be a non-negative number of kg, got {payload_kg!r:.60}"
+            )
         v_max, a_default = joint_limits(model)
         pid = JointPID(gains if gains is not None else PIDGains.for_model(model), dt=dt)
         if pid.dof != model.dof:
@@ -176,7 +216,7 @@ class JointController:
             lower=model.lower,
             upper=model.upper,
             v_max=v_max,
-            a_max=accel_factor * a_default,
+            a_max=float(accel_factor) * a_default,
             watchdog_timeout=watchdog_timeout,
             feedforward=feedforward,
             joint_names=model.joint_names,
@@ -260,7 +300,8 @@ class JointController:
         Raises:
             ConfigurationError: ``t`` is not a finite number, or earlier than the last step's
                 (the watchdog needs a clock that does not run backwards); ``q_meas`` or ``q_ref``
-                is not ``(n,)`` finite.
+                is not ``(n,)`` finite; the feed-forward returns anything but ``(n,)`` finite
+                numbers (the controller's state is then left as it was before the call).
         """
         # a NaN time would switch the watchdog off for good (every comparison with it is false)
         if type(t) is not float and (isinstance(t, bool) or not isinstance(t, numbers.Real)):
@@ -271,8 +312,12 @@ class JointController:
             raise ConfigurationError(
                 f"t ran backwards: {t!r} s after {self._t_last!r} s (reset() restarts the clock)"
             )
-        self._t_last = t
         y = joint_vector(q_meas, self.dof, "q_meas")
+        # checked before anything changes, so a rejected command leaves the state as it was
+        cmd = None if q_ref is None else joint_vector(q_ref, self.dof, "q_ref")
+        # only with a feed-forward can the call fail after the state has changed (below): keep it
+        saved = self._save() if self.feedforward is not None else None
+        self._t_last = t
         if not self._started:
             self.pid.reset(y)
             self._ref = np.clip(y, self.lower, self.upper)
@@ -280,12 +325,10 @@ class JointController:
             self._prev_target = self._ref.copy()
             self._started = True
             self._last_command = t
-        if q_ref is not None:
-            cmd = joint_vector(q_ref, self.dof, "q_ref")
-            if self._state in ("idle", "tracking", "hold"):
-                self._target = np.clip(cmd, self.lower, self.upper)
-                self._state = "tracking"
-                self._last_command = t
+        if cmd is not None and self._state in ("idle", "tracking", "hold"):
+            self._target = np.clip(cmd, self.lower, self.upper)
+            self._state = "tracking"
+            self._last_command = t
         if self._state == "tracking" and t - self._last_command > self.watchdog_timeout:
             self._state = "hold"
         pid = self.pid
@@ -293,12 +336,21 @@ class JointController:
             pid.reset(y)
         if self.feedforward is None:
             ff = pid._no_ff
-        elif self._state == "tracking":
-            # at this period's command, which a feasible stream's reference lands on exactly
-            v_cmd = np.clip((self._target - self._prev_target) / self.dt, -self.v_max, self.v_max)
-            ff = self.feedforward(self._target.copy(), v_cmd)
         else:
-            ff = self.feedforward(self._ref.copy(), np.zeros(self.dof))
+            try:
+                if self._state == "tracking":
+                    # at this period's command, which a feasible stream's reference lands on exactly
+                    v_cmd = np.clip((self._target - self._prev_target) / self.dt, -self.v_max, self.v_max)
+                    raw = self.feedforward(self._target.copy(), v_cmd)
+                else:
+                    raw = self.feedforward(self._ref.copy(), np.zeros(self.dof))
+                # the compiled period reads n values from it unchecked: a short array would be read
+                # out of bounds, a NaN would become the PWM duty
+                ff = joint_vector(raw, self.dof, "feedforward duty")
+            except BaseException:
+                assert saved is not None
+                self._restore(saved)
+                raise
         g = pid.gains
         fault, j = pid._kernels.controller_period(
             self._state == "tracking",
@@ -330,6 +382,42 @@ class JointController:
         if fault:
             self._set_fault(fault, j, y)
         return pid._u.copy()
+
+    def _save(self) -> _Saved:
+        """What :meth:`step` may change before the feed-forward is called (see :meth:`_restore`)."""
+        pid = self.pid
+        return (
+            self._t_last,
+            self._started,
+            self._last_command,
+            self._state,
+            self._target,  # replaced, never written in place, before the feed-forward call
+            self._prev_target,
+            self._ref,
+            pid._started,
+            pid._q_prev,
+            pid._v.copy(),  # pid.reset writes these three in place
+            pid._I.copy(),
+            pid._u.copy(),
+        )
+
+    def _restore(self, saved: _Saved) -> None:
+        pid = self.pid
+        (
+            self._t_last,
+            self._started,
+            self._last_command,
+            self._state,
+            self._target,
+            self._prev_target,
+            self._ref,
+            pid._started,
+            pid._q_prev,
+            v,
+            integral,
+            u,
+        ) = saved
+        pid._v[:], pid._I[:], pid._u[:] = v, integral, u
 
     def _set_fault(self, fault: int, k: int, y: Array) -> None:
         if fault == 1:

@@ -17,6 +17,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from modman._numbers import real_array
 from modman.errors import ConfigurationError, UnknownNameError, one_of
 from modman.model import Model
 
@@ -37,6 +38,11 @@ class Encoder:
         resolution: ``(n,)`` quantisation step per joint (rad or m).
         noise_std: ``(n,)`` standard deviation of Gaussian noise added before quantisation.
         rng: Random generator for the noise (``numpy.random.default_rng()`` when not given).
+
+    Raises:
+        ConfigurationError: ``resolution`` is not a 1-D array of positive finite numbers,
+            ``noise_std`` not a non-negative scalar or one per joint, ``rng`` not a
+            ``numpy.random.Generator``.
     """
 
     resolution: Array
@@ -44,10 +50,17 @@ class Encoder:
     rng: np.random.Generator = field(default_factory=np.random.default_rng)
 
     def __post_init__(self) -> None:
-        res = np.array(self.resolution, dtype=np.float64)
-        noise = np.broadcast_to(np.asarray(self.noise_std, dtype=np.float64), res.shape).copy()
+        res = np.array(real_array(self.resolution, "encoder resolution"), dtype=np.float64)
         if res.ndim != 1 or not (np.all(np.isfinite(res)) and np.all(res > 0)):
             raise ConfigurationError("encoder resolution must be a 1-D array of positive numbers")
+        noise = real_array(self.noise_std, "encoder noise_std")
+        if noise.shape not in ((), (1,), res.shape):
+            raise ConfigurationError(
+                f"encoder noise_std must be a number or {len(res)} numbers, got shape {noise.shape}"
+            )
+        noise = np.broadcast_to(noise, res.shape).copy()
+        if not isinstance(self.rng, np.random.Generator):
+            raise ConfigurationError(f"encoder rng must be a numpy.random.Generator, got {self.rng!r:.60}")
         if not (np.all(np.isfinite(noise)) and np.all(noise >= 0)):
             raise ConfigurationError("encoder noise_std must be non-negative")
         res.setflags(write=False)
@@ -73,6 +86,10 @@ class Encoder:
             noise_std: Noise standard deviation (rad or m), scalar or ``(n,)``; 0 = noiseless.
             resolution: ``"stated"``: the catalog's ``resolution_deg`` (0.002 deg);
                 ``"bits"``: one count of ``encoder_bits`` (19) per turn.
+
+        Raises:
+            UnknownNameError: An unknown ``resolution``.
+            ConfigurationError: A bad ``noise_std`` or ``rng`` (see :class:`Encoder`).
         """
         if resolution not in ("stated", "bits"):
             raise UnknownNameError(f"unknown encoder resolution {resolution!r}, {one_of(('stated', 'bits'))}")
@@ -88,28 +105,42 @@ class Encoder:
                 steps.append(math.radians(float(act.get("resolution_deg", DEFAULT_RESOLUTION_DEG))))
         return cls(
             resolution=np.array(steps),
-            noise_std=np.broadcast_to(np.asarray(noise_std, dtype=np.float64), (model.dof,)),
+            # a scalar or (n,), broadcast and checked by __post_init__
+            noise_std=real_array(noise_std, "encoder noise_std"),
             rng=rng if rng is not None else np.random.default_rng(),
         )
 
-    def counts(self, q_true: ArrayLike) -> NDArray[np.int64]:
-        """Integer encoder counts ``(..., n)`` of the true joint positions (noise included)."""
-        q = np.asarray(q_true, dtype=np.float64)
+    def _input(self, q_true: ArrayLike) -> Array:
+        q = real_array(q_true, "encoder input")
         if q.ndim == 0 or q.shape[-1] != len(self.resolution):
             raise ConfigurationError(
                 f"encoder input must have shape (..., {len(self.resolution)}), got {q.shape}"
             )
+        return q
+
+    def counts(self, q_true: ArrayLike) -> NDArray[np.int64]:
+        """Integer encoder counts ``(..., n)`` of the true joint positions (noise included).
+
+        Raises:
+            ConfigurationError: ``q_true`` is not real numbers of shape ``(..., n)``, or a count
+                is not finite or beyond the int64 range (a cast would make it ``INT64_MIN``).
+        """
+        q = self._input(q_true)
         if self._noisy:  # type: ignore[attr-defined]
             q = q + self.rng.standard_normal(q.shape) * self.noise_std
-        return np.rint(q / self.resolution).astype(np.int64)
+        c = np.rint(q / self.resolution)
+        # 2**63 is exactly representable; every float below it in magnitude fits in an int64
+        if not (np.abs(c) < 2.0**63).all():
+            raise ConfigurationError("encoder input must be finite positions within the int64 count range")
+        return c.astype(np.int64)
 
     def read(self, q_true: ArrayLike) -> Array:
-        """Measured positions ``(..., n)``: the true ones plus noise, rounded to the resolution."""
-        q = np.asarray(q_true, dtype=np.float64)
-        if q.ndim == 0 or q.shape[-1] != len(self.resolution):
-            raise ConfigurationError(
-                f"encoder input must have shape (..., {len(self.resolution)}), got {q.shape}"
-            )
+        """Measured positions ``(..., n)``: the true ones plus noise, rounded to the resolution.
+
+        Raises:
+            ConfigurationError: ``q_true`` is not real numbers of shape ``(..., n)``.
+        """
+        q = self._input(q_true)
         if self._noisy:  # type: ignore[attr-defined]
             q = q + self.rng.standard_normal(q.shape) * self.noise_std
         return np.rint(q / self.resolution) * self.resolution  # type: ignore[no-any-return]

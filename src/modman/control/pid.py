@@ -26,6 +26,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from modman._numbers import is_finite_real, real_array
 from modman.control.actuator import ActuatorModel, ActuatorParams
 from modman.errors import CatalogError, ConfigurationError
 from modman.model import Model
@@ -55,9 +56,17 @@ class PIDGains:
     d_cutoff_hz: Array
 
     def __post_init__(self) -> None:
+        """Check and freeze the gains.
+
+        Raises:
+            ConfigurationError: A gain that is not real numbers (strings, ragged lists, mappings),
+                negative or non-finite, gains of different lengths, ``i_limit`` outside
+                ``[0, 1]`` or a cut-off that is not positive.
+        """
         n = None
         for f in fields(self):
-            arr = np.array(getattr(self, f.name), dtype=np.float64)
+            # a copy: the caller's array must not be frozen
+            arr = np.array(real_array(getattr(self, f.name), f"PID gain {f.name}"), dtype=np.float64)
             if arr.ndim == 0:
                 arr = arr[None]
             if arr.ndim != 1 or not np.all(np.isfinite(arr)) or np.any(arr < 0):
@@ -128,7 +137,17 @@ def design_gains(
         act: The actuator.
         inertia: Link-side inertia seen by the joint (kg m^2); default twice the armature.
         bandwidth: Closed-loop bandwidth (rad/s).
+
+    Raises:
+        ConfigurationError: ``act`` is not an :class:`ActuatorParams`, or ``inertia`` or
+            ``bandwidth`` is not a positive finite number (negative gains would follow).
     """
+    if not isinstance(act, ActuatorParams):
+        raise ConfigurationError(f"design_gains needs an ActuatorParams, got {type(act).__name__}")
+    if inertia is not None and not (is_finite_real(inertia) and inertia > 0):
+        raise ConfigurationError(f"inertia must be a positive number of kg m^2, got {inertia!r:.60}")
+    if not (is_finite_real(bandwidth) and bandwidth > 0):
+        raise ConfigurationError(f"bandwidth must be a positive number of rad/s, got {bandwidth!r:.60}")
     N, k_t = act.gear_ratio, act.torque_constant
     J = inertia if inertia is not None else 2.0 * N * N * act.rotor_inertia
     K_v = act.supply_voltage / (N * k_t)
@@ -160,11 +179,17 @@ class JointPID:
     Args:
         gains: Per-joint :class:`PIDGains`.
         dt: Sample period (s), 1 ms by default (the paper's 1 kHz).
+
+    Raises:
+        ConfigurationError: ``gains`` is not a :class:`PIDGains`, or ``dt`` is not a positive
+            finite number (``True`` is not one second).
     """
 
     def __init__(self, gains: PIDGains, dt: float = 1e-3) -> None:
-        if not (isinstance(dt, int | float) and math.isfinite(dt) and dt > 0):
-            raise ConfigurationError(f"dt must be a positive number of seconds, got {dt!r}")
+        if not isinstance(gains, PIDGains):
+            raise ConfigurationError(f"gains must be PIDGains, got {type(gains).__name__}")
+        if not (is_finite_real(dt) and dt > 0):
+            raise ConfigurationError(f"dt must be a positive number of seconds, got {dt!r:.60}")
         self.gains = gains
         self.dt = float(dt)
         tau = 1.0 / (2.0 * math.pi * gains.d_cutoff_hz)
@@ -207,14 +232,21 @@ class JointPID:
             q_meas: ``(n,)`` measured angles.
             integral: ``(n,)`` initial integral terms (duty, clipped to ``i_limit``), e.g. the
                 duty that holds gravity when a controller takes over a loaded arm; zero by default.
+
+        Raises:
+            ConfigurationError: ``q_meas`` or ``integral`` is not ``(n,)`` finite; the state is
+                left as it was.
         """
-        self._q_prev = self._vector(q_meas, "q_meas").copy()
+        # both checked before anything changes, so a rejected call leaves the state as it was
+        y = self._vector(q_meas, "q_meas").copy()
+        i0 = None if integral is None else self._vector(integral, "integral")
+        self._q_prev = y
         self._v[:] = 0.0
-        if integral is None:
+        if i0 is None:
             self._I[:] = 0.0
         else:
             limit = self.gains.i_limit
-            self._I[:] = np.clip(self._vector(integral, "integral"), -limit, limit)
+            self._I[:] = np.clip(i0, -limit, limit)
         self._u[:] = 0.0
         self._started = True
 

@@ -15,6 +15,7 @@ from typing import Any, TypeAlias
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from modman._numbers import real_array
 from modman.errors import ConfigurationError
 
 __all__ = [
@@ -58,35 +59,6 @@ def positive_number(value: object, name: str, *, allow_zero: bool = False) -> fl
     if not (math.isfinite(x) and (x >= 0.0 if allow_zero else x > 0.0)):
         raise ConfigurationError(f"{name} must be a {kind} number, got {x!r}")
     return x
-
-
-def real_array(value: ArrayLike, name: str) -> Array:
-    """``value`` as a float64 array of any shape, checked to hold real numbers only.
-
-    Strings (which numpy would parse: ``"1.5"``), booleans, complex numbers, ``None`` and ragged
-    nestings are rejected; shape and finiteness are left to the caller, whose message says what
-    shape it wants.
-
-    Raises:
-        ConfigurationError: ``value`` is not an array of real numbers.
-    """
-    if type(value) is np.ndarray and value.dtype == np.float64:
-        return value  # the common case: nothing to convert or check
-
-    def bad() -> ConfigurationError:  # built only when raised: the repr of a large array is slow
-        return ConfigurationError(f"{name} must be real numbers, got {value!r:.60}")
-
-    try:
-        raw = np.asarray(value)
-    except (TypeError, ValueError):  # ragged nesting
-        raise bad() from None
-    if raw.dtype.kind == "O" and all(
-        isinstance(x, numbers.Real) and not isinstance(x, bool | np.bool_) for x in raw.flat
-    ):  # e.g. Fraction objects: real, but numpy keeps them as objects
-        raw = raw.astype(np.float64)
-    if raw.dtype.kind not in "iuf":
-        raise bad()
-    return np.asarray(raw, dtype=np.float64)
 
 
 def limit_array(value: ArrayLike, n: int, name: str) -> Array:

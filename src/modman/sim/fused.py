@@ -108,9 +108,17 @@ def run_fused(
         positions, true velocities and torques per period.
 
     Raises:
-        ConfigurationError: The measurement became non-finite (the physics diverged).
+        ConfigurationError: ``q_ref`` is not a ``(T, n)`` array of finite numbers (checked once,
+            before the first period, as the loop does not check it); the measurement became
+            non-finite (the physics diverged).
     """
     from modman.sim._kernels import NONFINITE, fused_period
+
+    q_ref = np.asarray(q_ref)
+    if q_ref.ndim != 2 or q_ref.shape[1] != ctrl.dof or q_ref.dtype.kind not in "iuf":
+        raise ConfigurationError(f"q_ref must be a (T, {ctrl.dof}) array of numbers, got shape {q_ref.shape}")
+    if not np.isfinite(q_ref).all():
+        raise ConfigurationError("q_ref must be finite (no NaN or inf)")
 
     physics = hw.physics
     m, d = physics.mj_model, physics.mj_data

@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from modman._numbers import real_array
 from modman.catalog import Catalog
 from modman.errors import ConfigurationError
 from modman.kinematics import forward_kinematics
@@ -94,8 +95,15 @@ class RepeatabilityStats:
 
     @classmethod
     def of(cls, readings_mm: ArrayLike) -> RepeatabilityStats:
-        """Statistics of ``(n,)`` readings, ``n >= 2``."""
-        x = np.asarray(readings_mm, dtype=np.float64)
+        """Statistics of ``(n,)`` readings, ``n >= 2``.
+
+        Raises:
+            ConfigurationError: ``readings_mm`` is not a 1-D array of at least two finite numbers.
+        """
+        try:
+            x = real_array(readings_mm, "repeatability readings")
+        except ConfigurationError:
+            x = np.zeros(0)  # reported below, with what is needed
         if x.ndim != 1 or len(x) < 2 or not np.all(np.isfinite(x)):
             raise ConfigurationError("repeatability needs at least two finite readings")
         d = np.abs(x - x.mean())
@@ -130,8 +138,18 @@ class DialGauge:
     resolution_mm: float = 0.001
 
     def read(self, p_tool: ArrayLike) -> float:
-        """The reading (mm) for the tool centre point at ``p_tool (3,)`` (m)."""
-        d = float(np.dot(np.asarray(p_tool, dtype=np.float64) - self.point, self.axis)) * 1e3
+        """The reading (mm) for the tool centre point at ``p_tool (3,)`` (m).
+
+        Raises:
+            ConfigurationError: ``p_tool`` is not three finite numbers.
+        """
+        try:
+            p = real_array(p_tool, "tool position")
+        except ConfigurationError:
+            p = np.zeros(0)  # reported below, with what is needed
+        if p.shape != (3,) or not np.isfinite(p).all():
+            raise ConfigurationError(f"tool position must be three finite numbers (m), got {p_tool!r:.60}")
+        d = float(np.dot(p - self.point, self.axis)) * 1e3
         raw = self.preload_mm + d
         return round(raw / self.resolution_mm) * self.resolution_mm
 

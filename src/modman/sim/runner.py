@@ -19,12 +19,18 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from modman._numbers import is_finite_real, real_array
 from modman.errors import ConfigurationError
+from modman.planning import MAX_SAMPLES
 from modman.sim.hardware import Hardware, Instrumented
 
-__all__ = ["Controller", "JointSummary", "RunLog", "Trajectory", "run"]
+__all__ = ["MAX_PERIODS", "Controller", "JointSummary", "RunLog", "Trajectory", "run"]
 
 Array = NDArray[np.float64]
+
+MAX_PERIODS = MAX_SAMPLES
+"""The most control periods one :func:`run` covers (the planners' sample limit: 33 min at 1 kHz).
+The log holds several ``(T, n)`` arrays; a longer run is a duration in the wrong unit."""
 
 
 class Trajectory(Protocol):
@@ -132,6 +138,29 @@ class RunLog:
         )
 
 
+def _sampled(trajectory: Trajectory, t_rel: NDArray[Any], n: int) -> tuple[Array, Array]:
+    """``(q_ref, qd_ref)`` of the trajectory at ``t_rel``, checked to be ``(T, n)`` real arrays.
+
+    Raises:
+        ConfigurationError: ``sample`` returns anything else (not three arrays, a wrong shape).
+    """
+    out = trajectory.sample(t_rel)
+    if not (isinstance(out, tuple | list) and len(out) == 3):
+        raise ConfigurationError(f"trajectory sample(t) must return (q, qd, qdd), got {type(out).__name__}")
+    shape = (len(t_rel), n)
+    arrays = []
+    for name, value in (("positions", out[0]), ("velocities", out[1])):
+        arr = np.asarray(real_array(value, f"trajectory {name}"), dtype=np.float64)
+        if arr.shape != shape:
+            raise ConfigurationError(
+                f"trajectory {name} must have shape {shape} ({n} joints of the robot), got {arr.shape}"
+            )
+        arrays.append(arr)
+    if not np.isfinite(arrays[1]).all():
+        raise ConfigurationError("trajectory velocities must be finite (no NaN or inf)")
+    return arrays[0], arrays[1]
+
+
 def run(
     hardware: Hardware,
     controller: Controller,
@@ -153,25 +182,62 @@ def run(
 
     Returns:
         The :class:`RunLog`.
+
+    Raises:
+        ConfigurationError: ``hardware`` is not a :class:`~modman.sim.hardware.Hardware`,
+            ``controller`` has no ``step``, ``trajectory`` no ``sample``; ``settle`` is not a
+            non-negative number or ``duration`` not a positive one, or the run would take more
+            than :data:`MAX_PERIODS` periods; the trajectory's samples are not ``(T, n)`` finite
+            numbers. All of these are found before the first period: nothing moves. During the
+            run, the controller's and the hardware's errors (a non-finite measurement).
     """
+    if not isinstance(hardware, Hardware):
+        raise ConfigurationError(
+            f"hardware must implement the Hardware interface, got {type(hardware).__name__}"
+        )
+    if not callable(getattr(controller, "step", None)):
+        raise ConfigurationError(
+            f"controller must have a step(t, q_meas, q_ref) method, got {type(controller).__name__}"
+        )
+    if trajectory is not None and not callable(getattr(trajectory, "sample", None)):
+        raise ConfigurationError(f"trajectory must have a sample(t) method, got {type(trajectory).__name__}")
+    if not (is_finite_real(settle) and settle >= 0):
+        raise ConfigurationError(f"settle must be a non-negative number of seconds, got {settle!r:.60}")
     period = hardware.period
     if duration is None:
         if trajectory is None:
             raise ConfigurationError("give a trajectory or a duration")
-        duration = float(trajectory.duration) + settle
-    if not (math.isfinite(duration) and duration > 0):
-        raise ConfigurationError(f"duration must be a positive number of seconds, got {duration!r}")
+        traj_duration = getattr(trajectory, "duration", None)
+        if not is_finite_real(traj_duration):
+            raise ConfigurationError(
+                f"trajectory duration must be a number of seconds, got {traj_duration!r:.60}"
+            )
+        duration = float(traj_duration) + settle
+    if not (is_finite_real(duration) and duration > 0):
+        raise ConfigurationError(f"duration must be a positive number of seconds, got {duration!r:.60}")
+    # bounded before anything is allocated: 1e9 s would ask for terabytes
+    if not duration / period <= MAX_PERIODS:
+        raise ConfigurationError(
+            f"duration {float(duration):g} s is more than {MAX_PERIODS} control periods of {period:g} s"
+        )
     steps = max(1, round(duration / period))
     n = hardware.model.dof
     t_rel = np.arange(steps) * period
     if trajectory is None:
         q0 = np.asarray(hardware.read_encoders(), dtype=np.float64)
+        if q0.shape != (n,):
+            raise ConfigurationError(f"the encoders read shape {q0.shape}, the robot has {n} joints")
         q_ref, qd_ref = np.tile(q0, (steps, 1)), np.zeros((steps, n))
     else:
-        q_ref, qd_ref, _ = trajectory.sample(t_rel)
-        q_ref, qd_ref = np.asarray(q_ref, dtype=np.float64), np.asarray(qd_ref, dtype=np.float64)
-        if q_ref.shape != (steps, n):
-            raise ConfigurationError(f"trajectory gives {q_ref.shape[-1]} joints, the robot has {n}")
+        q_ref, qd_ref = _sampled(trajectory, t_rel, n)
+    # the whole command checked once, before the loop, on both paths: the fused loop does not
+    # check it per period, and the generic one would fail part-way, after the arm has moved
+    bad = ~np.isfinite(q_ref).all(axis=1)
+    if bad.any():
+        k = int(np.argmax(bad))
+        raise ConfigurationError(
+            f"the commanded positions are not finite (NaN or inf) from t = {t_rel[k]:.6g} s on"
+        )
     from modman.sim import fused
 
     if fused.supports(hardware, controller):
