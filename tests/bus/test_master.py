@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -11,6 +12,9 @@ import pytest
 from modman import PAPER_6DOF, PAPER_7DOF, build_model
 from modman.bus import BusError, Master, SimulatedBus
 from modman.catalog import load_catalog
+from modman.control import JointController
+from modman.errors import ConfigurationError
+from modman.model import Model
 from modman.planning import plan_joint_move
 from tests.bus.test_topology import same_model
 from tests.conftest import DATA
@@ -182,3 +186,159 @@ def test_snapshot_from_another_thread() -> None:
     assert all(s[4].shape == (6,) for s in seen if s[4] is not None)
     times = [s[2] for s in seen]
     assert times == sorted(times)  # a consistent, monotonic stream
+
+
+def test_a_non_string_code_is_rejected_not_a_crash() -> None:
+    bus = SimulatedBus.from_codes(PAPER_6DOF, seed=6)
+    master = Master(bus)
+    bus.slave("S3").forced_code = 12345  # type: ignore[assignment]  # a driver passing anything on
+    bus.detach("S6")
+    master.hold(0.05)
+    assert master.fault is not None and master.fault.startswith("topology rejected: slave S3")
+    assert "bad code 12345" in master.fault and [e.kind for e in master.events][-1] == "rejected"
+    assert bus.hardware.physics.brakes.all()
+    bus.corrupt("S3", None)
+    master.hold(0.05)  # the change was handled once: no error in every later cycle
+    master.reset()
+    assert master.fault is None and master.codes == "00010-21114-00212-22214-00512-23112"
+    bus.slave("S2").forced_code = 12345  # type: ignore[assignment]
+    with pytest.raises(BusError, match=r"slave S2 \(position 2\) reported a bad code 12345"):
+        Master(bus)
+
+
+def _picky(fail_with: Exception) -> Callable[[Model, float], JointController]:
+    """A controller factory that cannot control 4 joints."""
+
+    def factory(model: Model, dt: float) -> JointController:
+        if model.dof == 4:
+            raise fail_with
+        return JointController.for_model(model, dt=dt)
+
+    return factory
+
+
+def test_any_modman_error_of_a_rescan_rejects_the_topology() -> None:
+    bus = SimulatedBus.from_codes(PAPER_6DOF, seed=7)
+    master = Master(bus, controller=_picky(ConfigurationError("no gains for 4 joints")))
+    bus.detach("S4")
+    master.hold(0.05)
+    assert master.fault == "topology rejected: no gains for 4 joints"
+    assert master.codes == PAPER_6DOF and master.snapshot()[4] is None  # the last good model, braked
+    assert bus.hardware.physics.brakes.all()
+    with pytest.raises(BusError, match="rejected: no gains for 4 joints"):
+        master.reset()
+    master.hold(0.05)
+    assert master.fault == "topology rejected: no gains for 4 joints"
+    bus.attach("S4", parent="S3", parent_port=1, offset=90)
+    master.hold(0.05)  # a topology it can model: modelled, still faulted until reset
+    assert master.codes == PAPER_6DOF and master.snapshot()[4] is not None
+    master.reset()
+    assert master.fault is None and master.move_to(np.zeros(6), settle=0.05).completed
+
+
+def test_a_bug_in_a_rescan_propagates_and_leaves_the_master_braked() -> None:
+    bus = SimulatedBus.from_codes(PAPER_6DOF, seed=8)
+    master = Master(bus, controller=_picky(RuntimeError("factory bug")))
+    bus.detach("S4")
+    with pytest.raises(RuntimeError, match="factory bug"):
+        master.hold(0.05)
+    assert master.fault == "topology rejected: internal error: RuntimeError: factory bug"
+    master.hold(0.05)  # consistent: the change is not seen again, every slave brakes
+    assert bus.hardware.physics.brakes.all() and master.codes == PAPER_6DOF
+
+
+def test_reset_reads_the_joints_of_the_new_model() -> None:
+    bus = SimulatedBus.from_codes(PAPER_6DOF, seed=9, q0=[0.1, 0.2, 0.3, 0.4, 0.5, 0.6])
+    master = Master(bus)
+    bus.fail("S4")
+    master.hold(0.01)
+    master.reset()  # S4..S6 silent: a 4-DOF model
+    assert master.model.dof == 4 and master.q.shape == (4,)
+    np.testing.assert_allclose(master.q, [0.1, 0.2, 0.3, 0.4], atol=2e-3)
+    version, codes, _, q, q_ref = master.snapshot()
+    assert codes == "00010-21114-00212-22214" and q.shape == (4,) and q_ref is None
+    assert master.move_to([0.1, 0.2, 0.3, 0.1], settle=0.05).completed
+    bus.recover("S4")  # S4..S6 answer again: a topology change the master models
+    master.hold(0.05)
+    assert master.fault is None and master.codes == PAPER_6DOF and master.topology_version == version + 1
+    assert master.events[-1].kind == "attached" and "S4" in master.events[-1].message
+    assert master.move_to(np.zeros(6), settle=0.05).completed
+
+
+class _Traj:
+    """A trajectory from a function of the sample times."""
+
+    def __init__(self, duration: object, sample: Callable[[np.ndarray], object]) -> None:
+        self.duration = duration
+        self._sample = sample
+
+    def sample(self, t: np.ndarray) -> object:
+        return self._sample(t)
+
+
+def _zeros(t: np.ndarray) -> tuple[np.ndarray, None, None]:
+    return np.zeros((len(t), 6)), None, None
+
+
+def _nan_late(t: np.ndarray) -> tuple[np.ndarray, None, None]:
+    q = np.zeros((len(t), 6))
+    q[len(t) // 2 :, 3] = np.nan
+    return q, None, None
+
+
+def test_follow_checks_the_whole_reference_before_the_first_cycle() -> None:
+    bus = SimulatedBus.from_codes(PAPER_6DOF, seed=10)
+    master = Master(bus)
+    bad: list[tuple[object, type[Exception], str]] = [
+        (_Traj(0.2, _nan_late), ConfigurationError, r"not finite: joint m3_j2 = nan at t = 0\.250 s"),
+        (
+            _Traj(0.05, lambda t: (np.full((len(t), 6), 10.0), None, None)),
+            ConfigurationError,
+            r"leaves the joint limits: joint m1_j1 = 10 at t = 0\.000 s is outside \[-3\.0543, 3\.0543\]",
+        ),
+        (_Traj(1e8, _zeros), ConfigurationError, r"at most 600000 \(600 s\)"),
+        (_Traj(float("inf"), _zeros), ConfigurationError, "trajectory duration must be"),
+        (_Traj("x", _zeros), ConfigurationError, "trajectory duration must be a non-negative number"),
+        (_Traj(0.2, lambda t: (0.0, None, None)), BusError, r"returned q of shape \(\), expected \(500, 6\)"),
+        (_Traj(0.2, lambda t: np.zeros((len(t), 6))), ConfigurationError, r"must return \(q, qd, qdd\)"),
+        (_Traj(0.2, lambda t: (np.zeros((len(t), 5)), None, None)), BusError, "has 5 joints, the model"),
+        (_Traj(0.2, lambda t: ("a", None, None)), ConfigurationError, "not an array of numbers"),
+        (None, ConfigurationError, "trajectory must have a duration"),
+    ]
+    for trajectory, error, message in bad:
+        with pytest.raises(error, match=message):
+            master.follow(trajectory)  # type: ignore[arg-type]
+        assert master.time() == 0.0 and master.fault is None  # not one cycle ran
+    for settle in ("x", None, -1.0, float("nan")):
+        with pytest.raises(ConfigurationError, match="settle must be a non-negative number"):
+            master.follow(_Traj(0.1, _zeros), settle=settle)  # type: ignore[arg-type]
+        with pytest.raises(ConfigurationError, match="settle must be a non-negative number"):
+            master.move_to(np.zeros(6), settle=settle)  # type: ignore[arg-type]
+    for call in (
+        lambda: master.hold(0.01, cancel="x"),  # type: ignore[arg-type]
+        lambda: master.follow(_Traj(0.1, _zeros), cancel="x"),  # type: ignore[arg-type]
+    ):
+        with pytest.raises(ConfigurationError, match=r"cancel must be a threading\.Event"):
+            call()
+    with pytest.raises(ConfigurationError, match="duration must be a non-negative number"):
+        master.hold(True)  # a bool is no duration
+    with pytest.raises(ConfigurationError, match=r"duration 1e\+300 s is 1e\+303 cycles"):
+        master.hold(1e300)
+    assert master.time() == 0.0
+    master.hold(np.float32(0.01))  # a numpy duration is a number
+    # a planned move that ends exactly on a limit is no error (rounding may pass it by an ulp)
+    goal = np.zeros(6)
+    goal[4] = master.model.upper[4]
+    assert master.move_to(goal, settle=0.05).completed
+
+
+def test_bad_master_arguments() -> None:
+    bus = SimulatedBus.from_codes(PAPER_6DOF)
+    with pytest.raises(ConfigurationError, match=r"bus must implement modman\.bus\.Bus .* got NoneType"):
+        Master(None)  # type: ignore[arg-type]
+    with pytest.raises(ConfigurationError, match="catalog must be a Catalog"):
+        Master(bus, catalog="x")  # type: ignore[arg-type]
+    with pytest.raises(ConfigurationError, match="controller must be a function"):
+        Master(bus, controller="pid")  # type: ignore[arg-type]
+    with pytest.raises(ConfigurationError, match="returned NoneType, not a JointController"):
+        Master(bus, controller=lambda model, dt: None)  # type: ignore[arg-type,return-value]

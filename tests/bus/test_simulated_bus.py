@@ -69,3 +69,64 @@ def test_the_master_is_a_stream_source() -> None:
     version, codes, t, q, q_ref = master.snapshot()
     assert q.shape == (6,) and q_ref is None  # nothing controlled before the first cycle
     assert isinstance(version, int) and isinstance(codes, str) and isinstance(t, float)
+
+
+def _state(bus: SimulatedBus) -> tuple[object, ...]:
+    """What a rejected plug must leave as it was."""
+    return (bus.generation, bus.connected(), bus.serials, bus.model.codes, bus.time(), len(bus.scan()))
+
+
+def test_attach_checks_everything_before_it_changes_anything() -> None:
+    bus = SimulatedBus.from_codes(PAPER_6DOF, seed=0)
+    loose = bus.new_module("002")
+    bus.detach("S6")
+    before = _state(bus)
+    with pytest.raises(BusError, match=f"module {loose} is loose"):  # as the docstring promises
+        bus.attach("S6", parent=loose, parent_port=0)
+    assert _state(bus) == before and bus.slave("S6").port is None
+    gone = bus.detach("S4")  # S5 hangs from S4's port 1
+    assert gone == ("S4", "S5")
+    before = _state(bus)
+    with pytest.raises(BusError, match="its port 1 is taken by module S5"):
+        bus.attach("S4", parent="S3", parent_port=1, port=1)
+    assert _state(bus) == before and bus.slave("S4").port is None
+    with pytest.raises(BusError, match="mates at"):
+        bus.attach("S4", parent="S3", parent_port=1, offset=45)
+    assert _state(bus) == before and bus.slave("S4").port is None
+    bus.attach("S4", parent="S3", parent_port=1, offset=90)
+    assert bus.generation == before[0] + 1 and bus.model.codes == "00010-21114-00212-22214-00512-23112"
+
+
+def test_bad_arguments_are_bus_errors() -> None:
+    bus = SimulatedBus.from_codes(PAPER_6DOF)
+    with pytest.raises(ConfigurationError, match="codes must be a connection code string or an Assembly"):
+        SimulatedBus.from_codes(12345)  # type: ignore[arg-type]
+    with pytest.raises(ConfigurationError, match="seed must be a non-negative integer"):
+        SimulatedBus.from_codes(PAPER_6DOF, seed="x")  # type: ignore[arg-type]
+    with pytest.raises(ConfigurationError, match="catalog must be a Catalog"):
+        SimulatedBus(catalog="x")  # type: ignore[arg-type]
+    with pytest.raises(UnknownNameError, match="a serial is a string, got list"):
+        bus.slave(["S1"])  # type: ignore[arg-type]
+    with pytest.raises(BusError, match="serial must be a non-empty string, got 5"):
+        bus.new_module("111", serial=5)  # type: ignore[arg-type]
+    with pytest.raises(BusError, match=r"code must be a string .* got 12345"):
+        bus.corrupt("S3", 12345)  # type: ignore[arg-type]
+    with pytest.raises(UnknownNameError, match="no module with serial 'S9'"):
+        bus.recover("S9")
+    assert bus.serials == ("S0", "S1", "S2", "S3", "S4", "S5", "S6") and bus.slave("S3").forced_code is None
+    bus.corrupt("S3", "garbage")  # any string: a slave reporting garbage is what corrupt is for
+    assert bus.scan()[3].codes == ((1, "garbage"),)
+
+
+def test_a_recovery_the_last_scan_did_not_see_is_a_topology_change() -> None:
+    bus = SimulatedBus.from_codes(PAPER_6DOF)
+    bus.scan()
+    bus.fail("S4")
+    bus.recover("S4")  # S4..S6 are in the last scan: they simply answer again
+    assert bus.generation == 0 and bus.read().answered.all()
+    bus.fail("S4")
+    assert bus.generation == 0 and len(bus.scan()) == 4  # silence is no topology change
+    bus.recover("S4")  # but S4..S6 coming back after that scan are: the master must rescan
+    assert bus.generation == 1 and len(bus.scan()) == 7
+    bus.recover("S4")  # not failed: nothing happens
+    assert bus.generation == 1

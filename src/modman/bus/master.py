@@ -16,14 +16,20 @@ a motion runs is unexpected: the motion is aborted and the master faults. A slav
 ``lost_after`` cycles in a row is lost: the master faults. A fault stops motion the safe way, a
 category-2 stop: the controller's e-stop brakes the reference to rest at its acceleration limit
 and holds there under servo control (no step in the commands), while the lost slaves brake on
-their own. Bad codes are rejected: the master keeps the last good model, disables every slave (the
-brakes hold the arm) and faults with the reason. Faults latch until :meth:`Master.reset`.
+their own. Bad codes are rejected (any :class:`~modman.errors.ModmanError` from the scan, the model
+build or the new controller): the master keeps the last good model, disables every slave (the
+brakes hold the arm) and faults with the reason, ``topology rejected: ...``. An unexpected error
+there (a bug, not bad codes) leaves the master in that same braked, faulted state and propagates.
+Faults latch until :meth:`Master.reset`, which rescans and installs the new model with the joint
+readings of the new layout. A slave that failed and answers again while outside the last scan is
+a topology change (the bus increments its generation): the master rescans and models it.
 
 Everything that happens is an :class:`BusEvent` in :attr:`Master.events`.
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
 import threading
 import time
@@ -34,20 +40,33 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from modman._numbers import is_finite_real
 from modman.bus.errors import BusError
 from modman.bus.handover import Handover
 from modman.bus.interface import Bus
-from modman.bus.topology import Topology, collect
+from modman.bus.topology import SlaveReport, Topology, collect
 from modman.catalog import Catalog, builtin_catalog
 from modman.control import JointController
-from modman.errors import ConfigurationError
+from modman.errors import ConfigurationError, ModmanError
 from modman.model import Model
 from modman.sim.runner import Trajectory
 
-__all__ = ["BusEvent", "EventKind", "Master", "Motion"]
+__all__ = ["MAX_FOLLOW_CYCLES", "MAX_HOLD_CYCLES", "BusEvent", "EventKind", "Master", "Motion"]
 
 Array = NDArray[np.float64]
 EventKind = Literal["scan", "attached", "detached", "lost", "rejected", "aborted", "reset"]
+
+MAX_FOLLOW_CYCLES = 600_000
+"""Most cycles one :meth:`Master.follow` runs (10 minutes at 1 kHz): its whole reference is sampled
+and checked up front, ``(cycles, n)`` values, so the bound keeps that allocation in the megabytes."""
+
+MAX_HOLD_CYCLES = 10**9
+"""Most cycles one :meth:`Master.hold` runs (11.6 days at 1 kHz; a longer hold is a mistyped
+duration: use ``cancel`` to hold until told otherwise)."""
+
+_LIMIT_TOL = 1e-9
+"""Slack (rad or m) on the joint limits for a followed reference: a planned move that ends on a
+limit may pass it by rounding."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -113,6 +132,10 @@ class Master:
 
     Raises:
         BusError: The first scan is rejected (bad codes, no base).
+        ConfigurationError: ``bus`` does not implement :class:`~modman.bus.interface.Bus`, a
+            ``catalog`` that is not a :class:`~modman.catalog.Catalog`, a bad ``lost_after``, a
+            ``controller`` or ``on_event`` that is not callable, or a controller factory that
+            does not return a :class:`~modman.control.JointController`.
     """
 
     def __init__(
@@ -125,10 +148,29 @@ class Master:
         on_event: Callable[[BusEvent], None] | None = None,
         handover: bool = True,
     ) -> None:
+        if not isinstance(bus, Bus):
+            raise ConfigurationError(
+                "bus must implement modman.bus.Bus (period, generation, time, scan, read, write, "
+                f"wait), got {type(bus).__name__}"
+            )
+        if catalog is not None and not isinstance(catalog, Catalog):
+            raise ConfigurationError(
+                "catalog must be a Catalog (modman.catalog.load_catalog reads a file), "
+                f"got {type(catalog).__name__}"
+            )
         if isinstance(lost_after, bool) or not isinstance(lost_after, int) or lost_after < 1:
             raise ConfigurationError(f"lost_after must be a positive number of cycles, got {lost_after!r}")
+        if controller is not None and not callable(controller):
+            raise ConfigurationError(
+                "controller must be a function (model, dt) -> JointController, "
+                f"got {type(controller).__name__}"
+            )
+        if on_event is not None and not callable(on_event):
+            raise ConfigurationError(
+                f"on_event must be a function of a BusEvent, got {type(on_event).__name__}"
+            )
         self.bus = bus
-        self.catalog = catalog or builtin_catalog()
+        self.catalog = catalog if catalog is not None else builtin_catalog()
         self.lost_after = lost_after
         self.events: list[BusEvent] = []
         self._on_event = on_event
@@ -141,14 +183,16 @@ class Master:
         self._k = _kernels
         self._version = 0
         self._fault: str | None = None
-        self._rejected: tuple[int, int] | None = None  # (image size, slaves) of an unmodelled layout
+        # (image size, slaves) of an unmodelled layout, (-1, -1) when unknown: nothing is written, so
+        # every slave's watchdog brakes
+        self._rejected: tuple[int, int] | None = None
         self._moving = False
         self._generation = bus.generation
         self._misses = np.zeros(0, dtype=np.int64)
         self._pwm_image = np.zeros(0)
         self._enable = np.zeros(0, dtype=bool)
-        self._topology = collect(bus.scan(), self.catalog)
-        self._install(self._topology)
+        topology = collect(bus.scan(), self.catalog)
+        self._install(topology, self._new_controller(topology))
         self._q = self._read_q()
         self._publish()
         self._event(
@@ -225,11 +269,13 @@ class Master:
         if self._rejected is not None:  # nothing to control: every slave brakes, joints frozen
             t = self.bus.time()
             size, slaves = self._rejected
-            self.bus.write(np.zeros(size), np.zeros(slaves, dtype=bool))
+            if size >= 0:  # else the layout is unknown: no commands, so the slaves' watchdogs brake
+                self.bus.write(np.zeros(size), np.zeros(slaves, dtype=bool))
             self._snapshot = (self._version, self._topology.codes, t, self._q.copy(), None)
             self.bus.wait()
             return self._q.copy()
         q = inputs.encoders[self._topology.image_index]
+        self._q = q  # at once: a command the controller rejects must not leave the old model's readings
         lost = self._k.count_misses(inputs.answered, self._misses, self.lost_after)
         if self._fault is None and lost:
             lost = [self._topology.serials[k] for k in np.flatnonzero(self._misses >= self.lost_after)]
@@ -246,7 +292,6 @@ class Master:
         pwm = self._pwm_image
         pwm[self._topology.image_index] = u
         self.bus.write(pwm, self._enable)
-        self._q = q
         self._snapshot = (self._version, self._topology.codes, t, q.copy(), self._controller.reference)
         self.bus.wait()
         return q
@@ -258,8 +303,13 @@ class Master:
             duration: Seconds of bus time.
             realtime: Pace the cycles to the wall clock.
             cancel: Return at the next cycle once this event is set (from another thread).
+
+        Raises:
+            ConfigurationError: ``duration`` is not a non-negative number of seconds or is longer
+                than :data:`MAX_HOLD_CYCLES` cycles, or ``cancel`` has no ``is_set()``.
         """
-        steps = self._steps(duration)
+        _check_cancel(cancel)
+        steps = self._steps(duration, "duration", MAX_HOLD_CYCLES)
         pacer = _Pacer(self, realtime)
         for _ in range(steps):
             if cancel is not None and cancel.is_set():
@@ -281,20 +331,21 @@ class Master:
         ``cancel`` (from another thread) ends it at the next cycle, reason ``"cancelled"``: the
         commands stop, so the controller's watchdog brakes the reference to rest and holds.
 
+        The whole reference (trajectory and settle time, sampled at the bus period) is checked
+        before the first cycle: its shape, finite values, and the joint limits.
+
         Raises:
             BusError: The master is faulted (call :meth:`reset`), or the trajectory does not fit
-                the model.
+                the model (its number of joints).
+            ConfigurationError: Not a trajectory (``duration`` and ``sample(t) -> (q, qd, qdd)``),
+                a bad ``duration`` or ``settle``, more than :data:`MAX_FOLLOW_CYCLES` cycles, a
+                reference that is not finite or leaves a joint's limits (naming the joint), or a
+                ``cancel`` without ``is_set()``.
         """
         if self._fault is not None:
             raise BusError(f"the master is stopped ({self._fault}): call reset() first")
-        steps = self._steps(float(trajectory.duration) + settle)
-        t_rel = np.arange(steps) * self.bus.period
-        q_ref, _, _ = trajectory.sample(t_rel)
-        q_ref = np.asarray(q_ref, dtype=np.float64)
-        if q_ref.shape != (steps, self.model.dof):
-            raise BusError(
-                f"the trajectory has {q_ref.shape[-1]} joints, the model {self.codes} has {self.model.dof}"
-            )
+        _check_cancel(cancel)
+        steps, q_ref = self._reference(trajectory, settle)
         t_start = self.bus.time()
         version = self._version
         pacer = _Pacer(self, realtime)
@@ -323,11 +374,19 @@ class Master:
         realtime: bool = False,
         cancel: threading.Event | None = None,
     ) -> Motion:
-        """Plan a trapezoidal move from the current reference to ``q_goal`` and follow it."""
+        """Plan a trapezoidal move from the current reference to ``q_goal`` and follow it.
+
+        Raises:
+            BusError: The master is faulted (call :meth:`reset`).
+            ConfigurationError: A bad goal, limits, ``settle`` or ``cancel``.
+            PlanningError: A goal outside the joint limits.
+        """
         from modman.planning.trapezoid import plan_joint_move
 
         if self._fault is not None:
             raise BusError(f"the master is stopped ({self._fault}): call reset() first")
+        _check_settle(settle)
+        _check_cancel(cancel)
         fresh = self._controller.state == "idle" or not self._stepped
         start = self._q if fresh else self._controller.reference
         start = np.clip(start, self.model.lower, self.model.upper)
@@ -337,33 +396,117 @@ class Master:
     def reset(self) -> None:
         """Clear a fault: rescan, rebuild the model and hold where the joints are.
 
+        The joint readings (:attr:`q`, :meth:`snapshot`) are those of the new scan at once.
+
         Raises:
-            BusError: The scan is still rejected (the fault stays).
+            BusError: The scan is still rejected (the fault stays, with this reason; the master
+                brakes every slave of the new scan, as for a rejected topology change).
         """
+        generation = self.bus.generation  # before the scan: a change during it rescans next cycle
+        reports: tuple[SlaveReport, ...] | None = None
         try:
-            topology = collect(self.bus.scan(), self.catalog)
-        except BusError as exc:
-            self._event("rejected", str(exc))
+            reports = self.bus.scan()
+            topology = collect(reports, self.catalog)
+            controller = self._new_controller(topology)
+        except ModmanError as exc:
+            # the scan set the bus's process-image layout: brake against that one, not the old
+            self._reject(reports, str(exc), moving=False)
+            if isinstance(exc, BusError):
+                raise
+            raise BusError(f"the topology is rejected: {exc}") from None
+        except BaseException as exc:
+            self._reject(reports, f"internal error: {type(exc).__name__}: {exc}", moving=False)
             raise
-        self._generation = self.bus.generation
+        self._generation = generation
         changed = topology.codes != self._topology.codes or topology.serials != self._topology.serials
         self._fault = None
         self._rejected = None
-        self._install(topology)
+        self._install(topology, controller)
         if changed:
             self._version += 1
+        self._q = self._read_q()  # the new layout's readings: the old ones may be other joints
+        self._publish()
         self._event("reset", f"fault cleared, model {self.codes} ({self.model.dof} DOF)")
 
     # --- internals -----------------------------------------------------------------------------
 
-    def _steps(self, duration: float) -> int:
-        if not (isinstance(duration, int | float) and math.isfinite(duration) and duration >= 0):
-            raise ConfigurationError(f"duration must be a non-negative number of seconds, got {duration!r}")
-        return max(1, round(duration / self.bus.period))
+    def _steps(self, duration: object, what: str, limit: int) -> int:
+        if not (is_finite_real(duration) and duration >= 0):
+            raise ConfigurationError(f"{what} must be a non-negative number of seconds, got {duration!r}")
+        cycles = duration / self.bus.period
+        if not cycles <= limit:
+            raise ConfigurationError(
+                f"{what} {duration!r} s is {cycles:.3g} cycles of {self.bus.period:g} s, at most {limit} "
+                f"({limit * self.bus.period:g} s) in one call"
+            )
+        return max(1, round(cycles))
 
-    def _install(self, topology: Topology) -> None:
+    def _reference(self, trajectory: Trajectory, settle: object) -> tuple[int, Array]:
+        """The sampled reference of :meth:`follow`, checked whole before its first cycle."""
+        duration = getattr(trajectory, "duration", None)
+        sample = getattr(trajectory, "sample", None)
+        if duration is None or not callable(sample):
+            raise ConfigurationError(
+                "trajectory must have a duration (s) and a sample(t) -> (q, qd, qdd) method, "
+                f"got {type(trajectory).__name__}"
+            )
+        if not (is_finite_real(duration) and duration >= 0):
+            raise ConfigurationError(
+                f"trajectory duration must be a non-negative number of seconds, got {duration!r}"
+            )
+        settle = _check_settle(settle)
+        steps = self._steps(float(duration) + settle, "trajectory duration + settle", MAX_FOLLOW_CYCLES)
+        t_rel = np.arange(steps) * self.bus.period
+        out = sample(t_rel)
+        if not isinstance(out, tuple | list) or len(out) != 3:
+            raise ConfigurationError(
+                f"trajectory sample(t) must return (q, qd, qdd), got {type(out).__name__}"
+                + (f" of {len(out)}" if isinstance(out, tuple | list) else "")
+            )
+        try:
+            q_ref = np.asarray(out[0], dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ConfigurationError(
+                f"trajectory sample(t) returned q that is not an array of numbers: {type(out[0]).__name__}"
+            ) from None
+        dof = self.model.dof
+        if q_ref.shape != (steps, dof):
+            if q_ref.ndim == 2 and q_ref.shape[0] == steps:
+                raise BusError(
+                    f"the trajectory has {q_ref.shape[1]} joints, the model {self.codes} has {dof}"
+                )
+            raise BusError(
+                f"the trajectory's sample(t) of {steps} times returned q of shape {q_ref.shape}, "
+                f"expected ({steps}, {dof}) for the model {self.codes}"
+            )
+        names = self.model.joint_names
+        bad = ~np.isfinite(q_ref)
+        if bad.any():
+            k, j = np.argwhere(bad)[0]
+            raise ConfigurationError(
+                f"the trajectory is not finite: joint {names[j]} = {q_ref[k, j]} at t = {t_rel[k]:.3f} s"
+            )
+        lower, upper = self.model.lower, self.model.upper
+        out_of = (q_ref < lower - _LIMIT_TOL) | (q_ref > upper + _LIMIT_TOL)
+        if out_of.any():
+            k, j = np.argwhere(out_of)[0]
+            raise ConfigurationError(
+                f"the trajectory leaves the joint limits: joint {names[j]} = {q_ref[k, j]:.6g} at "
+                f"t = {t_rel[k]:.3f} s is outside [{lower[j]:.6g}, {upper[j]:.6g}]"
+            )
+        return steps, q_ref
+
+    def _new_controller(self, topology: Topology) -> JointController:
+        controller = self._factory(topology.model, self.bus.period)
+        if not isinstance(controller, JointController):
+            raise ConfigurationError(
+                f"the controller factory returned {type(controller).__name__}, not a JointController"
+            )
+        return controller
+
+    def _install(self, topology: Topology, controller: JointController) -> None:
         self._topology = topology
-        self._controller = self._factory(topology.model, self.bus.period)
+        self._controller = controller
         self._stepped = False
         self._handover = None
         self._misses = np.zeros(len(topology.reports), dtype=np.int64)
@@ -393,20 +536,36 @@ class Master:
         if moving:
             self._event("aborted", f"motion aborted: {reason}")
 
+    def _reject(self, reports: tuple[SlaveReport, ...] | None, reason: str, *, moving: bool) -> None:
+        """No model for what is connected: every slave brakes, the last good model is kept."""
+        layout = (-1, -1)  # unknown (no scan, or reports the bus got wrong): write nothing at all
+        if reports is not None:
+            with contextlib.suppress(TypeError, ValueError, AttributeError):
+                layout = (sum(int(r.joints) for r in reports), len(reports))
+        self._rejected = layout
+        self._handover = None
+        self._fault = f"topology rejected: {reason}"
+        self._event("rejected", reason)
+        if moving:
+            self._event("aborted", f"motion aborted: {self._fault}")
+
     def _topology_changed(self) -> None:
+        # the generation is taken first: whatever happens below, this change is handled once
         self._generation = self.bus.generation
         old = self._topology
+        reports: tuple[SlaveReport, ...] | None = None
         try:
-            topology = collect(self.bus.scan(), self.catalog)
-        except BusError as exc:
-            # no model for what is connected: every slave brakes, the last good model is kept
             reports = self.bus.scan()
-            self._rejected = (sum(r.joints for r in reports), len(reports))
-            self._fault = f"topology rejected: {exc}"
-            self._event("rejected", str(exc))
-            if self._moving:
-                self._event("aborted", f"motion aborted: {self._fault}")
+            topology = collect(reports, self.catalog)
+            controller = self._new_controller(topology)
+        except ModmanError as exc:
+            self._reject(reports, str(exc), moving=self._moving)
             return
+        except BaseException as exc:
+            # a bug, not bad codes: it propagates, but with the master faulted and braking rather
+            # than driving a model of a topology that is gone
+            self._reject(reports, f"internal error: {type(exc).__name__}: {exc}", moving=self._moving)
+            raise
         handover = None
         if self._handover_on and self._fault is None and self._rejected is None and self._stepped:
             handover = Handover.take(self._controller, old.model, old.joint_keys(), self._q)
@@ -415,7 +574,7 @@ class Master:
         added = [s for s in topology.serials if s not in before]
         removed = [s for s in old.serials if s not in after]
         moving = self._moving
-        self._install(topology)
+        self._install(topology, controller)
         self._handover = handover
         self._version += 1
         modules = {r.serial: code for r in topology.reports for _, code in r.codes[:1]}
@@ -431,6 +590,19 @@ class Master:
             self._fault = "the topology changed during a motion"
             self._controller.estop()
             self._event("aborted", f"motion aborted: {self._fault}, holding")
+
+
+def _check_settle(settle: object) -> float:
+    if not (is_finite_real(settle) and settle >= 0):
+        raise ConfigurationError(f"settle must be a non-negative number of seconds, got {settle!r}")
+    return float(settle)
+
+
+def _check_cancel(cancel: object) -> None:
+    if cancel is not None and not callable(getattr(cancel, "is_set", None)):
+        raise ConfigurationError(
+            f"cancel must be a threading.Event (anything with is_set()) or None, got {type(cancel).__name__}"
+        )
 
 
 class _Pacer:

@@ -9,8 +9,15 @@ when plugged in again. The master finds out on its next cycle, as a real one wou
 :attr:`~SimulatedBus.generation` changed.
 
 Faults for tests and demos: :meth:`SimulatedBus.fail` silences a slave (it and everything behind
-it stop answering, as on an EtherCAT line, and their brakes engage); :meth:`SimulatedBus.corrupt`
-makes a slave report a given code string.
+it stop answering, as on an EtherCAT line, and their brakes engage; the master finds out from the
+missing answers, not from the generation); :meth:`SimulatedBus.recover` makes it answer again, and
+when that brings back slaves the last scan did not see (the master rescanned while they were
+silent) it is a topology change: the generation increments, so the master rescans and models them.
+:meth:`SimulatedBus.corrupt` makes a slave report a given code string.
+
+Plugging is all or nothing: :meth:`~SimulatedBus.attach` and :meth:`~SimulatedBus.detach` check
+everything first and raise :class:`~modman.bus.errors.BusError` with the bus (matings, generation,
+physics) as it was.
 
 Slave-side safety: a slave that is disabled, unreachable, or gets no command in a cycle engages its
 brake and drives no current; a newly plugged module starts braked until the master enables it.
@@ -61,8 +68,13 @@ class SimulatedBus:
         base: Module ID of the base (the module fixed to the world).
         catalog: The modules that physically exist (built-in catalog by default).
         config: Simulation options.
-        seed: Seed of the encoder noise.
+        seed: Seed of the encoder noise (a non-negative integer).
         base_serial: Serial of the base's slave.
+
+    Raises:
+        BusError: ``base`` is not a base module, or ``base_serial`` is not a non-empty string.
+        UnknownModuleError: ``base`` is not in the catalog.
+        ConfigurationError: ``seed`` is not ``None`` or a non-negative integer.
     """
 
     def __init__(
@@ -74,6 +86,16 @@ class SimulatedBus:
         seed: int | None = None,
         base_serial: str = "S0",
     ) -> None:
+        if catalog is not None and not isinstance(catalog, Catalog):
+            raise ConfigurationError(
+                "catalog must be a Catalog (modman.catalog.load_catalog reads a file), "
+                f"got {type(catalog).__name__}"
+            )
+        if seed is not None and (
+            isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0
+        ):
+            raise ConfigurationError(f"seed must be a non-negative integer or None, got {seed!r}")
+        _check_serial(base_serial, "base_serial")
         self.catalog = catalog or builtin_catalog()
         spec = self.catalog[base]
         if spec.kind != "base":
@@ -122,8 +144,21 @@ class SimulatedBus:
             config: Simulation options.
             seed: Seed of the encoder noise.
             q0: ``(n,)`` initial joint positions in the assembly's model order (zeros by default).
+
+        Raises:
+            ConfigurationError: ``codes`` is neither a string nor an assembly, a bad ``seed`` or
+                ``q0``.
+            CodeError: Malformed codes.
+            AssemblyError: Codes that do not form an assembly.
         """
-        asm = assemble(codes, catalog) if isinstance(codes, str) else codes
+        if isinstance(codes, str):
+            asm = assemble(codes, catalog)
+        elif isinstance(codes, Assembly):
+            asm = codes
+        else:
+            raise ConfigurationError(
+                f"codes must be a connection code string or an Assembly, got {type(codes).__name__}"
+            )
         bus = cls(asm.instances[0].module_id, catalog=asm.catalog, config=config, seed=seed)
         serials = [bus._base]
         for inst in asm.instances[1:]:
@@ -154,7 +189,15 @@ class SimulatedBus:
         return tuple(self._slaves)
 
     def slave(self, serial: str) -> Slave:
-        """The slave of a module."""
+        """The slave of a module.
+
+        Raises:
+            UnknownNameError: No module has that serial.
+        """
+        if not isinstance(serial, str):  # a list is unhashable: name the problem, not the dict's
+            raise UnknownNameError(
+                f"a serial is a string, got {type(serial).__name__} {serial!r}, {one_of(self._slaves)}"
+            )
         try:
             return self._slaves[serial]
         except KeyError:
@@ -165,7 +208,14 @@ class SimulatedBus:
         return tuple(s for s, _ in self._walk())
 
     def new_module(self, module_id: str, *, serial: str | None = None) -> str:
-        """Take a new module out of the box (loose, not connected); returns its serial."""
+        """Take a new module out of the box (loose, not connected); returns its serial.
+
+        Raises:
+            UnknownModuleError: ``module_id`` is not in the catalog.
+            BusError: A base module, or ``serial`` is not a non-empty string or is already used.
+        """
+        if serial is not None:
+            _check_serial(serial, "serial")
         spec = self.catalog[module_id]
         if spec.kind == "base":
             raise BusError(
@@ -191,11 +241,18 @@ class SimulatedBus:
             offset: Offset angle in degrees (0, 90, 180, 270).
 
         Raises:
+            UnknownNameError: ``serial`` or ``parent`` is no module of this bus.
             BusError: The module is not loose, the port is taken or is the parent's own parent
-                port, or the parent is not connected to the base through this bus.
+                port, the module's own ``port`` is not one it has or is taken by a module hanging
+                from it, a bad offset, or the parent is not connected to the base through this
+                bus (a loose module). The bus is left as it was.
         """
         self._mate(serial, parent, parent_port, port, offset)
-        self._topology_changed()
+        try:
+            self._topology_changed()
+        except ModmanError as exc:  # a robot the physics cannot build: unplug it again
+            self._unmate(serial)
+            raise BusError(f"cannot plug module {serial} into {parent} port {parent_port}: {exc}") from None
 
     def plug(self, module_id: str, *, parent: str, parent_port: int, port: int = 0, offset: int = 0) -> str:
         """A new module plugged into ``parent``: :meth:`new_module` then :meth:`attach`."""
@@ -212,31 +269,74 @@ class SimulatedBus:
 
         Returns:
             The serials that left the robot (``serial`` first).
+
+        Raises:
+            UnknownNameError: No module has that serial.
+            BusError: The module is not plugged into anything (or the robot left behind cannot be
+                built; the bus is left as it was).
         """
         self.slave(serial)
         if serial not in self._mating:
             raise BusError(f"module {serial} is not plugged into anything")
         before = set(self.connected())
         self._park()
-        del self._mating[serial]
-        self._slaves[serial].disconnect()
+        mating = self._mating.pop(serial)
+        slave = self._slaves[serial]
+        port, offset = slave.port, slave.offset
+        slave.disconnect()
         gone = tuple(s for s in self._subtree(serial) if s in before)
-        self._topology_changed()
+        try:
+            self._topology_changed()
+        except ModmanError as exc:
+            self._mating[serial] = mating
+            slave.port, slave.offset = port, offset
+            raise BusError(f"cannot unplug module {serial}: {exc}") from None
         return gone
 
     def fail(self, serial: str) -> None:
-        """Silence a slave: it and everything behind it stop answering (their brakes engage)."""
+        """Silence a slave: it and everything behind it stop answering (their brakes engage).
+
+        Not a topology change (the generation stays): the master notices the missing answers.
+
+        Raises:
+            UnknownNameError: No module has that serial.
+        """
         self.slave(serial)
         self._failed.add(serial)
         self._refresh_io()
 
     def recover(self, serial: str) -> None:
-        """A failed slave answers again."""
+        """A failed slave answers again (with everything behind it that is not failed itself).
+
+        Slaves in the process image of the last scan simply answer again. Slaves that come back
+        and are not in it (the master rescanned while they were silent, e.g. on ``reset()``) are
+        a topology change, as new slaves appearing on an EtherCAT line are: the generation
+        increments, so the master rescans and models them (a motion running then is aborted).
+
+        Raises:
+            UnknownNameError: No module has that serial.
+        """
+        self.slave(serial)
+        if serial not in self._failed:
+            return
         self._failed.discard(serial)
+        scanned = set(self._layout)
+        if any(s not in scanned for s, _ in self._walk() if not self._unreachable(s)):
+            self._generation += 1
         self._refresh_io()
 
     def corrupt(self, serial: str, code: str | None) -> None:
-        """Make a slave report ``code`` for every chain (``None``: report its true codes again)."""
+        """Make a slave report ``code`` for every chain (``None``: report its true codes again).
+
+        Any string is allowed (a slave reporting garbage is what this simulates); the master
+        rejects it on its next scan.
+
+        Raises:
+            UnknownNameError: No module has that serial.
+            BusError: ``code`` is neither a string nor ``None``.
+        """
+        if code is not None and not isinstance(code, str):
+            raise BusError(f"corrupt: code must be a string (what the slave reports) or None, got {code!r}")
         self.slave(serial).forced_code = code
 
     # --- the Bus protocol -------------------------------------------------------------------------
@@ -248,7 +348,10 @@ class SimulatedBus:
 
     @property
     def generation(self) -> int:
-        """Topology generation (increments on every attach and detach)."""
+        """Topology generation (increments on every attach, detach and rescan-worthy recover).
+
+        A :meth:`recover` counts when it brings back slaves the last scan did not see.
+        """
         return self._generation
 
     def time(self) -> float:
@@ -350,11 +453,17 @@ class SimulatedBus:
         self.hardware.write_pwm(pwm_phys)
 
     def _mate(self, serial: str, parent: str, parent_port: int, port: int, offset: int) -> None:
+        """Check a mating completely, then record it (a raise leaves everything as it was)."""
         child, par = self.slave(serial), self.slave(parent)
         if serial in self._mating or serial == self._base:
             raise BusError(f"module {serial} is already plugged in: detach it first")
         if parent in self._subtree(serial):
             raise BusError(f"module {parent} hangs from {serial}: cannot plug {serial} into it")
+        if parent not in self.connected():
+            raise BusError(
+                f"module {parent} is loose (not connected to the base): plug it in before plugging "
+                f"{serial} into it"
+            )
         spec = par.spec
         where = f"module {parent} ({spec.id} {spec.name})"
         if isinstance(parent_port, bool) or not isinstance(parent_port, int):
@@ -368,8 +477,18 @@ class SimulatedBus:
         for other, m in self._mating.items():
             if m.parent == parent and m.parent_port == parent_port:
                 raise BusError(f"{where}: port {parent_port} is taken by module {other}")
-        child.connect(port, offset)
+            if m.parent == serial and m.parent_port == port:  # a loose subtree hangs from that port
+                raise BusError(
+                    f"module {serial} ({child.spec.id} {child.spec.name}): its port {port} is taken by "
+                    f"module {other}, it cannot also mate toward {parent}"
+                )
+        child.connect(port, offset)  # checks the port and the offset before it changes anything
         self._mating[serial] = Mating(parent, parent_port, port, offset)
+
+    def _unmate(self, serial: str) -> None:
+        """Undo a :meth:`_mate` (the module was loose before it)."""
+        del self._mating[serial]
+        self._slaves[serial].disconnect()
 
     def _subtree(self, serial: str) -> list[str]:
         out = [serial]
@@ -438,23 +557,29 @@ class SimulatedBus:
             self._angles[key] = float(q[k])
 
     def _topology_changed(self) -> None:
-        self._generation += 1
         self._rebuild(initial=False)
+        self._generation += 1  # only once the new physics stands: a failed rebuild changed nothing
 
     def _rebuild(self, *, initial: bool) -> None:
+        """New physics for the connected modules; nothing changes until it is built."""
         old: SimulatedHardware | None = None if initial else self.hardware
         old_state = old.state() if old is not None else None
         old_index = {key: k for k, key in enumerate(self._keys)} if old is not None else {}
-        if old is not None:
-            self._time_offset += old.time()
         asm, serials = self._physical_assembly()
         model = build_model(asm)
         keys = tuple((serials[j.instance], j.module_joint) for j in model.joints)
         # a joint pushed into its (soft) limit may sit past it; the state of the modules that stay is
         # restored exactly below, so the starting angles need only be valid
         q0 = np.clip([self._angles.get(key, 0.0) for key in keys], model.lower, model.upper)
+        rng_state = self._rng.bit_generator.state
         encoder_seed = int(self._rng.integers(2**63))
-        hw = SimulatedHardware(model, config=self.config, q0=q0, seed=encoder_seed)
+        try:
+            hw = SimulatedHardware(model, config=self.config, q0=q0, seed=encoder_seed)
+        except BaseException:
+            self._rng.bit_generator.state = rng_state
+            raise
+        if old is not None:
+            self._time_offset += old.time()
         if old_state is not None:
             # the modules that stay keep their full state: links, rotors and velocities
             st = hw.state()
@@ -496,3 +621,9 @@ class SimulatedBus:
         for k, key in enumerate(self._keys):
             out[key] = float(q[k])
         return out
+
+
+def _check_serial(serial: object, what: str) -> None:
+    """A module serial is a non-empty string (it names the slave in every message)."""
+    if not isinstance(serial, str) or not serial:
+        raise BusError(f"{what} must be a non-empty string, got {serial!r}")

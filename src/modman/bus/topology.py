@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 from modman.assembly import Assembly, assemble
 from modman.bus.errors import BusError
 from modman.catalog import Catalog, builtin_catalog
-from modman.errors import ModmanError
+from modman.errors import ConfigurationError, ModmanError
 from modman.model import Model, build_model
 from modman.protocol import ModuleCode
 
@@ -86,6 +86,8 @@ class Topology:
 
 def _check_code(text: str, catalog: Catalog, who: str, is_base: bool) -> ModuleCode:
     """One slave's code, checked on its own against the catalog (errors name the slave)."""
+    if not isinstance(text, str):  # a driver passes on whatever the slave sent
+        raise BusError(f"{who} reported a bad code {text!r}: not a string of five digits")
     try:
         code = ModuleCode.parse(text)
     except ModmanError:
@@ -110,7 +112,13 @@ def collect(reports: tuple[SlaveReport, ...], catalog: Catalog | None = None) ->
     Raises:
         BusError: No slaves, a malformed or inconsistent code (naming the slave that sent it), or
             a process-image slot that does not fit the reported module.
+        ConfigurationError: ``catalog`` is not a :class:`~modman.catalog.Catalog`.
     """
+    if catalog is not None and not isinstance(catalog, Catalog):
+        raise ConfigurationError(
+            "catalog must be a Catalog (modman.catalog.load_catalog reads a file), "
+            f"got {type(catalog).__name__}"
+        )
     catalog = catalog or builtin_catalog()
     if not reports:
         raise BusError("the bus scan found no slaves (no base module)")
