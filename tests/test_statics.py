@@ -208,3 +208,40 @@ def test_errors() -> None:
         gravity_torques(model, model.zero(), gravity=(0.0, 9.81))
     with pytest.raises(ConfigurationError, match="expected 6 joint values"):
         connector_loads(model, np.zeros(5))
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"gravity": "abc"}, "gravity must be a vector of 3 finite numbers"),
+        ({"gravity": [0, 0, "x"]}, "gravity must be a vector of 3 finite numbers"),
+        ({"gravity": {}}, "gravity must be a vector of 3 finite numbers"),
+        ({"gravity": [0, 0, -9.81j]}, "gravity must be a vector of 3 finite numbers"),
+        ({"gravity": [True, False, True]}, "gravity must be a vector of 3 finite numbers"),
+        ({"payload_kg": {}}, "payload_kg must be one mass or one per end effector"),
+        ({"payload_kg": {"a": 1}}, "payload_kg must be one mass or one per end effector"),
+        ({"payload_kg": 1 + 1j}, "payload_kg must be one mass or one per end effector"),
+        ({"payload_kg": True}, "payload_kg must be one mass or one per end effector"),
+        ({"payload_kg": False}, "payload_kg must be one mass or one per end effector"),
+        ({"payload_kg": np.array([True])}, "payload_kg must be one mass or one per end effector"),
+        ({"payload_kg": "1"}, "payload_kg must be one mass or one per end effector"),
+        ({"payload_kg": 10**400}, "payload_kg must be one mass or one per end effector"),
+        ({"payload_kg": 1.0, "payload_com": {}}, "payload_com must be an offset of shape"),
+        ({"payload_kg": 1.0, "payload_com": [0, 0, 1j]}, "payload_com must be an offset of shape"),
+    ],
+)
+def test_non_real_arguments_are_configuration_errors(kwargs: dict[str, object], message: str) -> None:
+    model = build_model(PAPER_6DOF)
+    for fn in (gravity_torques, connector_loads, check_loads):
+        with pytest.raises(ConfigurationError, match=message) as info:
+            fn(model, model.zero(), **kwargs)  # type: ignore[operator]
+        assert "\n" not in str(info.value)
+
+
+def test_numeric_payloads_of_every_real_type_are_accepted() -> None:
+    model = build_model(PAPER_6DOF)
+    q = np.array([0.0, 0.5, -0.3, 0.2, 0.1, 0.0])
+    ref = gravity_torques(model, q, payload_kg=1.0)
+    for m in (1, np.float32(1.0), np.int64(1), [1.0], np.array(1.0)):
+        np.testing.assert_allclose(gravity_torques(model, q, payload_kg=m), ref)
+    assert not np.allclose(ref, gravity_torques(model, q))

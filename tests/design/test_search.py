@@ -12,6 +12,7 @@ import pytest
 from modman import build_model, forward_kinematics
 from modman.design import (
     Candidate,
+    DesignError,
     ExecutorSpec,
     SchedulerError,
     enumerate_raw,
@@ -20,6 +21,7 @@ from modman.design import (
     search,
     task_from_dict,
 )
+from modman.design.bounds import reach_by_dof
 from modman.design.executor import open_pool, run_batches
 from modman.design.skeleton import build_steps, signature
 
@@ -131,3 +133,72 @@ def test_genetic_search_is_seeded(task: Any) -> None:
     b = search(ga, executor=ExecutorSpec(kind="local", workers=2))
     assert a.method == "genetic" and summary(a) == summary(b)
     assert 0 < a.evaluated <= 12 * 5
+
+
+@pytest.mark.parametrize("batch_size", [-1, 0, "x", 2.5, True, pytest.param(-(10**5000), id="huge-negative")])
+def test_a_bad_batch_size_is_refused_before_anything_runs(task: Any, batch_size: Any) -> None:
+    # -1 used to make no batch at all: an empty result that looked like "nothing feasible"
+    with pytest.raises(DesignError, match="batch_size must be a positive integer or None"):
+        search(task, executor=ExecutorSpec(kind="serial"), batch_size=batch_size)
+
+
+@pytest.mark.parametrize("retries", [-1, "x", 1.5, None, True, 10**9])
+def test_bad_retries_are_refused(task: Any, retries: Any) -> None:
+    with pytest.raises(DesignError, match=r"retries must be an integer in \[0, 100\]"):
+        search(task, executor=ExecutorSpec(kind="serial"), retries=retries)
+    with open_pool(ExecutorSpec(kind="serial")) as pool, pytest.raises(DesignError, match="retries"):
+        run_batches(pool, abs, [1], retries=retries)
+
+
+def test_search_takes_a_task_and_an_executor_spec(task: Any) -> None:
+    with pytest.raises(DesignError, match="search needs a Task"):
+        search(dict(task.data))  # type: ignore[arg-type]
+    with pytest.raises(DesignError, match="executor must be an ExecutorSpec"):
+        search(task, executor="serial")  # type: ignore[arg-type]
+    small = search(task, executor=ExecutorSpec(kind="serial"), batch_size=np.int64(3), retries=0)
+    assert small.evaluated > 0
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"workers": "2"}, "workers must be an integer in"),
+        ({"workers": 2.5}, "workers must be an integer in"),
+        ({"workers": float("nan")}, "workers must be an integer in"),
+        ({"workers": True}, "workers must be an integer in"),
+        ({"workers": 0}, "workers must be an integer in"),
+        ({"workers": 10**6}, "workers must be an integer in"),
+        ({"timeout": None}, "timeout must be a positive number of seconds"),
+        ({"timeout": float("nan")}, "timeout must be a positive number of seconds"),
+        ({"timeout": "1"}, "timeout must be a positive number of seconds"),
+        ({"timeout": 0}, "timeout must be a positive number of seconds"),
+        ({"scheduler": 5}, "is not of the form tcp://HOST:PORT"),
+        ({"kind": ["local"]}, "unknown executor kind"),
+        ({"dashboard": 8787}, "dashboard address must be a string"),
+    ],
+)
+def test_bad_executor_specs_are_design_errors(kwargs: dict[str, Any], message: str) -> None:
+    with pytest.raises(DesignError, match=message) as info:
+        ExecutorSpec(**kwargs)
+    assert "\n" not in str(info.value)
+
+
+def test_numpy_worker_counts_are_integers() -> None:
+    spec = ExecutorSpec(kind="local", workers=np.int64(2))
+    assert spec.workers == 2 and type(spec.workers) is int
+
+
+def test_counts_beyond_max_modules_change_nothing_and_cost_nothing() -> None:
+    """An inventory may own any number of a module; no assembly holds more than max_modules."""
+    few = small_task(max_modules=4, method="exhaustive")
+    data = dict(few.data)
+    data["inventory"] = {**INVENTORY, "211": 10**9}
+    many = task_from_dict(data)
+    assert many.inventory["211"] == 10**9  # kept as given
+    capped = dict(data, inventory={**INVENTORY, "211": 4})
+    assert reach_by_dof(many) == reach_by_dof(task_from_dict(capped))  # at once, not after 10^9 steps
+    a = search(task_from_dict(capped), executor=ExecutorSpec(kind="serial"))
+    b = search(many, executor=ExecutorSpec(kind="serial"))
+    assert summary(a) == summary(b)
+    ga = dict(data, search={"max_modules": 4, "method": "genetic", "population": 6, "generations": 2})
+    assert search(task_from_dict(ga), executor=ExecutorSpec(kind="serial")).evaluated > 0

@@ -68,6 +68,10 @@ def test_a_valid_task_loads_with_defaults() -> None:
         ({"search": {"method": "annealing"}}, "unknown method 'annealing'"),
         ({"schema": "other/1"}, "unsupported 'schema'"),
         ({"colour": "red"}, "unknown key 'colour'"),
+        # the bounds of modman.ik, named in the task file's terms at load time
+        ({"ik": {"restarts": 10**9}}, "ik: 'restarts' must be at most 10000, got 1000000000"),
+        ({"ik": {"max_iterations": 10_001}}, "ik: 'max_iterations' must be at most 10000, got 10001"),
+        ({"ik": {"restarts": 10**5000}}, "'restarts' must be at most 10000, got an integer of"),
     ],
 )
 def test_bad_tasks_name_what_and_where(changes: dict[str, Any], message: str) -> None:
@@ -86,3 +90,11 @@ def test_files(tmp_path: Path) -> None:
         load_task(bad)
     for path in sorted(EXAMPLES.glob("*_design_*.yaml")):
         assert load_task(path).goals
+    for not_a_path in (5, None, ["t.yaml"]):
+        with pytest.raises(TaskError, match="load_task needs the path of a task file"):
+            load_task(not_a_path)  # type: ignore[arg-type]
+
+
+def test_ik_options_at_their_bounds_load() -> None:
+    task = task_from_dict(task_data(ik={"restarts": 10_000, "max_iterations": 10_000}))
+    assert task.ik.restarts == 10_000 and task.ik.max_iterations == 10_000

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from modman import PAPER_6DOF, build_model, forward_kinematics
+from modman import PAPER_6DOF, PAPER_7DOF, build_model, forward_kinematics
 from modman.errors import ConfigurationError, ModmanError, UnknownNameError
 from modman.ik import SolverOptions, TaskMask, build_task, solve
 from tests.ik.test_solve import DUAL
@@ -78,12 +78,66 @@ def test_targets_are_packed_per_end_effector() -> None:
         (lambda: solve(MODEL, np.eye(4), seed=-3), "seed must be an integer in"),
         (lambda: solve(MODEL, np.eye(4), backend="gpu"), "unknown backend 'gpu'"),
         (lambda: SolverOptions(stall_ratio=2.0), "stall_ratio must be in"),
+        (lambda: solve(MODEL, np.eye(4, dtype=complex)), "poses must be real, got complex values"),
+        (lambda: solve(MODEL, (np.eye(4) + 0j).tolist()), "poses must be real"),
+        (
+            lambda: solve(MODEL, np.eye(4), rest=[100.0] * 6),
+            r"rest of joint m1_j\w* is 100, outside its limits",
+        ),
+        (lambda: solve(TREE, [np.eye(4)] * 2, ee=np.array([["ee0", "ee1"]])), "1-D sequence"),
+        (lambda: solve(TREE, [np.eye(4)] * 2, ee=[np.array(["ee0", "ee1"]), "ee1"]), "unknown end effector"),
+        (lambda: solve("abc", np.eye(4)), "module code is five digits"),  # type: ignore[arg-type]
+        (lambda: solve(5, np.eye(4)), "expected a Model, an Assembly or connection codes"),  # type: ignore[arg-type]
+        (lambda: TaskMask(["pose"]), r"unknown task mask kind \['pose'\]"),  # type: ignore[arg-type]
     ],
 )
 def test_bad_input_raises_one_line_modman_errors(call, message: str) -> None:  # type: ignore[no-untyped-def]
     with pytest.raises(ModmanError, match=message) as info:
         call()
     assert "\n" not in str(info.value)
+
+
+def test_complex_targets_are_refused_without_a_warning() -> None:
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # numpy's ComplexWarning would be an error here
+        with pytest.raises(ConfigurationError, match="poses must be real"):
+            build_task(MODEL, np.eye(4) + 0j)
+        with pytest.raises(ConfigurationError, match="poses must be real"):
+            build_task(MODEL, np.tile(np.eye(4), (3, 1, 1)).astype(np.complex64))
+
+
+def test_option_checks_do_not_depend_on_earlier_calls() -> None:
+    """30 == 30.0 and 1 == True: the options cache must not accept one for the other."""
+    T = forward_kinematics(MODEL, MODEL.zero())[0]
+    for good, bad, name in ((30, 30.0, "max_iterations"), (1, True, "tol_position"), (0, False, "seed")):
+        solve(MODEL, T, **{name: good})  # fills the cache
+        with pytest.raises(ConfigurationError, match=name):
+            solve(MODEL, T, **{name: bad})
+    solve(MODEL, T, max_iterations=np.int64(30))  # numpy integers are still integers
+
+
+def test_end_effectors_as_a_numpy_array() -> None:
+    T = forward_kinematics(TREE, TREE.zero())  # (2, 4, 4): ee0, ee1
+    by_list = solve(TREE, [T[0], T[1]], ee=["ee1", "ee0"])
+    for ee in (np.array(["ee1", "ee0"]), np.array([1, 0])):
+        res = solve(TREE, [T[0], T[1]], ee=ee)
+        assert res.ee == ("ee1", "ee0") and np.array_equal(res.q, by_list.q)
+    assert solve(TREE, T[1], ee=np.array("ee1")).ee == ("ee1",)  # 0-d: one end effector
+    assert solve(TREE, T[1], ee=np.int64(1)).ee == ("ee1",)
+
+
+def test_rest_at_the_limits_is_accepted_and_codes_are_a_model() -> None:
+    model = build_model(PAPER_7DOF)
+    T = forward_kinematics(model, model.zero())[0]
+    assert bool(solve(model, T, rest=model.upper).success)
+    with pytest.raises(ConfigurationError, match="outside its limits"):
+        solve(model, T, rest=model.upper + 0.5)
+    with pytest.raises(ConfigurationError, match="outside its limits"):
+        solve(model, T, rest=[100.0] * 7)
+    by_codes = solve(PAPER_7DOF, T)
+    assert bool(by_codes.success) and np.array_equal(by_codes.q, solve(model, T).q)
 
 
 def test_empty_batch_and_zero_dof() -> None:

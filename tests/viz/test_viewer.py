@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import socket
 import subprocess
 import sys
 import time
@@ -12,7 +13,7 @@ import numpy as np
 import pytest
 
 from modman import PAPER_6DOF, PAPER_7DOF, build_model, forward_kinematics, link_poses, so3
-from modman.errors import ConfigurationError, ModmanError, UnknownNameError
+from modman.errors import ConfigurationError, ModmanError, UnknownModuleError, UnknownNameError
 from modman.stream import ManualSource, StreamServer
 from modman.viz.cloud import workspace_cloud
 from modman.viz.configurator import Slot
@@ -20,6 +21,7 @@ from modman.viz.history import TimeSeries
 
 viser = pytest.importorskip("viser")
 from modman.viz import Viewer  # noqa: E402
+from modman.viz.scene import RobotScene  # noqa: E402
 
 TIMEOUT = 10.0
 
@@ -291,3 +293,87 @@ def test_view_command_serves_then_stops() -> None:
         timeout=120,
     )
     assert bad.returncode == 2 and bad.stderr.startswith("error: view: give CODES or --connect")
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _accepting(port: int) -> bool:
+    with socket.socket() as s:
+        s.settimeout(1.0)
+        return s.connect_ex(("127.0.0.1", port)) == 0
+
+
+@pytest.fixture
+def servers_started(monkeypatch: pytest.MonkeyPatch) -> list[object]:
+    """Every viser server the viewer starts from now on (the servers themselves)."""
+    started: list[object] = []
+    real = viser.ViserServer
+
+    def recording(*args: object, **kwargs: object) -> object:
+        server = real(*args, **kwargs)
+        started.append(server)
+        return server
+
+    monkeypatch.setattr(viser, "ViserServer", recording)
+    return started
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"fps": 0}, r"fps must be a number of Hz in \(0, 240\]"),
+        ({"fps": -5.0}, "fps must be"),
+        ({"fps": float("nan")}, "fps must be"),
+        ({"fps": "x"}, "fps must be"),
+        ({"fps": True}, "fps must be"),
+        ({"fps": 1e6}, "fps must be"),
+        ({"trail_s": -1}, r"trail_s must be a number of seconds in \[0, 600\]"),
+        ({"trail_s": float("inf")}, "trail_s must be"),
+        ({"trail_s": 1e9}, "trail_s must be"),
+        ({"workspace_samples": "x"}, "workspace_samples must be an integer in"),
+        ({"workspace_samples": 0}, "workspace_samples must be an integer in"),
+        ({"workspace_samples": 2.5}, "workspace_samples must be an integer in"),
+        ({"workspace_samples": 10**12}, "workspace_samples must be an integer in"),
+        ({"port": "8080"}, r"port must be an integer in \[0, 65535\]"),
+        ({"port": -1}, "port must be an integer"),
+        ({"port": 70_000}, "port must be an integer"),
+        ({"port": True}, "port must be an integer"),
+        ({"host": 5}, "host must be an address"),
+        ({"label": None}, "label must be a string"),
+        ({"catalog": "modman.yaml"}, "catalog must be a Catalog"),
+        ({"codes": 12345}, "codes must be connection codes or an Assembly"),
+        ({"connect": 5800}, "connect must be 'host:port'"),
+        ({"codes": "00010-99914"}, "unknown module ID '999'"),
+        ({"codes": PAPER_6DOF, "connect": "127.0.0.1:1"}, "not both"),
+    ],
+)
+def test_bad_arguments_fail_before_the_server_starts(
+    servers_started: list[object], kwargs: dict[str, object], message: str
+) -> None:
+    kwargs.setdefault("port", 0)
+    with pytest.raises(ModmanError, match=message) as info:
+        Viewer(**kwargs)  # type: ignore[arg-type]
+    assert "\n" not in str(info.value)
+    assert servers_started == []
+
+
+def test_unknown_module_leaves_no_server_listening() -> None:
+    port = _free_port()
+    with pytest.raises(UnknownModuleError):
+        Viewer("00010-99914", port=port)
+    assert not _accepting(port)
+
+
+def test_a_failure_after_the_server_started_stops_it(monkeypatch: pytest.MonkeyPatch) -> None:
+    def broken(self: object, model: object, q: object) -> None:
+        raise ConfigurationError("scene failed")
+
+    monkeypatch.setattr(RobotScene, "set_model", broken)
+    port = _free_port()
+    with pytest.raises(ConfigurationError, match="scene failed"):
+        Viewer(PAPER_6DOF, port=port)
+    assert wait_until(lambda: not _accepting(port))

@@ -166,15 +166,18 @@ def reach_by_dof(task: Task) -> dict[int, float]:
             options.setdefault(mid, []).append((p.dof, piece_reach(p)))
     for mid in task.inventory:
         by_kind.setdefault(task.catalog[mid].kind, []).append(mid)
-    top = sum(max(d for d, _ in options[m]) * task.inventory[m] for m in options)
     slots = task.search.max_modules
+    # no assembly holds more than max_modules of one module: larger counts (a task may own any
+    # number) would only grow the tables, whose size is quadratic in the count
+    count = {m: min(task.inventory[m], slots) for m in options}
+    top = sum(max(d for d, _ in options[m]) * count[m] for m in options)
     NONE = -math.inf
     # best[k][d]: the largest sum with k middle modules and d joints (no base or end effector yet)
     best = [[NONE] * (top + 1) for _ in range(slots + 1)]
     best[0][0] = 0.0
     middle = [m for m in options if task.catalog[m].kind in ("link", "joint")]
     for mid in middle:
-        for _ in range(task.inventory[mid]):
+        for _ in range(count[mid]):
             new = [row[:] for row in best]
             for k in range(slots):
                 for d in range(top + 1):

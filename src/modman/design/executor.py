@@ -23,12 +23,29 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any, Literal
 
-from modman.design.errors import DesignError, SchedulerError
+import numpy as np
+
+from modman._numbers import is_finite_real
+from modman.design.errors import DesignError, SchedulerError, shown
 from modman.errors import ModmanError
 
-__all__ = ["BatchOutcome", "ExecutorSpec", "Pool", "open_pool", "run_batches"]
+__all__ = [
+    "MAX_RETRIES",
+    "MAX_WORKERS",
+    "BatchOutcome",
+    "ExecutorSpec",
+    "Pool",
+    "check_retries",
+    "open_pool",
+    "run_batches",
+]
 
 Kind = Literal["serial", "local", "dask"]
+MAX_WORKERS = 4096
+"""Most processes of a local pool or workers of a LocalCluster (each is started up front)."""
+MAX_RETRIES = 100
+"""Most attempts after the first for a batch whose worker died: a batch that kills its worker
+every time ends as failed instead of restarting the pool without end."""
 _ADDRESS = re.compile(r"^(tcp|tls|inproc|ucx)://[^\s]+$")
 
 
@@ -38,11 +55,18 @@ class ExecutorSpec:
 
     Attributes:
         kind: ``serial`` (this process), ``local`` (a process pool), ``dask``.
-        workers: Processes of a local pool, or workers of a Dask LocalCluster.
+        workers: Processes of a local pool, or workers of a Dask LocalCluster, at most
+            :data:`MAX_WORKERS`.
         scheduler: Address of a running Dask scheduler, e.g. ``tcp://10.0.0.5:8786``; ``None``
             with ``kind="dask"`` starts a LocalCluster on 127.0.0.1 with ``workers`` workers.
         timeout: Seconds to wait for a scheduler connection or a cluster start.
         dashboard: Dask dashboard address of a LocalCluster (``None``: off).
+
+    Raises:
+        DesignError: An unknown kind, a number of workers that is not an integer in
+            ``[1, MAX_WORKERS]``, a
+            timeout that is not a positive finite number, or a dashboard that is not a string.
+        SchedulerError: A scheduler address that is not a ``tcp://HOST:PORT`` string.
     """
 
     kind: Kind = "local"
@@ -52,14 +76,32 @@ class ExecutorSpec:
     dashboard: str | None = None
 
     def __post_init__(self) -> None:
-        if self.kind not in ("serial", "local", "dask"):
-            raise DesignError(f"unknown executor kind {self.kind!r}")
-        if self.workers < 1:
-            raise DesignError(f"the number of workers must be positive, got {self.workers}")
-        if self.scheduler is not None and not _ADDRESS.match(self.scheduler):
-            raise SchedulerError(f"scheduler address {self.scheduler!r} is not of the form tcp://HOST:PORT")
-        if self.timeout <= 0:
-            raise DesignError(f"the scheduler timeout must be positive, got {self.timeout:g} s")
+        if not isinstance(self.kind, str) or self.kind not in ("serial", "local", "dask"):
+            raise DesignError(f"unknown executor kind {shown(self.kind)}, one of: serial, local, dask")
+        # exact integers: 2.5 workers would fail later in the pool, "2" here in a comparison
+        if (
+            isinstance(self.workers, bool)
+            or not isinstance(self.workers, int | np.integer)
+            or not 1 <= self.workers <= MAX_WORKERS
+        ):
+            raise DesignError(
+                f"the number of workers must be an integer in [1, {MAX_WORKERS}], got {shown(self.workers)}"
+            )
+        if self.scheduler is not None and (
+            not isinstance(self.scheduler, str) or not _ADDRESS.match(self.scheduler)
+        ):
+            raise SchedulerError(
+                f"scheduler address {shown(self.scheduler)} is not of the form tcp://HOST:PORT"
+            )
+        if not is_finite_real(self.timeout) or self.timeout <= 0:
+            raise DesignError(
+                f"the scheduler timeout must be a positive number of seconds, got {shown(self.timeout)}"
+            )
+        if self.dashboard is not None and not isinstance(self.dashboard, str):
+            raise DesignError(
+                f"the dashboard address must be a string such as ':8787', got {shown(self.dashboard)}"
+            )
+        object.__setattr__(self, "workers", int(self.workers))
 
 
 class _SerialExecutor(cf.Executor):
@@ -184,6 +226,21 @@ def default_workers() -> int:
         return max(1, os.cpu_count() or 1)
 
 
+def check_retries(retries: object) -> int:
+    """``retries`` as an integer in ``[0, MAX_RETRIES]``.
+
+    Raises:
+        DesignError: Anything else (bools and floats included).
+    """
+    if (
+        isinstance(retries, bool)
+        or not isinstance(retries, int | np.integer)
+        or not 0 <= retries <= MAX_RETRIES
+    ):
+        raise DesignError(f"retries must be an integer in [0, {MAX_RETRIES}], got {shown(retries)}")
+    return int(retries)
+
+
 @dataclass(frozen=True)
 class BatchOutcome:
     """Results by batch index, and the batches that failed (index -> reason)."""
@@ -211,7 +268,11 @@ def run_batches(
 
     ``on_done(index, result)`` is called as each batch finishes (for progress); the outcome is
     keyed by batch index. A :class:`~modman.errors.ModmanError` raised in a worker is re-raised.
+
+    Raises:
+        DesignError: ``retries`` is not an integer in ``[0, MAX_RETRIES]``.
     """
+    retries = check_retries(retries)
     results: dict[int, Any] = {}
     failed: dict[int, str] = {}
     attempts = [0] * len(batches)

@@ -65,7 +65,8 @@ class _Space:
     def random(self) -> Genome:
         base = self.bases[int(self.rng.integers(len(self.bases)))]
         end = self.gene(self.ends[int(self.rng.integers(len(self.ends)))])
-        pool = [m for m in self.middle for _ in range(self.task.inventory[m])]
+        # no genome holds more than max_modules of one module: the pool needs no more copies
+        pool = [m for m in self.middle for _ in range(min(self.task.inventory[m], self.max_modules))]
         n = int(self.rng.integers(0, min(len(pool), self.max_modules - 2) + 1))
         picks = [pool[i] for i in self.rng.permutation(len(pool))[:n]]
         return self.repair(base, [self.gene(m) for m in picks], end)

@@ -18,16 +18,18 @@ from contextlib import nullcontext
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 from modman.design.bounds import dof_needed
 from modman.design.enumerate import Candidate, count_raw, enumerate_assemblies
-from modman.design.errors import DesignError
+from modman.design.errors import DesignError, shown
 from modman.design.evaluate import FILTERS, Evaluation
-from modman.design.executor import ExecutorSpec, Pool, default_workers, open_pool, run_batches
+from modman.design.executor import ExecutorSpec, Pool, check_retries, default_workers, open_pool, run_batches
 from modman.design.ranking import rank
 from modman.design.task import Task
 from modman.design.worker import evaluate_batch, ref_of
 
-__all__ = ["SearchResult", "evaluate_candidates", "search"]
+__all__ = ["SearchResult", "check_batch_size", "evaluate_candidates", "search"]
 
 PRUNING_HEADROOM = 64
 """``auto`` goes straight to the genetic search when the raw count exceeds this many times
@@ -113,6 +115,20 @@ Progress = Callable[[int, int], None]
 """``progress(done, total)``: called as candidates finish."""
 
 
+def check_batch_size(batch_size: object) -> int | None:
+    """``batch_size`` as a positive integer, or ``None`` (chosen from the count and the workers).
+
+    Raises:
+        DesignError: Anything else: 0 or a negative size would make no batch at all (and look
+            like a search that found nothing), a float or a string fails in ``range``.
+    """
+    if batch_size is None:
+        return None
+    if isinstance(batch_size, bool) or not isinstance(batch_size, int | np.integer) or batch_size < 1:
+        raise DesignError(f"batch_size must be a positive integer or None, got {shown(batch_size)}")
+    return int(batch_size)
+
+
 def _batches(candidates: Sequence[Candidate], capacity: int, batch_size: int | None) -> list[list[Candidate]]:
     if batch_size is None:
         # enough batches to balance the workers, big enough to amortise the round trips
@@ -130,7 +146,14 @@ def evaluate_candidates(
     retries: int = 2,
     progress: Progress | None = None,
 ) -> tuple[list[Evaluation], list[tuple[str, str]]]:
-    """Evaluate candidates on ``pool``; evaluations in candidate order, and the failed ones."""
+    """Evaluate candidates on ``pool``; evaluations in candidate order, and the failed ones.
+
+    Raises:
+        DesignError: ``batch_size`` not a positive integer (or ``None``), ``retries`` not an
+            integer in ``[0, MAX_RETRIES]``.
+    """
+    batch_size = check_batch_size(batch_size)
+    retries = check_retries(retries)
     ref = ref_of(task)
     batches = _batches(candidates, pool.capacity, batch_size)
     done = 0
@@ -176,7 +199,25 @@ def search(
         retries: Attempts after the first for a batch whose worker died.
         progress: ``progress(done, total)`` as candidates finish.
         on_method: ``on_method(method, raw_count, distinct)`` once the method is chosen.
+
+    Raises:
+        DesignError: ``task`` is not a :class:`Task`, ``executor`` not an :class:`ExecutorSpec`,
+            ``pool`` not a :class:`Pool`, ``batch_size`` not a positive integer (or ``None``),
+            ``retries`` not an integer in ``[0, MAX_RETRIES]``, or the inventory allows no
+            assembly.
     """
+    # checked before anything runs: a bad batch size would otherwise evaluate nothing and look
+    # like a search that found no feasible assembly
+    if not isinstance(task, Task):
+        raise DesignError(
+            f"search needs a Task (from load_task or task_from_dict), got {type(task).__name__}"
+        )
+    if executor is not None and not isinstance(executor, ExecutorSpec):
+        raise DesignError(f"executor must be an ExecutorSpec, got {type(executor).__name__}")
+    if pool is not None and not isinstance(pool, Pool):
+        raise DesignError(f"pool must be an open Pool (from open_pool), got {type(pool).__name__}")
+    batch_size = check_batch_size(batch_size)
+    retries = check_retries(retries)
     executor = executor or ExecutorSpec(kind="local", workers=default_workers())
     opts = task.search
     raw = count_raw(task.inventory, task.catalog, max_modules=opts.max_modules)

@@ -28,6 +28,7 @@ solved to the strictest tolerance of that kind, then each goal is checked agains
 from __future__ import annotations
 
 import math
+import os
 import re
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -42,8 +43,9 @@ from modman import se3, so3
 from modman._numbers import is_finite_real
 from modman.catalog import Catalog, load_catalog
 from modman.catalog.loader import read_yaml
-from modman.design.errors import TaskError
+from modman.design.errors import TaskError, shown
 from modman.errors import CatalogError, one_of
+from modman.ik.options import MAX_ITERATIONS, MAX_RESTARTS
 
 __all__ = [
     "SCHEMA",
@@ -152,7 +154,12 @@ class SearchOptions:
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class IKOptions:
-    """Options of the batched IK that checks every goal."""
+    """Options of the batched IK that checks every goal.
+
+    Attributes:
+        restarts: Random restarts per goal kind, at most :data:`modman.ik.options.MAX_RESTARTS`.
+        max_iterations: Steps per attempt, at most :data:`modman.ik.options.MAX_ITERATIONS`.
+    """
 
     restarts: int = 6
     max_iterations: int = 150
@@ -167,7 +174,8 @@ class Task:
         goals: Required poses or positions, at least one.
         T_world_base: ``(4, 4)`` base pose.
         payload_kg: Mass held at the tool point (kg).
-        inventory: Module ID -> number of modules owned (all positive).
+        inventory: Module ID -> number of modules owned (all positive, as given: counts above
+            ``search.max_modules`` are allowed, and the search uses at most that many).
         keep_out: Boxes no link element may enter (the base module excepted: it is mounted there).
         search: Search options.
         ik: IK options.
@@ -221,8 +229,10 @@ def load_task(path: str | Path, *, catalog_path: str | Path | None = None) -> Ta
 
     Raises:
         TaskError: The file is unreadable or any entry is invalid; the message names the file,
-            the entry and the key.
+            the entry and the key; or ``path`` is not a path.
     """
+    if not isinstance(path, str | os.PathLike):
+        raise TaskError(f"load_task needs the path of a task file, got {type(path).__name__} {path!r:.60}")
     p = Path(path)
     try:
         text = p.read_text(encoding="utf-8")
@@ -280,9 +290,15 @@ def task_from_dict(
     if not isinstance(ik_data, Mapping):
         raise TaskError(f"{source}: 'ik' must be a mapping, {one_of(_IK_KEYS)}")
     _known_keys(ik_data, _IK_KEYS, f"{source}, ik")
+    # the bounds of modman.ik, checked here so that the message names the task file (the
+    # search would only fail when it first solves, naming modman.ik's arguments)
     ik = IKOptions(
-        restarts=_count(ik_data.get("restarts", 6), f"{source}, ik", "restarts", minimum=0),
-        max_iterations=_count(ik_data.get("max_iterations", 150), f"{source}, ik", "max_iterations"),
+        restarts=_count(
+            ik_data.get("restarts", 6), f"{source}, ik", "restarts", minimum=0, maximum=MAX_RESTARTS
+        ),
+        max_iterations=_count(
+            ik_data.get("max_iterations", 150), f"{source}, ik", "max_iterations", maximum=MAX_ITERATIONS
+        ),
     )
     return Task(
         name=name,
@@ -317,12 +333,14 @@ def _number(value: Any, where: str, key: str) -> float:
     return float(value)
 
 
-def _count(value: Any, where: str, key: str, *, minimum: int = 1) -> int:
+def _count(value: Any, where: str, key: str, *, minimum: int = 1, maximum: int | None = None) -> int:
     if isinstance(value, bool) or not isinstance(value, int):
-        raise TaskError(f"{where}: {key!r} must be an integer, got {value!r}")
+        raise TaskError(f"{where}: {key!r} must be an integer, got {value!r:.40}")
     if value < minimum:
         what = "positive" if minimum == 1 else f">= {minimum}"
         raise TaskError(f"{where}: {key!r} must be {what}, got {value}")
+    if maximum is not None and value > maximum:
+        raise TaskError(f"{where}: {key!r} must be at most {maximum}, got {shown(value)}")
     return value
 
 

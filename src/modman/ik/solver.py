@@ -19,7 +19,7 @@ from modman.ik.options import Method, SolverOptions, Start
 from modman.ik.result import IKResult
 from modman.ik.seeds import empty_table, seed_table
 from modman.ik.task import Task, TaskMask, build_task
-from modman.model import Model
+from modman.model import Model, as_model
 
 __all__ = ["joint_table", "solve"]
 
@@ -40,7 +40,7 @@ def _compiled() -> Any:
 
 
 def solve(
-    model: Model,
+    model: Model | str,
     targets: ArrayLike | Mapping[Any, ArrayLike] | Sequence[ArrayLike],
     *,
     ee: str | int | Sequence[str | int] | None = None,
@@ -66,7 +66,9 @@ def solve(
     given together are solved at once, the joints they share moving for all of them.
 
     Args:
-        model: The robot.
+        model: The robot: a :class:`~modman.model.Model`, or connection codes built with the
+            built-in catalog (as the workspace and simulation functions accept; pass the model to
+            repeated solves, so that its seed table is built once).
         targets: ``(4, 4)`` or ``(B, 4, 4)`` world poses of one end effector (``ee``, or the only
             one); for several, a mapping ``{ee_name: (B, 4, 4)}`` or a sequence matching ``ee``.
         ee: End effector name or index (or a sequence of them, matching sequence ``targets``).
@@ -82,7 +84,8 @@ def solve(
             depend on the batch it is in).
         mask: ``pose`` (default), ``position``, ``axis`` (position + approach axis ``z``) or a
             :class:`TaskMask`, for all end effectors or as a mapping per end effector.
-        rest: ``(n,)`` rest posture: redundant arms move toward it in the null space of the task.
+        rest: ``(n,)`` rest posture within the joint limits: redundant arms move toward it in the
+            null space of the task.
         nullspace_gain: Gain of the posture motion ``gain * (rest - q)``.
         damping: ``dls``: the damping floor (see :class:`SolverOptions`).
         max_step: ``dls``: largest joint change per step, rad or m.
@@ -94,8 +97,12 @@ def solve(
 
     Raises:
         UnknownNameError: Unknown end effector, mask, method or backend.
-        ConfigurationError: Malformed targets, ``q0`` or ``rest``, or options out of range.
+        ConfigurationError: Malformed targets, ``q0`` or ``rest`` (or ``rest`` outside the joint
+            limits), options out of range, or ``model`` neither a model nor connection codes.
+        CodeError: Malformed connection codes.
     """
+    if not isinstance(model, Model):
+        model = as_model(model)
     args = (method, tol_position, tol_orientation, max_iterations, restarts, start, seed, damping, max_step)
     try:
         opts = _options(*args, nullspace_gain)
@@ -159,7 +166,10 @@ def joint_table(model: Model, rest: Array | None = None) -> Array:
 _JOINT_TABLES: weakref.WeakKeyDictionary[Model, Array] = weakref.WeakKeyDictionary()
 
 
-@functools.lru_cache(maxsize=64)
+# typed: 30 and 30.0, or 1 and True, hash and compare equal, so an untyped cache would hand a
+# float or bool argument the options validated for an earlier int (and accept it or not
+# depending on the call history)
+@functools.lru_cache(maxsize=64, typed=True)
 def _options(
     method: Method,
     tol_position: float,
@@ -258,6 +268,16 @@ def _posture(model: Model, rest: ArrayLike) -> Array:
     q = model.check_q(rest)
     if q.shape != (model.dof,):
         raise ConfigurationError(f"rest must have shape ({model.dof},), got {q.shape}")
+    # the null-space motion pulls toward rest while the limits push back: a rest outside them
+    # makes every attempt stall, and the solve fails on targets that are trivially reachable
+    table = joint_table(model)
+    outside = np.flatnonzero((q < table[LOWER]) | (q > table[UPPER]))
+    if len(outside):
+        j = int(outside[0])
+        raise ConfigurationError(
+            f"rest of joint {model.joints[j].name} is {q[j]:.6g}, outside its limits "
+            f"[{table[LOWER, j]:.6g}, {table[UPPER, j]:.6g}]"
+        )
     return q
 
 

@@ -55,7 +55,7 @@ class TaskMask:
     _frame: tuple[float, ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        if self.kind not in _KINDS:
+        if not isinstance(self.kind, str) or self.kind not in _KINDS:
             raise UnknownNameError(f"unknown task mask kind {self.kind!r}, {one_of(_KINDS)}")
         try:
             a = tuple(float(x) for x in self.axis)
@@ -190,7 +190,7 @@ def build_task(
             rigid transform.
     """
     names, arrays = _pair(model, targets, ee)
-    idx = [model.ee_index(name) for name in names]
+    idx = [model.ee_index(_ee_name(name)) for name in names]
     ee_names = tuple(model.end_effectors[i] for i in idx)
     if len(set(idx)) != len(idx):
         raise ConfigurationError(f"an end effector is targeted twice: {', '.join(ee_names)}")
@@ -218,6 +218,14 @@ def _pair(
     model: Model, targets: Any, ee: str | int | Sequence[str | int] | None
 ) -> tuple[list[str | int], list[Any]]:
     """End-effector names and their target arrays, as the caller gave them."""
+    if isinstance(ee, np.ndarray):
+        # a numpy array of names or indices is a sequence of them (0-d: one of them); it is no
+        # collections.abc.Sequence, and `array in list` is ambiguous
+        if ee.ndim > 1:
+            raise ConfigurationError(
+                f"ee must be a name, an index or a 1-D sequence of them, got shape {ee.shape}"
+            )
+        ee = ee.item() if ee.ndim == 0 else ee.tolist()
     if isinstance(targets, Mapping):
         if ee is not None:
             raise ConfigurationError("pass either a mapping of targets or ee=, not both")
@@ -245,9 +253,21 @@ def _pair(
     return [ee], [targets]
 
 
+def _ee_name(name: Any) -> Any:
+    """``name`` as :meth:`Model.ee_index` takes it: numpy scalars and 0-d arrays unwrapped."""
+    if isinstance(name, np.ndarray):
+        if name.ndim != 0:
+            raise UnknownNameError(f"unknown end effector {name!r:.60}: expected a name or an index")
+        return name.item()
+    return name
+
+
 def _poses(a: Any, name: str) -> Array:
     try:
-        T = np.asarray(a, dtype=np.float64)
+        T = np.asarray(a)
+        if T.dtype.kind == "c":  # a cast to float64 would drop the imaginary part with a warning
+            raise ConfigurationError(f"target of {name}: poses must be real, got complex values")
+        T = np.asarray(T, dtype=np.float64)
     except (TypeError, ValueError):
         raise ConfigurationError(f"target of {name}: poses must be numeric 4x4 arrays") from None
     if T.ndim < 2 or T.shape[-2:] != (4, 4):

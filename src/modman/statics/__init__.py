@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from modman._numbers import is_finite_real
 from modman.errors import ConfigurationError
 from modman.inertia import link_mass_properties
 from modman.kinematics import link_poses
@@ -162,25 +163,42 @@ def _mass(model: Model) -> _Mass:
     return out
 
 
+def _real_array(value: object, name: str, what: str) -> Array:
+    """``value`` as a float64 array; anything but real numbers is a :class:`ConfigurationError`.
+
+    numpy would parse strings, take bools as 0 and 1 and drop the imaginary part of complex
+    numbers (with a warning): all of them are rejected here, as are mappings and other objects.
+    """
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError):  # ragged nesting
+        arr = None
+    if arr is None or arr.dtype.kind not in "iuf":
+        raise ConfigurationError(f"{name} must be {what}, got {value!r:.80}")
+    return arr.astype(np.float64)
+
+
 def _payload(model: Model, payload_kg: ArrayLike, payload_com: ArrayLike | None) -> tuple[Array, Array]:
     """``(m (n_ee,), offset (n_ee, 3))`` of the payload at each end effector."""
     E = len(model.end_effectors)
-    try:
-        if isinstance(payload_kg, int | float):
-            m = np.full(E, float(payload_kg))
-        else:
-            m = np.broadcast_to(np.asarray(payload_kg, dtype=np.float64), (E,)).copy()
-    except ValueError:
-        raise ConfigurationError(
-            f"payload_kg must be one mass or one per end effector ({E}), got {payload_kg!r}"
-        ) from None
+    what = f"one mass or one per end effector ({E}), in kg"
+    if type(payload_kg) is float or type(payload_kg) is int:
+        if not is_finite_real(payload_kg):  # float() of a 400-digit int overflows
+            raise ConfigurationError(f"payload_kg must be {what}, got a number too large for a float")
+        m = np.full(E, float(payload_kg))
+    else:
+        try:
+            m = np.broadcast_to(_real_array(payload_kg, "payload_kg", what), (E,)).copy()
+        except ValueError:
+            raise ConfigurationError(f"payload_kg must be {what}, got {payload_kg!r:.80}") from None
     if not (np.isfinite(m).all() and (m >= 0).all()):
         raise ConfigurationError(f"payload_kg must be non-negative, got {m.tolist()}")
     if payload_com is None:
         off = _mass(model).no_offset
     else:
+        what = f"an offset of shape (3,) or ({E}, 3), in m"
         try:
-            off = np.broadcast_to(np.asarray(payload_com, dtype=np.float64), (E, 3)).copy()
+            off = np.broadcast_to(_real_array(payload_com, "payload_com", what), (E, 3)).copy()
         except ValueError:
             raise ConfigurationError(
                 f"payload_com must have shape (3,) or ({E}, 3), got {np.shape(payload_com)}"
@@ -191,9 +209,10 @@ def _payload(model: Model, payload_kg: ArrayLike, payload_com: ArrayLike | None)
 
 
 def _gravity(gravity: ArrayLike) -> Array:
-    g = np.asarray(gravity, dtype=np.float64)
+    what = "a vector of 3 finite numbers (m/s^2)"
+    g = _real_array(gravity, "gravity", what)
     if g.shape != (3,) or not np.all(np.isfinite(g)):
-        raise ConfigurationError(f"gravity must be a vector of 3 finite numbers, got {gravity!r}")
+        raise ConfigurationError(f"gravity must be {what}, got {gravity!r:.80}")
     return g
 
 
@@ -234,13 +253,19 @@ def gravity_torques(
     Returns:
         ``(..., n)`` torques (Nm; N for prismatic joints), physical sign convention of the model
         joints: the torque the actuator must apply.
+
+    Raises:
+        ConfigurationError: Malformed ``q``; a payload mass that is not one non-negative real
+            number or one per end effector (bools and complex numbers included); a payload
+            offset or gravity that is not real numbers of the right shape, or not finite.
     """
     arr = model.check_q(q)
     lead = arr.shape[:-1]
     n = model.dof
     q2 = np.ascontiguousarray(arr.reshape(math.prod(lead), n))
     mp = _mass(model)
-    if isinstance(payload_kg, int | float) and payload_kg == 0.0 and payload_com is None:
+    # exact types: a bool is an int, but True is no mass (and is rejected by _payload)
+    if (type(payload_kg) is float or type(payload_kg) is int) and payload_kg == 0.0 and payload_com is None:
         m_pay, off = mp.no_payload, mp.no_offset  # the control loop's call: skip the checks
     else:
         m_pay, off = _payload(model, payload_kg, payload_com)
@@ -312,6 +337,9 @@ def connector_loads(
 
     The connection carries the weight of every link element beyond it and the payloads of the end
     effectors beyond it. Arguments as in :func:`gravity_torques`.
+
+    Raises:
+        ConfigurationError: As :func:`gravity_torques`.
     """
     arr = model.check_q(q)
     lead = arr.shape[:-1]
@@ -435,6 +463,9 @@ def check_loads(
 
     Rated and peak torques are :func:`torque_ratings`; the connector ratings are the paper's FEM
     loads.
+
+    Raises:
+        ConfigurationError: As :func:`gravity_torques`, or ``q`` not ``(n,)`` or ``(B, n)``.
     """
     q2 = np.atleast_2d(model.check_q(q))
     if q2.ndim != 2:

@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from modman import PAPER_6DOF
+from modman._numbers import is_finite_real
 from modman.assembly import Assembly, assemble
 from modman.catalog import Catalog, builtin_catalog
 from modman.errors import ConfigurationError, ModmanError
@@ -45,6 +46,13 @@ __all__ = ["Viewer"]
 Array = NDArray[np.float64]
 _log = logging.getLogger("modman.viz")
 TRAIL_PERIOD_S = 0.1
+MAX_FPS = 240.0
+"""Highest redraw rate: a browser shows at most its refresh rate, and every redraw that moves the
+robot is a websocket message per link."""
+MAX_TRAIL_S = 600.0
+"""Longest end-effector trail, s (its buffer holds ``trail_s * fps`` samples)."""
+MAX_WORKSPACE_SAMPLES = 1 << 22
+"""Most joint-space samples per end effector for the workspace cloud (64 times the default)."""
 TRAIL_COLORS = ((230, 60, 60), (60, 120, 230), (40, 170, 90), (200, 140, 20))
 
 
@@ -61,8 +69,19 @@ class Viewer:
         fps: Redraw rate.
         workspace_samples: Joint-space samples per end effector for the workspace cloud
             (:func:`modman.viz.cloud.workspace_cloud`, computed on a thread of its own).
-        trail_s: Seconds of end-effector trail.
+        trail_s: Seconds of end-effector trail, at most :data:`MAX_TRAIL_S`.
         label: Title of the side panel.
+
+    Every argument is checked, and a standalone robot built, before the web server starts; if
+    anything fails after it has started, it is stopped again before the error is raised.
+
+    Raises:
+        ConfigurationError: An argument of the wrong type or out of range (``fps`` in
+            ``(0, MAX_FPS]``, ``trail_s`` in ``[0, MAX_TRAIL_S]``, ``workspace_samples`` an
+            integer in ``[1, MAX_WORKSPACE_SAMPLES]``, ``port`` in ``[0, 65535]``), or both
+            ``codes`` and ``connect``.
+        CodeError: Malformed connection codes (UnknownModuleError: a module the catalog lacks).
+        AssemblyError: Codes that do not assemble.
 
     Example::
 
@@ -86,12 +105,13 @@ class Viewer:
     ) -> None:
         import viser
 
+        _check_arguments(codes, connect, catalog, host, port, fps, workspace_samples, trail_s, label)
         if codes is not None and connect is not None:
             raise ConfigurationError("give connection codes (standalone) or a stream to follow, not both")
         self._catalog = codes.catalog if isinstance(codes, Assembly) else (catalog or builtin_catalog())
         self._fps = float(fps)
         self._trail_len = max(2, int(trail_s * fps))
-        self._workspace_samples = workspace_samples
+        self._workspace_samples = int(workspace_samples)
         self._lock = threading.RLock()
         self._stop = threading.Event()
         self._warn = RateLimitedLog(_log)
@@ -111,9 +131,23 @@ class Viewer:
         # Import the stream client before viser starts its threads: models built for the stream
         # use the catalog given here.
         self._client = None if connect is None else StreamClient(connect, catalog=self._catalog)
+        # the standalone robot is built before the server starts: bad codes must not leave a
+        # server listening (and its thread running) behind a constructor that raised
+        first: Model | None = None
+        if self._client is None:
+            asm = codes if isinstance(codes, Assembly) else assemble(codes or PAPER_6DOF, self._catalog)
+            first = build_model(asm)
 
         server = viser.ViserServer(host=host, port=port, label=label, verbose=False)
         self._server = server
+        try:
+            self._set_up(server, first, fps)
+        except BaseException:
+            self._abort()
+            raise
+
+    def _set_up(self, server: Any, first: Model | None, fps: float) -> None:
+        """Fill the scene and the panels, show the first robot and start the redraw thread."""
         server.on_client_connect(self._client_connected)
         server.scene.set_up_direction("+z")
         # viser's default image-based lighting costs ~12 s of shader compilation per page load in
@@ -161,10 +195,26 @@ class Viewer:
             self.robot_panel.summary.content = f"Waiting for the stream at `{self._client.address}` ..."
             self._client.start()
         else:
-            asm = assemble(codes or PAPER_6DOF, self._catalog) if not isinstance(codes, Assembly) else codes
-            self.set_assembly(asm)
+            assert first is not None
+            with self._lock:
+                self._show_model(first)
         self._thread = threading.Thread(target=self._run, name="modman-viz-redraw", daemon=True)
         self._thread.start()
+
+    def _abort(self) -> None:
+        """Undo a constructor that failed once the server was up: stop whatever was started."""
+        self._stop.set()
+        for stop in (
+            getattr(self._cloud_worker, "close", None),
+            getattr(self._client, "close", None),
+            self._server.stop,
+        ):
+            if stop is None:
+                continue
+            try:
+                stop()
+            except Exception:  # the original error is the one to report
+                _log.debug("viewer: cleanup after a failed start failed", exc_info=True)
 
     # --- lifecycle -------------------------------------------------------------------------
 
@@ -498,3 +548,55 @@ class Viewer:
                 f"Stream: {link} `{self._client.address}` · {s.joint_frames} frames · {s.lost} lost · "
                 f"{s.dropped} bad · {s.connections} connections{problem}"
             )
+
+
+def _shown(value: object) -> str:
+    """``repr(value)`` for a message, short; a huge integer (``repr`` refuses past 4300 digits)
+    by its size."""
+    if isinstance(value, int) and not -(10**18) < value < 10**18:
+        return f"an integer of {value.bit_length()} bits"
+    return f"{value!r:.60}"
+
+
+def _check_arguments(
+    codes: object,
+    connect: object,
+    catalog: object,
+    host: object,
+    port: object,
+    fps: object,
+    workspace_samples: object,
+    trail_s: object,
+    label: object,
+) -> None:
+    """The checks of :class:`Viewer`'s arguments, all made before anything starts."""
+    if codes is not None and not isinstance(codes, str | Assembly):
+        raise ConfigurationError(f"codes must be connection codes or an Assembly, got {type(codes).__name__}")
+    if connect is not None and not isinstance(connect, str | tuple):
+        raise ConfigurationError(f"connect must be 'host:port' or (host, port), got {type(connect).__name__}")
+    if catalog is not None and not isinstance(catalog, Catalog):
+        raise ConfigurationError(f"catalog must be a Catalog, got {type(catalog).__name__}")
+    if not isinstance(host, str) or not host:
+        raise ConfigurationError(f"host must be an address such as '127.0.0.1', got {_shown(host)}")
+    if isinstance(port, bool) or not isinstance(port, int | np.integer) or not 0 <= port <= 65535:
+        raise ConfigurationError(
+            f"port must be an integer in [0, 65535] (0: any free port), got {_shown(port)}"
+        )
+    # the redraw thread's Ticker refuses 0: the viewer would start and never redraw
+    if not is_finite_real(fps) or not 0.0 < fps <= MAX_FPS:
+        raise ConfigurationError(f"fps must be a number of Hz in (0, {MAX_FPS:g}], got {_shown(fps)}")
+    if not is_finite_real(trail_s) or not 0.0 <= trail_s <= MAX_TRAIL_S:
+        raise ConfigurationError(
+            f"trail_s must be a number of seconds in [0, {MAX_TRAIL_S:g}], got {_shown(trail_s)}"
+        )
+    if (
+        isinstance(workspace_samples, bool)
+        or not isinstance(workspace_samples, int | np.integer)
+        or not 1 <= workspace_samples <= MAX_WORKSPACE_SAMPLES
+    ):
+        raise ConfigurationError(
+            f"workspace_samples must be an integer in [1, {MAX_WORKSPACE_SAMPLES}], "
+            f"got {_shown(workspace_samples)}"
+        )
+    if not isinstance(label, str):
+        raise ConfigurationError(f"label must be a string, got {type(label).__name__}")
