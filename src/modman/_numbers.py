@@ -11,7 +11,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from modman.errors import ConfigurationError
 
-__all__ = ["is_finite_real", "real_array"]
+__all__ = ["is_finite_real", "positive_number", "real_array", "shown"]
 
 
 def is_finite_real(value: object) -> TypeGuard[float]:
@@ -42,7 +42,7 @@ def real_array(value: ArrayLike, name: str) -> NDArray[np.float64]:
         return value  # the common case: nothing to convert or check
 
     def bad() -> ConfigurationError:  # built only when raised: the repr of a large array is slow
-        return ConfigurationError(f"{name} must be real numbers, got {value!r:.60}")
+        return ConfigurationError(f"{name} must be real numbers, got {shown(value)}")
 
     try:
         raw = np.asarray(value)
@@ -55,3 +55,26 @@ def real_array(value: ArrayLike, name: str) -> NDArray[np.float64]:
     if raw.dtype.kind not in "iuf":
         raise bad()
     return np.asarray(raw, dtype=np.float64)
+
+
+def shown(value: object, width: int = 60) -> str:
+    """``repr(value)`` for an error message, at most ``width`` characters; an integer too large
+    for ``repr`` (past 4300 digits Python refuses, and raises ValueError) by its size."""
+    if isinstance(value, int) and not -(10**18) < value < 10**18:
+        return f"an integer of {value.bit_length()} bits"
+    return f"{value!r:.{width}}"
+
+
+def positive_number(value: object, name: str, *, allow_zero: bool = False) -> float:
+    """``value`` as a float, checked to be a finite real number > 0 (or >= 0 with ``allow_zero``).
+
+    Any :class:`numbers.Real` is accepted (``np.float32``, ``np.int64``, ...), but not ``bool``:
+    ``True`` as a speed is a mistake, not 1 m/s.
+
+    Raises:
+        ConfigurationError: ``value`` is not such a number.
+    """
+    if not (is_finite_real(value) and (value >= 0.0 if allow_zero else value > 0.0)):
+        kind = "non-negative" if allow_zero else "positive"
+        raise ConfigurationError(f"{name} must be a {kind} number, got {shown(value)}")
+    return float(value)

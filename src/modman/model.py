@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from modman import se3
-from modman._numbers import is_finite_real
+from modman._numbers import is_finite_real, real_array, shown
 from modman.assembly import Assembly, assemble
 from modman.catalog import Catalog, JointLimits
 from modman.errors import ConfigurationError, UnknownNameError, one_of
@@ -209,7 +209,7 @@ class Model:
                     raise TypeError
                 arr = raw.astype(np.float64, copy=False)
             except (TypeError, ValueError):
-                raise ConfigurationError(f"joint values must be real numbers, got {q!r:.80}") from None
+                raise ConfigurationError(f"joint values must be real numbers, got {shown(q, 80)}") from None
         if arr.ndim == 0 or arr.shape[-1] != self.dof:
             got = "a scalar" if arr.ndim == 0 else f"{arr.shape[-1]} values (shape {arr.shape})"
             raise ConfigurationError(
@@ -226,7 +226,7 @@ class Model:
     def within_limits(self, q: ArrayLike, tol: float = 0.0) -> NDArray[np.bool_]:
         """``(...)`` True where every joint value of ``q (..., n)`` is within its limits (+ ``tol``)."""
         if not is_finite_real(tol) or tol < 0:
-            raise ConfigurationError(f"tol must be a non-negative number, got {tol!r:.40}")
+            raise ConfigurationError(f"tol must be a non-negative number, got {shown(tol, 40)}")
         arr = self.check_q(q)
         return np.all((arr >= self.lower - tol) & (arr <= self.upper + tol), axis=-1)
 
@@ -376,10 +376,7 @@ def _cross(a: Array, b: Array) -> Array:
 
 
 def _float_array(x: ArrayLike, name: str) -> Array:
-    try:
-        arr = np.asarray(x, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ConfigurationError(f"{name} must be numeric, got {x!r:.80}") from None
+    arr = real_array(x, name)  # text, bools, complex and ragged nestings refused
     if not np.all(np.isfinite(arr)):
         raise ConfigurationError(f"{name} must be finite (no NaN or inf)")
     return arr
@@ -492,5 +489,5 @@ def as_model(robot: Model | Assembly | str) -> Model:
     if isinstance(robot, Assembly | str):
         return build_model(robot)
     raise ConfigurationError(
-        f"expected a Model, an Assembly or connection codes, got {type(robot).__name__} {robot!r:.60}"
+        f"expected a Model, an Assembly or connection codes, got {type(robot).__name__} {shown(robot)}"
     )

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from modman._numbers import is_finite_real
+from modman._numbers import is_finite_real, shown
 from modman.errors import CatalogError, one_of
 
 __all__ = ["Cylinder", "Shape", "Sphere", "parse_geometry"]
@@ -108,14 +108,14 @@ Shape = Cylinder | Sphere
 def _vec(entry: Mapping[str, Any], key: str, where: str) -> Vec3:
     v = entry.get(key)
     if not isinstance(v, list | tuple) or len(v) != 3 or not all(is_finite_real(x) for x in v):
-        raise CatalogError(f"{where}: {key!r} must be a list of 3 finite numbers, got {v!r:.80}")
+        raise CatalogError(f"{where}: {key!r} must be a list of 3 finite numbers, got {shown(v, 80)}")
     return (float(v[0]), float(v[1]), float(v[2]))
 
 
 def _radius(entry: Mapping[str, Any], where: str) -> float:
     r = entry.get("radius")
     if not is_finite_real(r) or not r > 0:
-        raise CatalogError(f"{where}: 'radius' must be a positive number, got {r!r:.40}")
+        raise CatalogError(f"{where}: 'radius' must be a positive number, got {shown(r, 40)}")
     return float(r)
 
 

@@ -18,7 +18,7 @@ from typing import Any
 
 import yaml
 
-from modman._numbers import is_finite_real
+from modman._numbers import is_finite_real, shown
 from modman.catalog.geometry import parse_geometry
 from modman.catalog.schema import (
     JOINT_TYPES,
@@ -160,7 +160,7 @@ def _check_keys(entry: Mapping[str, Any], allowed: set[str], where: str) -> None
 
 def _number(value: Any, where: str, key: str) -> float:
     if not is_finite_real(value):
-        raise CatalogError(f"{where}: {key!r} must be a finite number, got {value!r:.40}")
+        raise CatalogError(f"{where}: {key!r} must be a finite number, got {shown(value, 40)}")
     return float(value)
 
 

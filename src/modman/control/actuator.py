@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from modman._numbers import is_finite_real
+from modman._numbers import is_finite_real, shown
 from modman.errors import CatalogError, ConfigurationError
 from modman.model import Model
 
@@ -96,7 +96,7 @@ class ActuatorParams:
 
     def __post_init__(self) -> None:
         if not isinstance(self.size, str):
-            raise ConfigurationError(f"actuator size must be a string, got {self.size!r:.60}")
+            raise ConfigurationError(f"actuator size must be a string, got {shown(self.size)}")
         for f in fields(self):
             if f.name == "size":
                 continue
@@ -104,7 +104,7 @@ class ActuatorParams:
             zero_ok = f.name in _MAY_BE_ZERO
             if not (is_finite_real(value) and (value >= 0 if zero_ok else value > 0)):
                 kind = "non-negative" if zero_ok else "positive"
-                raise ConfigurationError(f"actuator {f.name} must be a {kind} number, got {value!r:.60}")
+                raise ConfigurationError(f"actuator {f.name} must be a {kind} number, got {shown(value)}")
             object.__setattr__(self, f.name, float(value))
 
     @property
@@ -143,7 +143,7 @@ class ActuatorParams:
             ("supply_voltage", supply_voltage),
         ):
             if not (is_finite_real(value) and value > 0):
-                raise ConfigurationError(f"actuator {name} must be a positive number, got {value!r:.60}")
+                raise ConfigurationError(f"actuator {name} must be a positive number, got {shown(value)}")
         N = gear_ratio
         k_t = _BACK_EMF_FRACTION * supply_voltage / (N * rated_speed)
         i_rated = rated_torque / (N * k_t)
@@ -250,7 +250,7 @@ class ActuatorModel:
         params = self.params
         if isinstance(params, str | bytes) or not isinstance(params, Sequence):
             raise ConfigurationError(
-                f"actuator params must be a sequence of ActuatorParams, got {params!r:.60}"
+                f"actuator params must be a sequence of ActuatorParams, got {shown(params)}"
             )
         if not all(isinstance(p, ActuatorParams) for p in params):
             raise ConfigurationError("actuator params must all be ActuatorParams")

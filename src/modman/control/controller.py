@@ -32,7 +32,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from modman._numbers import is_finite_real, real_array
+from modman._numbers import is_finite_real, real_array, shown
 from modman.control.actuator import ActuatorModel
 from modman.control.pid import JointPID, PIDGains, joint_vector
 from modman.errors import ConfigurationError
@@ -93,16 +93,16 @@ class JointController:
             # a str is iterable too, but "abcdef" is not six joint names
             if isinstance(joint_names, str) or not isinstance(joint_names, Iterable):
                 raise ConfigurationError(
-                    f"joint_names must be a sequence of strings, got {joint_names!r:.60}"
+                    f"joint_names must be a sequence of strings, got {shown(joint_names)}"
                 )
             self.joint_names = tuple(joint_names)
             if not all(isinstance(name, str) for name in self.joint_names):
-                raise ConfigurationError(f"joint_names must be strings, got {self.joint_names!r:.60}")
+                raise ConfigurationError(f"joint_names must be strings, got {shown(self.joint_names)}")
         if len(self.joint_names) != n:
             raise ConfigurationError(f"joint_names has {len(self.joint_names)} names for {n} joints")
         if feedforward is not None and not callable(feedforward):
             raise ConfigurationError(
-                f"feedforward must be a callable f(q_ref, qd_ref), got {feedforward!r:.60}"
+                f"feedforward must be a callable f(q_ref, qd_ref), got {shown(feedforward)}"
             )
         self.pid = pid
         self.dt = pid.dt
@@ -127,7 +127,7 @@ class JointController:
             ("limit_margin", limit_margin),
         ):
             if not (is_finite_real(value) and value > 0):
-                raise ConfigurationError(f"{name} must be a positive number, got {value!r:.60}")
+                raise ConfigurationError(f"{name} must be a positive number, got {shown(value)}")
         self.watchdog_timeout = float(watchdog_timeout)
         self.overspeed = float(overspeed)
         self.limit_margin = float(limit_margin)
@@ -184,10 +184,10 @@ class JointController:
         if not isinstance(model, Model):
             raise ConfigurationError(f"model must be a Model, got {type(model).__name__}")
         if not (is_finite_real(accel_factor) and accel_factor > 0):
-            raise ConfigurationError(f"accel_factor must be a positive number, got {accel_factor!r:.60}")
+            raise ConfigurationError(f"accel_factor must be a positive number, got {shown(accel_factor)}")
         if not (is_finite_real(payload_kg) and payload_kg >= 0):
             raise ConfigurationError(
-                f"payload_kg must be a non-negative number of kg, got {payload_kg!r:.60}"
+                f"payload_kg must be a non-negative number of kg, got {shown(payload_kg)}"
             )
         v_max, a_default = joint_limits(model)
         pid = JointPID(gains if gains is not None else PIDGains.for_model(model), dt=dt)

@@ -17,7 +17,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from modman._numbers import real_array
+from modman._numbers import real_array, shown
 from modman.errors import ConfigurationError, UnknownNameError, one_of
 from modman.model import Model
 
@@ -60,7 +60,7 @@ class Encoder:
             )
         noise = np.broadcast_to(noise, res.shape).copy()
         if not isinstance(self.rng, np.random.Generator):
-            raise ConfigurationError(f"encoder rng must be a numpy.random.Generator, got {self.rng!r:.60}")
+            raise ConfigurationError(f"encoder rng must be a numpy.random.Generator, got {shown(self.rng)}")
         if not (np.all(np.isfinite(noise)) and np.all(noise >= 0)):
             raise ConfigurationError("encoder noise_std must be non-negative")
         res.setflags(write=False)

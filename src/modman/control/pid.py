@@ -26,7 +26,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from modman._numbers import is_finite_real, real_array
+from modman._numbers import is_finite_real, real_array, shown
 from modman.control.actuator import ActuatorModel, ActuatorParams
 from modman.errors import CatalogError, ConfigurationError
 from modman.model import Model
@@ -145,9 +145,9 @@ def design_gains(
     if not isinstance(act, ActuatorParams):
         raise ConfigurationError(f"design_gains needs an ActuatorParams, got {type(act).__name__}")
     if inertia is not None and not (is_finite_real(inertia) and inertia > 0):
-        raise ConfigurationError(f"inertia must be a positive number of kg m^2, got {inertia!r:.60}")
+        raise ConfigurationError(f"inertia must be a positive number of kg m^2, got {shown(inertia)}")
     if not (is_finite_real(bandwidth) and bandwidth > 0):
-        raise ConfigurationError(f"bandwidth must be a positive number of rad/s, got {bandwidth!r:.60}")
+        raise ConfigurationError(f"bandwidth must be a positive number of rad/s, got {shown(bandwidth)}")
     N, k_t = act.gear_ratio, act.torque_constant
     J = inertia if inertia is not None else 2.0 * N * N * act.rotor_inertia
     K_v = act.supply_voltage / (N * k_t)
@@ -189,7 +189,7 @@ class JointPID:
         if not isinstance(gains, PIDGains):
             raise ConfigurationError(f"gains must be PIDGains, got {type(gains).__name__}")
         if not (is_finite_real(dt) and dt > 0):
-            raise ConfigurationError(f"dt must be a positive number of seconds, got {dt!r:.60}")
+            raise ConfigurationError(f"dt must be a positive number of seconds, got {shown(dt)}")
         self.gains = gains
         self.dt = float(dt)
         tau = 1.0 / (2.0 * math.pi * gains.d_cutoff_hz)

@@ -2,17 +2,10 @@
 
 from __future__ import annotations
 
+from modman._numbers import shown
 from modman.errors import ModmanError
 
 __all__ = ["DesignError", "SchedulerError", "TaskError", "shown"]
-
-
-def shown(value: object, width: int = 60) -> str:
-    """``repr(value)`` for an error message, at most ``width`` characters; an integer too large
-    for ``repr`` (past 4300 digits Python refuses, and raises ValueError) by its size."""
-    if isinstance(value, int) and not -(10**18) < value < 10**18:
-        return f"an integer of {value.bit_length()} bits"
-    return f"{value!r:.{width}}"
 
 
 class DesignError(ModmanError):

@@ -25,8 +25,8 @@ from typing import Any, Literal
 
 import numpy as np
 
-from modman._numbers import is_finite_real
-from modman.design.errors import DesignError, SchedulerError, shown
+from modman._numbers import is_finite_real, shown
+from modman.design.errors import DesignError, SchedulerError
 from modman.errors import ModmanError
 
 __all__ = [

@@ -20,9 +20,10 @@ from typing import Any
 
 import numpy as np
 
+from modman._numbers import shown
 from modman.design.bounds import dof_needed
 from modman.design.enumerate import Candidate, count_raw, enumerate_assemblies
-from modman.design.errors import DesignError, shown
+from modman.design.errors import DesignError
 from modman.design.evaluate import FILTERS, Evaluation
 from modman.design.executor import ExecutorSpec, Pool, check_retries, default_workers, open_pool, run_batches
 from modman.design.ranking import rank

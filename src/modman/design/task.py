@@ -40,10 +40,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from modman import se3, so3
-from modman._numbers import is_finite_real
+from modman._numbers import is_finite_real, shown
 from modman.catalog import Catalog, load_catalog
 from modman.catalog.loader import read_yaml
-from modman.design.errors import TaskError, shown
+from modman.design.errors import TaskError
 from modman.errors import CatalogError, one_of
 from modman.ik.options import MAX_ITERATIONS, MAX_RESTARTS
 
@@ -232,7 +232,7 @@ def load_task(path: str | Path, *, catalog_path: str | Path | None = None) -> Ta
             the entry and the key; or ``path`` is not a path.
     """
     if not isinstance(path, str | os.PathLike):
-        raise TaskError(f"load_task needs the path of a task file, got {type(path).__name__} {path!r:.60}")
+        raise TaskError(f"load_task needs the path of a task file, got {type(path).__name__} {shown(path)}")
     p = Path(path)
     try:
         text = p.read_text(encoding="utf-8")
@@ -327,15 +327,15 @@ def _known_keys(data: Mapping[Any, Any], allowed: tuple[str, ...], where: str) -
 
 def _number(value: Any, where: str, key: str) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
-        raise TaskError(f"{where}: {key!r} must be a number, got {value!r:.40}")
+        raise TaskError(f"{where}: {key!r} must be a number, got {shown(value, 40)}")
     if not is_finite_real(value):
-        raise TaskError(f"{where}: {key!r} must be a finite number, got {value!r:.40}")
+        raise TaskError(f"{where}: {key!r} must be a finite number, got {shown(value, 40)}")
     return float(value)
 
 
 def _count(value: Any, where: str, key: str, *, minimum: int = 1, maximum: int | None = None) -> int:
     if isinstance(value, bool) or not isinstance(value, int):
-        raise TaskError(f"{where}: {key!r} must be an integer, got {value!r:.40}")
+        raise TaskError(f"{where}: {key!r} must be an integer, got {shown(value, 40)}")
     if value < minimum:
         what = "positive" if minimum == 1 else f">= {minimum}"
         raise TaskError(f"{where}: {key!r} must be {what}, got {value}")

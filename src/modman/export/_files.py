@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
+from modman._numbers import shown
 from modman.errors import ConfigurationError, ModmanError
 
 __all__ = ["check_name", "write_document"]
@@ -13,7 +14,7 @@ __all__ = ["check_name", "write_document"]
 def check_name(name: object) -> str:
     """The robot or model name: a non-empty string."""
     if not isinstance(name, str) or not name.strip():
-        raise ConfigurationError(f"name must be a non-empty string, got {name!r:.40}")
+        raise ConfigurationError(f"name must be a non-empty string, got {shown(name, 40)}")
     return name
 
 

@@ -13,7 +13,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from modman._numbers import is_finite_real
+from modman._numbers import is_finite_real, shown
 from modman.errors import ConfigurationError, UnknownNameError, one_of
 from modman.ik import layout
 
@@ -84,7 +84,7 @@ class SolverOptions:
         for name in ("damping_scale", "nullspace_gain"):
             _positive(name, getattr(self, name), allow_zero=True)
         if not (isinstance(self.stall_ratio, float | int) and 0.0 < self.stall_ratio <= 1.0):
-            raise ConfigurationError(f"stall_ratio must be in (0, 1], got {_shown(self.stall_ratio)}")
+            raise ConfigurationError(f"stall_ratio must be in (0, 1], got {shown(self.stall_ratio)}")
         # bounded so that a solve always ends: a compiled batch cannot be interrupted
         _integer("max_iterations", self.max_iterations, 1, MAX_ITERATIONS)
         _integer("restarts", self.restarts, 0, MAX_RESTARTS)
@@ -118,19 +118,11 @@ def _positive(name: str, value: object, allow_zero: bool = False) -> None:
     ok = isinstance(value, float | int) and is_finite_real(value)
     if not ok or value < 0.0 or (value == 0.0 and not allow_zero):  # type: ignore[operator]
         bound = ">= 0" if allow_zero else "> 0"
-        raise ConfigurationError(f"{name} must be a finite number {bound}, got {_shown(value)}")
+        raise ConfigurationError(f"{name} must be a finite number {bound}, got {shown(value)}")
 
 
 def _integer(name: str, value: object, lower: int, upper: int | None = None) -> None:
     ok = isinstance(value, int | np.integer) and not isinstance(value, bool)
     if not ok or value < lower or (upper is not None and value > upper):  # type: ignore[operator]
         bound = f">= {lower}" if upper is None else f"in [{lower}, {upper}]"
-        raise ConfigurationError(f"{name} must be an integer {bound}, got {_shown(value)}")
-
-
-def _shown(value: object) -> str:
-    """``repr(value)`` for a message; an integer too large for ``repr`` (past 4300 digits it
-    raises ValueError) by its size."""
-    if isinstance(value, int) and not -(10**18) < value < 10**18:
-        return f"an integer of {value.bit_length()} bits"
-    return f"{value!r:.60}"
+        raise ConfigurationError(f"{name} must be an integer {bound}, got {shown(value)}")

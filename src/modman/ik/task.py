@@ -23,6 +23,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from modman._numbers import shown
 from modman.errors import ConfigurationError, UnknownNameError, one_of
 from modman.model import Model
 
@@ -257,7 +258,7 @@ def _ee_name(name: Any) -> Any:
     """``name`` as :meth:`Model.ee_index` takes it: numpy scalars and 0-d arrays unwrapped."""
     if isinstance(name, np.ndarray):
         if name.ndim != 0:
-            raise UnknownNameError(f"unknown end effector {name!r:.60}: expected a name or an index")
+            raise UnknownNameError(f"unknown end effector {shown(name)}: expected a name or an index")
         return name.item()
     return name
 

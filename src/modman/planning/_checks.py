@@ -9,13 +9,12 @@ with a broadcast error, a ``MemoryError`` or a division by zero.
 from __future__ import annotations
 
 import math
-import numbers
 from typing import Any, TypeAlias
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from modman._numbers import real_array
+from modman._numbers import positive_number, real_array, shown
 from modman.errors import ConfigurationError
 
 __all__ = [
@@ -43,24 +42,6 @@ MAX_SAMPLES = 2_000_000
 at 1 kHz. A ``(T, 7)`` float64 array of that many is 112 MB; sampling builds several of them."""
 
 
-def positive_number(value: object, name: str, *, allow_zero: bool = False) -> float:
-    """``value`` as a float, checked to be a finite real number > 0 (or >= 0 with ``allow_zero``).
-
-    Any :class:`numbers.Real` is accepted (``np.float32``, ``np.int64``, ...), but not ``bool``:
-    ``True`` as a speed is a mistake, not 1 m/s.
-
-    Raises:
-        ConfigurationError: ``value`` is not such a number.
-    """
-    kind = "non-negative" if allow_zero else "positive"
-    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
-        raise ConfigurationError(f"{name} must be a {kind} number, got {value!r:.60}")
-    x = float(value)
-    if not (math.isfinite(x) and (x >= 0.0 if allow_zero else x > 0.0)):
-        raise ConfigurationError(f"{name} must be a {kind} number, got {x!r}")
-    return x
-
-
 def limit_array(value: ArrayLike, n: int, name: str) -> Array:
     """A speed or acceleration limit, a scalar or ``(n,)``, as a fresh ``(n,)`` positive array.
 
@@ -78,7 +59,7 @@ def limit_array(value: ArrayLike, n: int, name: str) -> Array:
         arr = arr.copy()
     else:
         raise ConfigurationError(
-            f"{name} must be a positive number or {n} positive numbers, got {value!r:.60}"
+            f"{name} must be a positive number or {n} positive numbers, got {shown(value)}"
         )
     if not (np.isfinite(arr).all() and (arr > 0.0).all()):
         raise ConfigurationError(f"{name} must be positive and finite, got {arr.tolist()}")

@@ -23,6 +23,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from modman._numbers import shown
 from modman.control.actuator import ActuatorModel
 from modman.errors import ConfigurationError
 from modman.model import Model
@@ -67,7 +68,7 @@ def _vector(value: ArrayLike, n: int, name: str) -> Array:
         arr = np.full(n, float(arr))
     if arr.shape != (n,) or not np.all(np.isfinite(arr)) or np.any(arr < 0.0):
         raise ConfigurationError(
-            f"drivetrain {name} must be {n} finite non-negative values, got {value!r:.80}"
+            f"drivetrain {name} must be {n} finite non-negative values, got {shown(value, 80)}"
         )
     arr = arr.copy()
     arr.setflags(write=False)

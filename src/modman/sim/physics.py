@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from modman._numbers import shown
 from modman.errors import ConfigurationError
 from modman.export.mjcf import GRAVITY, to_mjcf
 from modman.model import Model
@@ -318,6 +319,6 @@ def _brake_mask(engaged: object, n: int) -> NDArray[np.bool_]:
     else:
         arr = np.asarray(None)
     if arr.dtype != np.bool_ or arr.shape not in ((n,), ()):
-        got = f"shape {arr.shape} of {arr.dtype}" if arr.dtype != object else f"{engaged!r:.60}"
+        got = f"shape {arr.shape} of {arr.dtype}" if arr.dtype != object else f"{shown(engaged)}"
         raise ConfigurationError(f"brakes must be a bool or {n} bools, got {got}")
     return np.broadcast_to(arr, (n,))

@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from modman._numbers import real_array
+from modman._numbers import real_array, shown
 from modman.catalog import Catalog
 from modman.errors import ConfigurationError
 from modman.kinematics import forward_kinematics
@@ -148,7 +148,7 @@ class DialGauge:
         except ConfigurationError:
             p = np.zeros(0)  # reported below, with what is needed
         if p.shape != (3,) or not np.isfinite(p).all():
-            raise ConfigurationError(f"tool position must be three finite numbers (m), got {p_tool!r:.60}")
+            raise ConfigurationError(f"tool position must be three finite numbers (m), got {shown(p_tool)}")
         d = float(np.dot(p - self.point, self.axis)) * 1e3
         raw = self.preload_mm + d
         return round(raw / self.resolution_mm) * self.resolution_mm

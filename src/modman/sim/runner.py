@@ -19,7 +19,7 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from modman._numbers import is_finite_real, real_array
+from modman._numbers import is_finite_real, real_array, shown
 from modman.errors import ConfigurationError
 from modman.planning import MAX_SAMPLES
 from modman.sim.hardware import Hardware, Instrumented
@@ -202,7 +202,7 @@ def run(
     if trajectory is not None and not callable(getattr(trajectory, "sample", None)):
         raise ConfigurationError(f"trajectory must have a sample(t) method, got {type(trajectory).__name__}")
     if not (is_finite_real(settle) and settle >= 0):
-        raise ConfigurationError(f"settle must be a non-negative number of seconds, got {settle!r:.60}")
+        raise ConfigurationError(f"settle must be a non-negative number of seconds, got {shown(settle)}")
     period = hardware.period
     if duration is None:
         if trajectory is None:
@@ -210,11 +210,11 @@ def run(
         traj_duration = getattr(trajectory, "duration", None)
         if not is_finite_real(traj_duration):
             raise ConfigurationError(
-                f"trajectory duration must be a number of seconds, got {traj_duration!r:.60}"
+                f"trajectory duration must be a number of seconds, got {shown(traj_duration)}"
             )
         duration = float(traj_duration) + settle
     if not (is_finite_real(duration) and duration > 0):
-        raise ConfigurationError(f"duration must be a positive number of seconds, got {duration!r:.60}")
+        raise ConfigurationError(f"duration must be a positive number of seconds, got {shown(duration)}")
     # bounded before anything is allocated: 1e9 s would ask for terabytes
     if not duration / period <= MAX_PERIODS:
         raise ConfigurationError(

@@ -16,15 +16,14 @@ the real modules (the model is exact by construction), bus latency and jitter, c
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from numbers import Real
 from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from modman._numbers import is_finite_real, shown
 from modman.assembly import Assembly
 from modman.control.actuator import ActuatorModel
 from modman.control.encoder import Encoder
@@ -73,8 +72,7 @@ class SimConfig:
     gravity: Sequence[float] = GRAVITY
 
     def __post_init__(self) -> None:
-        period_ok = isinstance(self.period, Real) and not isinstance(self.period, bool)  # numpy's too
-        if not (period_ok and math.isfinite(self.period) and self.period > 0):
+        if not (is_finite_real(self.period) and self.period > 0):  # numpy's numbers too
             raise ConfigurationError(f"period must be a positive number of seconds, got {self.period!r}")
         substeps_ok = isinstance(self.substeps, int | np.integer) and not isinstance(self.substeps, bool)
         if not substeps_ok or self.substeps < 1:
@@ -207,7 +205,7 @@ class SimulatedHardware:
                 u = np.asarray(duty, dtype=np.float64)
             except (TypeError, ValueError):
                 raise ConfigurationError(
-                    f"PWM duty must be {self.model.dof} finite values, got {duty!r:.60}"
+                    f"PWM duty must be {self.model.dof} finite values, got {shown(duty)}"
                 ) from None
         fast = self._io
         ok = u.shape == self._pwm.shape and (fast.clip(u) if fast is not None else bool(np.isfinite(u).all()))

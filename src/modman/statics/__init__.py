@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from modman._numbers import is_finite_real
+from modman._numbers import is_finite_real, shown
 from modman.errors import ConfigurationError
 from modman.inertia import link_mass_properties
 from modman.kinematics import link_poses
@@ -174,7 +174,7 @@ def _real_array(value: object, name: str, what: str) -> Array:
     except (TypeError, ValueError):  # ragged nesting
         arr = None
     if arr is None or arr.dtype.kind not in "iuf":
-        raise ConfigurationError(f"{name} must be {what}, got {value!r:.80}")
+        raise ConfigurationError(f"{name} must be {what}, got {shown(value, 80)}")
     return arr.astype(np.float64)
 
 
@@ -190,7 +190,7 @@ def _payload(model: Model, payload_kg: ArrayLike, payload_com: ArrayLike | None)
         try:
             m = np.broadcast_to(_real_array(payload_kg, "payload_kg", what), (E,)).copy()
         except ValueError:
-            raise ConfigurationError(f"payload_kg must be {what}, got {payload_kg!r:.80}") from None
+            raise ConfigurationError(f"payload_kg must be {what}, got {shown(payload_kg, 80)}") from None
     if not (np.isfinite(m).all() and (m >= 0).all()):
         raise ConfigurationError(f"payload_kg must be non-negative, got {m.tolist()}")
     if payload_com is None:
@@ -212,7 +212,7 @@ def _gravity(gravity: ArrayLike) -> Array:
     what = "a vector of 3 finite numbers (m/s^2)"
     g = _real_array(gravity, "gravity", what)
     if g.shape != (3,) or not np.all(np.isfinite(g)):
-        raise ConfigurationError(f"gravity must be {what}, got {gravity!r:.80}")
+        raise ConfigurationError(f"gravity must be {what}, got {shown(gravity, 80)}")
     return g
 
 

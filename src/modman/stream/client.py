@@ -20,6 +20,7 @@ from types import TracebackType
 import numpy as np
 from numpy.typing import NDArray
 
+from modman._numbers import shown
 from modman.catalog import Catalog
 from modman.errors import ConfigurationError, ModmanError
 from modman.model import Model, build_model
@@ -50,26 +51,28 @@ def parse_address(address: str | tuple[str, int], *, option: str = "address") ->
     if isinstance(address, tuple):
         if len(address) != 2:
             raise ConfigurationError(
-                f"{option}: expected HOST:PORT or a (host, port) tuple, got {address!r:.80}"
+                f"{option}: expected HOST:PORT or a (host, port) tuple, got {shown(address, 80)}"
             )
         host, port_value = address
         if not isinstance(host, str):
-            raise ConfigurationError(f"{option}: the host of (host, port) must be a str, got {host!r:.60}")
+            raise ConfigurationError(f"{option}: the host of (host, port) must be a str, got {shown(host)}")
         port = _port(port_value)
     elif isinstance(address, str):
         if address.startswith("["):
             close = address.find("]")
             if close < 0 or address[close + 1 : close + 2] != ":" or "[" in address[1:close]:
-                raise ConfigurationError(f"{option}: expected HOST:PORT or [IPV6]:PORT, got {address!r:.80}")
+                raise ConfigurationError(
+                    f"{option}: expected HOST:PORT or [IPV6]:PORT, got {shown(address, 80)}"
+                )
             host, port_text = address[1:close], address[close + 2 :]
         else:
             host, sep, port_text = address.rpartition(":")
             if not sep:
-                raise ConfigurationError(f"{option}: expected HOST:PORT, got {address!r:.80}")
+                raise ConfigurationError(f"{option}: expected HOST:PORT, got {shown(address, 80)}")
             if ":" in host:
                 raise ConfigurationError(
                     f"{option}: expected HOST:PORT with an IPv6 host in brackets (e.g. [::1]:5800), "
-                    f"got {address!r:.80}"
+                    f"got {shown(address, 80)}"
                 )
         port = _port(port_text)
     else:
@@ -77,7 +80,9 @@ def parse_address(address: str | tuple[str, int], *, option: str = "address") ->
             f"{option}: expected a HOST:PORT string or a (host, port) tuple, got {type(address).__name__}"
         )
     if not host or port is None:
-        raise ConfigurationError(f"{option}: expected HOST:PORT with a port in 1..65535, got {address!r:.80}")
+        raise ConfigurationError(
+            f"{option}: expected HOST:PORT with a port in 1..65535, got {shown(address, 80)}"
+        )
     return host, port
 
 
@@ -443,7 +448,7 @@ class StreamClient:
             return
         except Exception as exc:  # a catalog bug must not kill the client either
             self._rejected = msg.topology
-            self._problem("codes", f"topology {msg.topology}: building the model failed: {exc!r:.200}")
+            self._problem("codes", f"topology {msg.topology}: building the model failed: {shown(exc, 200)}")
             return
         if model.dof != msg.dof:
             self._rejected = msg.topology
@@ -494,4 +499,6 @@ class StreamClient:
         try:
             callback(arg)
         except Exception as exc:
-            self._warn.warning("callback", f"stream client: callback {callback!r:.80} raised {exc!r:.200}")
+            self._warn.warning(
+                "callback", f"stream client: callback {shown(callback, 80)} raised {shown(exc, 200)}"
+            )

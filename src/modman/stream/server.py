@@ -23,6 +23,7 @@ from types import TracebackType
 import numpy as np
 
 from modman import __version__
+from modman._numbers import shown
 from modman.errors import ConfigurationError, ModmanError
 from modman.stream._ratelimit import RateLimitedLog
 from modman.stream._realtime import make_current_thread_realtime
@@ -330,7 +331,7 @@ class StreamServer:
             return Snapshot(int(snap.topology), snap.codes, float(snap.t), q, q_ref)
         except Exception as exc:  # the source is someone else's code: never let it kill the stream
             self._source_errors += 1
-            self._warn.warning("source", f"stream server: bad snapshot, tick skipped: {exc!r:.200}")
+            self._warn.warning("source", f"stream server: bad snapshot, tick skipped: {shown(exc, 200)}")
             return None
 
     def _publish_loop(self) -> None:

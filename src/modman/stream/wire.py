@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from modman._numbers import shown
 from modman.errors import ModmanError
 
 __all__ = [
@@ -264,9 +265,11 @@ def _message(doc: dict[str, Any]) -> Message:
     version = doc.get("v")
     # 1.0 == 1 and True == 1 in Python, but neither is the integer version the format specifies.
     if isinstance(version, bool) or not isinstance(version, int):
-        raise WireError(f"protocol version {version!r:.40} is not an integer, expected {PROTOCOL_VERSION}")
+        raise WireError(
+            f"protocol version {shown(version, 40)} is not an integer, expected {PROTOCOL_VERSION}"
+        )
     if version != PROTOCOL_VERSION:
-        raise UnsupportedVersionError(f"protocol version {version!r:.40} is not {PROTOCOL_VERSION}")
+        raise UnsupportedVersionError(f"protocol version {shown(version, 40)} is not {PROTOCOL_VERSION}")
     kind = doc.get("type")
     seq = _int(doc, "seq", 0)
     stamp = _float(doc, "stamp")
@@ -290,15 +293,17 @@ def _message(doc: dict[str, Any]) -> Message:
             raise WireError(f"hello frame {seq}: 'server' must be a string of <= {MAX_SERVER_CHARS} chars")
         rate_hz = _float(doc, "rate_hz")
         if rate_hz <= 0:
-            raise WireError(f"hello frame {seq}: 'rate_hz' must be positive, got {rate_hz!r:.40}")
+            raise WireError(f"hello frame {seq}: 'rate_hz' must be positive, got {shown(rate_hz, 40)}")
         return Hello(seq, stamp, server, rate_hz)
-    raise WireError(f"unknown frame type {kind!r:.40}, one of: hello, topology, joints")
+    raise WireError(f"unknown frame type {shown(kind, 40)}, one of: hello, topology, joints")
 
 
 def _int(doc: dict[str, Any], key: str, low: int) -> int:
     v = doc.get(key)
     if isinstance(v, bool) or not isinstance(v, int) or not low <= v < 2**63:
-        raise WireError(f"{doc.get('type')!s:.20} frame: {key!r} must be an integer >= {low}, got {v!r:.40}")
+        raise WireError(
+            f"{doc.get('type')!s:.20} frame: {key!r} must be an integer >= {low}, got {shown(v, 40)}"
+        )
     return v
 
 
@@ -314,7 +319,7 @@ def _finite(x: object) -> bool:
 def _float(doc: dict[str, Any], key: str) -> float:
     v = doc.get(key)
     if not _finite(v):
-        raise WireError(f"{doc.get('type')!s:.20} frame: {key!r} must be a finite number, got {v!r:.40}")
+        raise WireError(f"{doc.get('type')!s:.20} frame: {key!r} must be a finite number, got {shown(v, 40)}")
     return float(v)  # type: ignore[arg-type]
 
 
@@ -328,5 +333,5 @@ def _floats(doc: dict[str, Any], key: str) -> tuple[float, ...]:
         raise WireError(f"joints frame: {key!r} has {len(v)} values, over {MAX_DOF}")
     for x in v:
         if not _finite(x):
-            raise WireError(f"joints frame: {key!r} holds {x!r:.40}, not a finite number")
+            raise WireError(f"joints frame: {key!r} holds {shown(x, 40)}, not a finite number")
     return tuple(float(x) for x in v)

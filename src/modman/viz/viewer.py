@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from modman import PAPER_6DOF
-from modman._numbers import is_finite_real
+from modman._numbers import is_finite_real, shown
 from modman.assembly import Assembly, assemble
 from modman.catalog import Catalog, builtin_catalog
 from modman.errors import ConfigurationError, ModmanError
@@ -515,7 +515,7 @@ class Viewer:
                 with self._lock:
                     self._redraw()
             except Exception as exc:  # a drawing bug must not freeze the viewer for good
-                self._warn.warning("redraw", f"viewer: redraw failed: {exc!r:.300}")
+                self._warn.warning("redraw", f"viewer: redraw failed: {shown(exc, 300)}")
 
     def _redraw(self) -> None:
         if self._client is not None:
@@ -550,14 +550,6 @@ class Viewer:
             )
 
 
-def _shown(value: object) -> str:
-    """``repr(value)`` for a message, short; a huge integer (``repr`` refuses past 4300 digits)
-    by its size."""
-    if isinstance(value, int) and not -(10**18) < value < 10**18:
-        return f"an integer of {value.bit_length()} bits"
-    return f"{value!r:.60}"
-
-
 def _check_arguments(
     codes: object,
     connect: object,
@@ -577,17 +569,17 @@ def _check_arguments(
     if catalog is not None and not isinstance(catalog, Catalog):
         raise ConfigurationError(f"catalog must be a Catalog, got {type(catalog).__name__}")
     if not isinstance(host, str) or not host:
-        raise ConfigurationError(f"host must be an address such as '127.0.0.1', got {_shown(host)}")
+        raise ConfigurationError(f"host must be an address such as '127.0.0.1', got {shown(host)}")
     if isinstance(port, bool) or not isinstance(port, int | np.integer) or not 0 <= port <= 65535:
         raise ConfigurationError(
-            f"port must be an integer in [0, 65535] (0: any free port), got {_shown(port)}"
+            f"port must be an integer in [0, 65535] (0: any free port), got {shown(port)}"
         )
     # the redraw thread's Ticker refuses 0: the viewer would start and never redraw
     if not is_finite_real(fps) or not 0.0 < fps <= MAX_FPS:
-        raise ConfigurationError(f"fps must be a number of Hz in (0, {MAX_FPS:g}], got {_shown(fps)}")
+        raise ConfigurationError(f"fps must be a number of Hz in (0, {MAX_FPS:g}], got {shown(fps)}")
     if not is_finite_real(trail_s) or not 0.0 <= trail_s <= MAX_TRAIL_S:
         raise ConfigurationError(
-            f"trail_s must be a number of seconds in [0, {MAX_TRAIL_S:g}], got {_shown(trail_s)}"
+            f"trail_s must be a number of seconds in [0, {MAX_TRAIL_S:g}], got {shown(trail_s)}"
         )
     if (
         isinstance(workspace_samples, bool)
@@ -596,7 +588,7 @@ def _check_arguments(
     ):
         raise ConfigurationError(
             f"workspace_samples must be an integer in [1, {MAX_WORKSPACE_SAMPLES}], "
-            f"got {_shown(workspace_samples)}"
+            f"got {shown(workspace_samples)}"
         )
     if not isinstance(label, str):
         raise ConfigurationError(f"label must be a string, got {type(label).__name__}")

@@ -16,11 +16,11 @@ import math
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from numbers import Real
 
 import numpy as np
 from numpy.typing import NDArray
 
+from modman._numbers import is_finite_real
 from modman.assembly import Assembly
 from modman.errors import ConfigurationError
 from modman.model import Model, as_model
@@ -87,7 +87,7 @@ def analyze(
     _check_int("chunk", chunk, 1)
     _check_int("seed", seed, 0)
     # any real scalar (numpy's too: np.float32(0.1)); a bool is no size
-    if isinstance(voxel, bool) or not (isinstance(voxel, Real) and math.isfinite(voxel) and voxel > 0.0):
+    if not (is_finite_real(voxel) and voxel > 0.0):
         raise ConfigurationError(f"voxel must be a finite size > 0 in metres, got {voxel!r}")
     # numpy scalars become Python numbers: float64 arithmetic and JSON-ready results throughout
     samples, chunk, seed, voxel = int(samples), int(chunk), int(seed), float(voxel)

@@ -10,14 +10,13 @@ with memory bounded by the number of occupied voxels, not of samples.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
-from numbers import Real
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from modman._numbers import is_finite_real, shown
 from modman.errors import ConfigurationError
 
 __all__ = ["N_DIRECTIONS", "VoxelAccumulator", "VoxelGrid", "approach_cell"]
@@ -148,12 +147,12 @@ class VoxelGrid:
             raise ConfigurationError(f"sections are defined for 3-D grids, this one is {self.dimension}-D")
         if isinstance(axis, bool) or not isinstance(axis, int | np.integer) or not 0 <= axis < 3:
             raise ConfigurationError(f"section axis must be 0, 1 or 2, got {axis!r}")
-        if isinstance(value, bool) or not isinstance(value, Real) or not math.isfinite(value):
+        if not is_finite_real(value):
             raise ConfigurationError(f"section coordinate must be a finite number in metres, got {value!r}")
         try:
             values = np.asarray(values, dtype=np.float64)
         except (TypeError, ValueError):
-            raise ConfigurationError(f"section values must be numeric, got {values!r:.80}") from None
+            raise ConfigurationError(f"section values must be numeric, got {shown(values, 80)}") from None
         if values.shape != (len(self),):
             raise ConfigurationError(f"section values must have shape ({len(self)},), got {values.shape}")
         layer = int(np.floor((value - self.origin[axis]) / self.voxel))

@@ -21,6 +21,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from modman._numbers import shown
 from modman.errors import ConfigurationError, UnknownNameError, one_of
 from modman.kinematics import fk_and_jacobian
 from modman.model import Model
@@ -50,7 +51,7 @@ def _jacobians(J: ArrayLike) -> Array:
     try:
         arr = np.asarray(J, dtype=np.float64)
     except (TypeError, ValueError):
-        raise ConfigurationError(f"Jacobians must be numeric, got {J!r:.80}") from None
+        raise ConfigurationError(f"Jacobians must be numeric, got {shown(J, 80)}") from None
     if arr.ndim < 2 or arr.shape[-2] != 6:
         raise ConfigurationError(f"Jacobians must have shape (..., 6, n), got shape {arr.shape}")
     # the eigensolver fails to converge on NaN and returns noise for inf
