@@ -28,7 +28,7 @@ from modman.assembly import Assembly, assemble
 from modman.catalog import Catalog, JointLimits
 from modman.errors import ConfigurationError, UnknownNameError, one_of
 
-__all__ = ["JointInfo", "JointTree", "LinkInfo", "Model", "as_model", "build_model"]
+__all__ = ["JointInfo", "JointTree", "LinkInfo", "Model", "as_model", "axis_frames", "build_model"]
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -394,7 +394,7 @@ def _transform(T: ArrayLike, name: str) -> Array:
     return arr
 
 
-def _align_z(S: Array) -> Array:
+def axis_frames(S: Array) -> Array:
     """Frames ``G (k, 4, 4)`` with z along each screw axis of ``S (k, 6)`` and origin on it.
 
     Then ``exp([S] t) = G Z(t) G^-1`` with ``Z`` a rotation about (or translation along) z.
@@ -430,7 +430,7 @@ def _reduce(
     parent = np.full(n, -1, dtype=np.int64)
     jnodes = np.flatnonzero(node_joint >= 0)
     G = np.empty((n, 4, 4))
-    G[node_joint[jnodes]] = _align_z(node_screw[jnodes]) if n else G
+    G[node_joint[jnodes]] = axis_frames(node_screw[jnodes]) if n else G
     for k in range(N):
         p = node_parent[k]
         X = node_X[k]

@@ -30,6 +30,7 @@ from modman.design.task import Task
 from modman.ik.layout import LOWER, REVOLUTE, UPPER
 from modman.ik.options import SolverOptions
 from modman.ik.task import TaskMask
+from modman.model import axis_frames
 
 __all__ = ["Chain", "chain_of", "solve_goals"]
 
@@ -70,27 +71,11 @@ class Chain:
         return (len(self.idx) - 1) // 2
 
 
-def _axis_frames(S: Array) -> Array:
-    """``(n, 4, 4)``: z along each screw's axis (``w``, or ``v`` for a translation), origin on it."""
-    w, v = S[:, :3], S[:, 3:]
-    rev = np.einsum("ij,ij->i", w, w) > 1e-24
-    z = np.where(rev[:, None], w, v)
-    z = z / np.linalg.norm(z, axis=1, keepdims=True)
-    a = np.where((np.abs(z[:, 0]) < 0.9)[:, None], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
-    x = a - np.einsum("ij,ij->i", a, z)[:, None] * z
-    x /= np.linalg.norm(x, axis=1, keepdims=True)
-    F = np.zeros((len(S), 4, 4))
-    F[:, :3, 0], F[:, :3, 1], F[:, :3, 2], F[:, 3, 3] = x, np.cross(z, x), z, 1.0
-    # the point of a revolute axis closest to the origin (|w| = 1): w x v
-    F[:, :3, 3] = np.where(rev[:, None], np.cross(w, v), 0.0)
-    return F
-
-
 def chain_of(sk: Skeleton) -> Chain:
     """The packed joint tree of a skeleton."""
     n = sk.dof
     S = sk.screws
-    F = _axis_frames(S)
+    F = axis_frames(S)
     F_inv = se3.inverse(F) if n else np.zeros((0, 4, 4))
     C = np.empty((n + 1, 4, 4))
     if n:

@@ -197,7 +197,7 @@ def _rigid_inverse(T: Array, out: Array) -> None:  # pragma: no cover - compiled
 
 @njit(cache=True, boundscheck=False)
 def _axis_frame(s: Array, F: Array) -> bool:  # pragma: no cover - compiled
-    """The frame of :func:`modman.design.chain._axis_frames` for screw ``s``; True if revolute."""
+    """The frame of :func:`modman.model.axis_frames` for screw ``s``; True if revolute."""
     wx, wy, wz, vx, vy, vz = s[0], s[1], s[2], s[3], s[4], s[5]
     rev = wx * wx + wy * wy + wz * wz > 1e-24
     zx, zy, zz = (wx, wy, wz) if rev else (vx, vy, vz)
