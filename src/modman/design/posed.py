@@ -32,6 +32,7 @@ from modman.design.checks import RANK_TOL, ROWS
 from modman.design.skeleton import Skeleton
 from modman.kinematics.compiled import attach, moved_frames, one_config
 from modman.statics import CONNECTOR_BENDING_NM, CONNECTOR_TENSILE_N, CONNECTOR_TORSION_NM, GRAVITY_ARRAY
+from modman.statics._kernel import joint_torque
 
 __all__ = ["connector_frames", "keep_out", "loads", "manipulability", "rows_of"]
 
@@ -223,14 +224,7 @@ def _loads(
                     sx += node_mass[k] * P[k, 0]
                     sy += node_mass[k] * P[k, 1]
                     sz += node_mass[k] * P[k, 2]
-            a = M[j]
-            zx, zy, zz = a[2], a[6], a[10]
-            if idx[n + j]:  # prismatic: the weight along the axis
-                tau[b, j] = -m_sum * (zx * gx + zy * gy + zz * gz)
-            else:
-                rx, ry, rz = sx - m_sum * a[3], sy - m_sum * a[7], sz - m_sum * a[11]
-                mx, my, mz = ry * gz - rz * gy, rz * gx - rx * gz, rx * gy - ry * gx
-                tau[b, j] = -(zx * mx + zy * my + zz * mz)
+            tau[b, j] = joint_torque(M[j], idx[n + j], m_sum, sx, sy, sz, gx, gy, gz)
         for c in range(C):
             m_sum = payload
             sx, sy, sz = payload * tx, payload * ty, payload * tz

@@ -14,7 +14,18 @@ from numba import njit
 
 from modman.kinematics.compiled import attach, moved_frames
 
-__all__ = ["gravity"]
+__all__ = ["gravity", "joint_torque"]
+
+
+@njit(cache=True, inline="always")
+def joint_torque(a, prismatic, m_sum, sx, sy, sz, gx, gy, gz):  # type: ignore[no-untyped-def]
+    """Holding torque (force) of moved frame ``a (12,)`` for mass ``m_sum`` with moment ``s``."""
+    zx, zy, zz = a[2], a[6], a[10]
+    if prismatic:  # the weight along the axis
+        return -m_sum * (zx * gx + zy * gy + zz * gz)
+    rx, ry, rz = sx - m_sum * a[3], sy - m_sum * a[7], sz - m_sum * a[11]
+    mx, my, mz = ry * gz - rz * gy, rz * gx - rx * gz, rx * gy - ry * gx
+    return -(zx * mx + zy * my + zz * mz)
 
 
 @njit(cache=True)
@@ -57,11 +68,4 @@ def gravity(q, idx, Cs, link_parent, C_link, mass, com, carries, mask, m_pay, of
                     sx += m_pay[e] * PE[e, 0]
                     sy += m_pay[e] * PE[e, 1]
                     sz += m_pay[e] * PE[e, 2]
-            a = M[j]
-            zx, zy, zz = a[2], a[6], a[10]
-            if idx[n + j]:  # prismatic: the weight along the axis
-                out[b, j] = -m_sum * (zx * gx + zy * gy + zz * gz)
-            else:
-                rx, ry, rz = sx - m_sum * a[3], sy - m_sum * a[7], sz - m_sum * a[11]
-                mx, my, mz = ry * gz - rz * gy, rz * gx - rx * gz, rx * gy - ry * gx
-                out[b, j] = -(zx * mx + zy * my + zz * mz)
+            out[b, j] = joint_torque(M[j], idx[n + j], m_sum, sx, sy, sz, gx, gy, gz)
