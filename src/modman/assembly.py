@@ -17,9 +17,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from modman.catalog import Catalog, ModuleSpec, builtin_catalog
+from modman.catalog import Catalog, ModuleSpec, as_catalog, builtin_catalog
 from modman.catalog.loader import read_yaml
-from modman.errors import AssemblyError, CatalogError, CodeError, ConfigurationError, ModmanError, one_of
+from modman.errors import AssemblyError, CatalogError, CodeError, ModmanError, one_of
 from modman.protocol import ModuleCode, format_chains, parse_chains, where
 
 __all__ = ["Assembly", "ChainEnd", "Instance", "assemble"]
@@ -327,12 +327,7 @@ def assemble(codes: str, catalog: Catalog | None = None) -> Assembly:
         AssemblyError: Chains that put different modules on one port, a chain ending on a port
             another chain continues through, or a duplicate chain.
     """
-    if catalog is not None and not isinstance(catalog, Catalog):
-        raise ConfigurationError(
-            "catalog must be a Catalog (modman.catalog.load_catalog reads a file), "
-            f"got {type(catalog).__name__}"
-        )
-    catalog = catalog or builtin_catalog()
+    catalog = as_catalog(catalog)
     chains = parse_chains(codes)
     instances: list[Instance] = []
     children: dict[tuple[int, int], int] = {}  # (instance, child port) -> instance

@@ -45,7 +45,7 @@ from modman.bus.errors import BusError
 from modman.bus.handover import Handover
 from modman.bus.interface import Bus
 from modman.bus.topology import SlaveReport, Topology, collect
-from modman.catalog import Catalog, builtin_catalog
+from modman.catalog import Catalog, as_catalog
 from modman.control import JointController
 from modman.errors import ConfigurationError, ModmanError
 from modman.model import Model
@@ -153,11 +153,7 @@ class Master:
                 "bus must implement modman.bus.Bus (period, generation, time, scan, read, write, "
                 f"wait), got {type(bus).__name__}"
             )
-        if catalog is not None and not isinstance(catalog, Catalog):
-            raise ConfigurationError(
-                "catalog must be a Catalog (modman.catalog.load_catalog reads a file), "
-                f"got {type(catalog).__name__}"
-            )
+        catalog = as_catalog(catalog)
         if isinstance(lost_after, bool) or not isinstance(lost_after, int) or lost_after < 1:
             raise ConfigurationError(f"lost_after must be a positive number of cycles, got {lost_after!r}")
         if controller is not None and not callable(controller):
@@ -170,7 +166,7 @@ class Master:
                 f"on_event must be a function of a BusEvent, got {type(on_event).__name__}"
             )
         self.bus = bus
-        self.catalog = catalog if catalog is not None else builtin_catalog()
+        self.catalog = catalog
         self.lost_after = lost_after
         self.events: list[BusEvent] = []
         self._on_event = on_event

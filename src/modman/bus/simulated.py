@@ -37,7 +37,7 @@ from modman.bus.errors import BusError
 from modman.bus.interface import BusInputs
 from modman.bus.slave import OFFSET_DEGREES, Slave
 from modman.bus.topology import SlaveReport
-from modman.catalog import Catalog, builtin_catalog
+from modman.catalog import Catalog, as_catalog
 from modman.errors import ConfigurationError, ModmanError, UnknownNameError, one_of
 from modman.model import Model, build_model
 from modman.sim.physics import JointState
@@ -86,17 +86,13 @@ class SimulatedBus:
         seed: int | None = None,
         base_serial: str = "S0",
     ) -> None:
-        if catalog is not None and not isinstance(catalog, Catalog):
-            raise ConfigurationError(
-                "catalog must be a Catalog (modman.catalog.load_catalog reads a file), "
-                f"got {type(catalog).__name__}"
-            )
+        catalog = as_catalog(catalog)
         if seed is not None and (
             isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0
         ):
             raise ConfigurationError(f"seed must be a non-negative integer or None, got {seed!r}")
         _check_serial(base_serial, "base_serial")
-        self.catalog = catalog or builtin_catalog()
+        self.catalog = catalog
         spec = self.catalog[base]
         if spec.kind != "base":
             raise BusError(f"module {base} ({spec.name}) is not a base")

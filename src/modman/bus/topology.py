@@ -17,8 +17,8 @@ from numpy.typing import NDArray
 
 from modman.assembly import Assembly, assemble
 from modman.bus.errors import BusError
-from modman.catalog import Catalog, builtin_catalog
-from modman.errors import ConfigurationError, ModmanError
+from modman.catalog import Catalog, as_catalog
+from modman.errors import ModmanError
 from modman.model import Model, build_model
 from modman.protocol import ModuleCode
 
@@ -114,12 +114,7 @@ def collect(reports: tuple[SlaveReport, ...], catalog: Catalog | None = None) ->
             a process-image slot that does not fit the reported module.
         ConfigurationError: ``catalog`` is not a :class:`~modman.catalog.Catalog`.
     """
-    if catalog is not None and not isinstance(catalog, Catalog):
-        raise ConfigurationError(
-            "catalog must be a Catalog (modman.catalog.load_catalog reads a file), "
-            f"got {type(catalog).__name__}"
-        )
-    catalog = catalog or builtin_catalog()
+    catalog = as_catalog(catalog)
     if not reports:
         raise BusError("the bus scan found no slaves (no base module)")
     children: dict[tuple[int, int], int] = {}

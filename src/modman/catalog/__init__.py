@@ -1,6 +1,6 @@
 """Module catalogs: the intrinsic parameters of every module, read from ``modman-catalog/1`` YAML."""
 
-from modman.catalog.loader import SCHEMA, builtin_catalog, catalog_from_dict, load_catalog
+from modman.catalog.loader import SCHEMA, as_catalog, builtin_catalog, catalog_from_dict, load_catalog
 from modman.catalog.schema import (
     Branch,
     Catalog,
@@ -20,6 +20,7 @@ __all__ = [
     "JointSpec",
     "ModuleKind",
     "ModuleSpec",
+    "as_catalog",
     "builtin_catalog",
     "catalog_from_dict",
     "load_catalog",

@@ -30,7 +30,7 @@ from modman.catalog.schema import (
     ModuleSpec,
     check_unit,
 )
-from modman.errors import CatalogError, ModmanError, one_of
+from modman.errors import CatalogError, ConfigurationError, ModmanError, one_of
 
 __all__ = ["SCHEMA", "builtin_catalog", "catalog_from_dict", "load_catalog"]
 
@@ -100,6 +100,23 @@ def load_catalog(path: str | Path | None = None) -> Catalog:
     except (OSError, UnicodeDecodeError) as exc:
         raise CatalogError(f"cannot read catalog {str(p)!r}: {exc.__class__.__name__}: {exc}") from None
     return catalog_from_dict(read_yaml(text, p.name), source=p.name)
+
+
+def as_catalog(catalog: object) -> Catalog:
+    """``catalog`` itself, or the built-in catalog for ``None``.
+
+    Raises:
+        ConfigurationError: ``catalog`` is something else (a path, say: :func:`load_catalog`
+            reads a file).
+    """
+    if catalog is None:
+        return builtin_catalog()
+    if not isinstance(catalog, Catalog):
+        raise ConfigurationError(
+            "catalog must be a Catalog (modman.catalog.load_catalog reads a file), "
+            f"got {type(catalog).__name__}"
+        )
+    return catalog
 
 
 @functools.cache

@@ -26,7 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 from modman import PAPER_6DOF
 from modman._numbers import is_finite_real, shown
 from modman.assembly import Assembly, assemble
-from modman.catalog import Catalog, builtin_catalog
+from modman.catalog import Catalog, as_catalog, builtin_catalog
 from modman.errors import ConfigurationError, ModmanError
 from modman.model import Model, build_model
 from modman.stream import ScriptedSource, StreamClient, Ticker
@@ -566,8 +566,7 @@ def _check_arguments(
         raise ConfigurationError(f"codes must be connection codes or an Assembly, got {type(codes).__name__}")
     if connect is not None and not isinstance(connect, str | tuple):
         raise ConfigurationError(f"connect must be 'host:port' or (host, port), got {type(connect).__name__}")
-    if catalog is not None and not isinstance(catalog, Catalog):
-        raise ConfigurationError(f"catalog must be a Catalog, got {type(catalog).__name__}")
+    as_catalog(catalog)
     if not isinstance(host, str) or not host:
         raise ConfigurationError(f"host must be an address such as '127.0.0.1', got {shown(host)}")
     if isinstance(port, bool) or not isinstance(port, int | np.integer) or not 0 <= port <= 65535:
