@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from modman import se3
-from modman._numbers import is_finite_real, real_array, shown
+from modman.validate import is_finite_real, real_array, shown
 from modman.assembly import Assembly, assemble
 from modman.catalog import Catalog, JointLimits
 from modman.errors import ConfigurationError, UnknownNameError, one_of

@@ -40,7 +40,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from modman._numbers import is_finite_real
+from modman.validate import is_finite_real
 from modman.bus.errors import BusError
 from modman.bus.handover import Handover
 from modman.bus.interface import Bus

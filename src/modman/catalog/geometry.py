@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from modman._numbers import is_finite_real, shown
+from modman.validate import is_finite_real, shown
 from modman.errors import CatalogError, one_of
 
 __all__ = ["Cylinder", "Shape", "Sphere", "parse_geometry"]

@@ -18,7 +18,7 @@ from typing import Any
 
 import yaml
 
-from modman._numbers import is_finite_real, shown
+from modman.validate import is_finite_real, shown
 from modman.catalog.geometry import parse_geometry
 from modman.catalog.schema import (
     JOINT_TYPES,

@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from modman._numbers import is_finite_real, shown
+from modman.validate import is_finite_real, shown
 from modman.errors import CatalogError, ConfigurationError
 from modman.model import Model
 

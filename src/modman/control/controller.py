@@ -32,7 +32,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from modman._numbers import is_finite_real, real_array, shown
+from modman.validate import is_finite_real, real_array, shown
 from modman.control.actuator import ActuatorModel
 from modman.control.pid import JointPID, PIDGains, joint_vector
 from modman.errors import ConfigurationError

@@ -17,7 +17,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from modman._numbers import real_array, shown
+from modman.validate import real_array, shown
 from modman.errors import ConfigurationError, UnknownNameError, one_of
 from modman.model import Model
 

@@ -26,7 +26,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from modman._numbers import is_finite_real, real_array, shown
+from modman.validate import is_finite_real, real_array, shown
 from modman.control.actuator import ActuatorModel, ActuatorParams
 from modman.errors import CatalogError, ConfigurationError
 from modman.model import Model

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from modman._numbers import shown
+from modman.validate import shown
 from modman.errors import ModmanError
 
 __all__ = ["DesignError", "SchedulerError", "TaskError", "shown"]

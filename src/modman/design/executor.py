@@ -25,7 +25,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from modman._numbers import is_finite_real, shown
+from modman.validate import is_finite_real, shown
 from modman.design.errors import DesignError, SchedulerError
 from modman.errors import ModmanError
 

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from modman._numbers import shown
+from modman.validate import shown
 from modman.design.bounds import dof_needed
 from modman.design.enumerate import Candidate, count_raw, enumerate_assemblies
 from modman.design.errors import DesignError

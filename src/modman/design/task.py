@@ -40,7 +40,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from modman import se3, so3
-from modman._numbers import is_finite_real, shown
+from modman.validate import is_finite_real, shown
 from modman.catalog import Catalog, load_catalog
 from modman.catalog.loader import read_yaml
 from modman.design.errors import TaskError

@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
-from modman._numbers import shown
+from modman.validate import shown
 from modman.errors import ConfigurationError, ModmanError
 
 __all__ = ["check_name", "write_document"]

@@ -34,7 +34,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from modman import se3, so3
-from modman._numbers import is_finite_real
+from modman.validate import is_finite_real
 from modman.catalog.geometry import Cylinder
 from modman.errors import ConfigurationError, UnknownNameError, one_of
 from modman.export._files import check_name, write_document

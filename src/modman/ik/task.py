@@ -23,7 +23,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from modman._numbers import shown
+from modman.validate import shown
 from modman.errors import ConfigurationError, UnknownNameError, one_of
 from modman.model import Model
 

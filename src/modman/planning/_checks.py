@@ -14,7 +14,7 @@ from typing import Any, TypeAlias
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from modman._numbers import positive_number, real_array, shown
+from modman.validate import positive_number, real_array, shown
 from modman.errors import ConfigurationError
 
 __all__ = [

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from modman._numbers import shown
+from modman.validate import shown
 from modman.control.actuator import ActuatorModel
 from modman.errors import ConfigurationError
 from modman.model import Model

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from modman._numbers import shown
+from modman.validate import shown
 from modman.errors import ConfigurationError
 from modman.export.mjcf import GRAVITY, to_mjcf
 from modman.model import Model

@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from modman._numbers import real_array, shown
+from modman.validate import real_array, shown
 from modman.catalog import Catalog
 from modman.errors import ConfigurationError
 from modman.kinematics import forward_kinematics

@@ -23,7 +23,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from modman._numbers import is_finite_real, shown
+from modman.validate import is_finite_real, shown
 from modman.assembly import Assembly
 from modman.control.actuator import ActuatorModel
 from modman.control.encoder import Encoder

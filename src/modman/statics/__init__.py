@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from modman._numbers import is_finite_real, shown
+from modman.validate import is_finite_real, shown
 from modman.errors import ConfigurationError
 from modman.inertia import link_mass_properties
 from modman.kinematics import link_poses

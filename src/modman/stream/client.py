@@ -20,7 +20,7 @@ from types import TracebackType
 import numpy as np
 from numpy.typing import NDArray
 
-from modman._numbers import shown
+from modman.validate import shown
 from modman.catalog import Catalog
 from modman.errors import ConfigurationError, ModmanError
 from modman.model import Model, build_model

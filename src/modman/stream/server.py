@@ -23,7 +23,7 @@ from types import TracebackType
 import numpy as np
 
 from modman import __version__
-from modman._numbers import shown
+from modman.validate import shown
 from modman.errors import ConfigurationError, ModmanError
 from modman.stream._ratelimit import RateLimitedLog
 from modman.stream._realtime import make_current_thread_realtime

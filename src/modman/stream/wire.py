@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from modman._numbers import shown
+from modman.validate import shown
 from modman.errors import ModmanError
 
 __all__ = [

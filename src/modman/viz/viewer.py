@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from modman import PAPER_6DOF
-from modman._numbers import is_finite_real, shown
+from modman.validate import is_finite_real, shown
 from modman.assembly import Assembly, assemble
 from modman.catalog import Catalog, as_catalog, builtin_catalog
 from modman.errors import ConfigurationError, ModmanError

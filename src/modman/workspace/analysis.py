@@ -20,7 +20,7 @@ from contextlib import contextmanager
 import numpy as np
 from numpy.typing import NDArray
 
-from modman._numbers import is_finite_real
+from modman.validate import is_finite_real
 from modman.assembly import Assembly
 from modman.errors import ConfigurationError
 from modman.model import Model, as_model

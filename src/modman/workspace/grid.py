@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from modman._numbers import is_finite_real, shown
+from modman.validate import is_finite_real, shown
 from modman.errors import ConfigurationError
 
 __all__ = ["N_DIRECTIONS", "VoxelAccumulator", "VoxelGrid", "approach_cell"]

@@ -21,7 +21,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from modman._numbers import shown
+from modman.validate import shown
 from modman.errors import ConfigurationError, UnknownNameError, one_of
 from modman.kinematics import fk_and_jacobian
 from modman.model import Model
