@@ -5,13 +5,12 @@ peak torques of Table 2, and connector loads against the paper's FEM-validated 1
 over given configurations or a seeded uniform sample of the joint ranges (self-colliding samples
 left out unless ``--include-colliding``). Verdicts per joint: ``ok`` (within rated torque in every
 pose), ``peak only`` (above rated somewhere, within peak: it can hold that pose only briefly),
-``fails`` (above peak somewhere). The command exits 0 whatever the verdict; ``--json`` carries a
-``holds`` flag.
+``fails`` (above peak somewhere); the rules are :mod:`modman.statics.report`'s. The command exits
+0 whatever the verdict; ``--json`` carries a ``holds`` flag.
 """
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import click
@@ -29,6 +28,7 @@ from modman.cli._common import (
     seed_option,
 )
 from modman.errors import ConfigurationError
+from modman.validate import number
 
 __all__ = ["loads_cmd"]
 
@@ -68,16 +68,11 @@ def loads_cmd(
 
     Over --q, --q-file, or a uniform sample of the joint ranges (--samples, --seed).
     """
-    from modman.statics import (
-        CONNECTOR_BENDING_NM,
-        CONNECTOR_TENSILE_N,
-        CONNECTOR_TORSION_NM,
-        check_loads,
-    )
+    from modman.statics import check_loads
+    from modman.statics.report import load_report
 
     model = get_model(codes, catalog_path)
-    if not (math.isfinite(payload) and payload >= 0):
-        raise ConfigurationError(f"--payload must be a non-negative mass in kg, got {payload!r}")
+    number(payload, "--payload", low=0.0)
     if q_text is not None and q_file is not None:
         raise ConfigurationError("give either --q or --q-file, not both")
     dropped = 0
@@ -104,66 +99,8 @@ def loads_cmd(
         source = f"workspace sample of {len(q)} configurations (seed {seed}" + (
             f", {dropped} self-colliding left out)" if dropped else ")"
         )
-    check = check_loads(model, q, payload_kg=payload)
-    ratio = check.torque_ratio
-    rows: list[dict[str, Any]] = []
-    for j, name in enumerate(model.joint_names):
-        tau = np.abs(check.tau[:, j])
-        worst = int(np.argmax(tau))
-        rated, peak = float(check.rated_torque[j]), float(check.peak_torque[j])
-        verdict = "ok" if tau[worst] <= rated else ("peak only" if tau[worst] <= peak else "fails")
-        rows.append(
-            {
-                "joint": name,
-                "max_torque": float(tau[worst]),
-                "rated_torque": rated if math.isfinite(rated) else None,
-                "peak_torque": peak if math.isfinite(peak) else None,
-                "max_ratio_rated": float(ratio[worst, j]) if math.isfinite(rated) else None,
-                "within_rated_fraction": float(np.mean(tau <= rated)),
-                "verdict": verdict,
-                "worst_q": q[worst].tolist(),
-            }
-        )
-    loads = check.loads
-    conn_ratios = check.connector_ratios()
-    fos = check.connector_safety_factor()
-    connectors: list[dict[str, Any]] = []
-    for c, (parent, child) in enumerate(loads.connections):
-        worst = int(np.argmin(fos[:, c]))
-        connectors.append(
-            {
-                "parent": parent,
-                "child": child,
-                "modules": f"{model.assembly.module(parent).id}->{model.assembly.module(child).id}",
-                "max_force_n": float(loads.force_magnitude[:, c].max()),
-                "max_tension_n": float(loads.tension[:, c].max()),
-                "max_bending_nm": float(loads.bending[:, c].max()),
-                "max_torsion_nm": float(loads.torsion[:, c].max()),
-                "max_ratio": float(max(conn_ratios[k][:, c].max() for k in conn_ratios)),
-                "min_safety_factor": float(fos[worst, c]),
-                "within_validated": bool(all(conn_ratios[k][:, c].max() <= 1.0 for k in conn_ratios)),
-                "worst_q": q[worst].tolist(),
-            }
-        )
-    holds = bool(np.all(check.within_rated) and np.all(check.connectors_within))
-    holds_peak = bool(np.all(check.within_peak) and np.all(check.connectors_within))
-    doc = {
-        "codes": model.codes,
-        "payload_kg": payload,
-        "source": source,
-        "configurations": len(q),
-        "holds": holds,
-        "holds_at_peak": holds_peak,
-        "within_rated_fraction": float(np.mean(check.within_rated)),
-        "within_peak_fraction": float(np.mean(check.within_peak)),
-        "joints": rows,
-        "connectors": connectors,
-        "connector_ratings": {
-            "tensile_n": CONNECTOR_TENSILE_N,
-            "bending_nm": CONNECTOR_BENDING_NM,
-            "torsion_nm": CONNECTOR_TORSION_NM,
-        },
-    }
+    report = load_report(model, q, check_loads(model, q, payload_kg=payload)).to_dict()
+    doc = {"codes": report.pop("codes"), "payload_kg": payload, "source": source, **report}
     if as_json:
         emit_json(doc)
         return
