@@ -61,15 +61,29 @@ GRAVITY = (0.0, 0.0, -9.81)
 GRAVITY_ARRAY = np.array(GRAVITY)
 GRAVITY_ARRAY.setflags(write=False)
 
+# The paper's FEM analysis of one fixing wing (section II-A, Fig. 2): the loads and the factors of
+# safety it reports, as it reports them. Two caveats, both the paper's:
+# - it applies 160 Nm, "the maximum peak torque of the large joint module (Table 2)", but Table 2
+#   gives 157 Nm; we keep the 160 Nm that was analysed (the rating is what was validated);
+# - its factors do not all follow from its own stresses: 59.7 MPa x 8.46 = 505 MPa and
+#   71.2 MPa x 7.09 = 505 MPa (one yield strength), but 127 MPa x 4.97 = 631 MPa. We keep 4.97 as
+#   printed; with the 505 MPa of the other two it would be 3.98. The safety factors computed from
+#   these (LoadCheck.connector_safety_factor) inherit that inconsistency.
 CONNECTOR_TENSILE_N = 1000.0
 """N: tensile force of the paper's FEM analysis of one fixing wing (Fig. 2a)."""
 CONNECTOR_TENSILE_FOS = 8.46
+"""The paper's factor of safety at :data:`CONNECTOR_TENSILE_N` (max stress 59.7 MPa)."""
 CONNECTOR_BENDING_NM = 160.0
-"""Nm: torsion about the radial direction (a bending moment) of the FEM analysis (Fig. 2b)."""
+"""Nm: torsion about the radial direction (a bending moment) of the FEM analysis (Fig. 2b); the
+paper calls it the large joint's peak torque, which its Table 2 gives as 157 Nm."""
 CONNECTOR_BENDING_FOS = 7.09
+"""The paper's factor of safety at :data:`CONNECTOR_BENDING_NM` (max stress 71.2 MPa)."""
 CONNECTOR_TORSION_NM = 160.0
-"""Nm: torsion about the axial direction of the FEM analysis (Fig. 2c), the large joint's peak."""
+"""Nm: torsion about the axial direction of the FEM analysis (Fig. 2c); 160 Nm as analysed (Table 2's
+peak is 157 Nm)."""
 CONNECTOR_TORSION_FOS = 4.97
+"""The paper's factor of safety at :data:`CONNECTOR_TORSION_NM` (max stress 127 MPa): as printed,
+though 127 MPa x 4.97 = 631 MPa disagrees with the 505 MPa the other two factors imply (3.98)."""
 
 
 @dataclass(frozen=True, eq=False)
