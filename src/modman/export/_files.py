@@ -5,8 +5,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
-from modman.validate import shown
 from modman.errors import ConfigurationError, ModmanError
+from modman.validate import shown
 
 __all__ = ["check_name", "write_document"]
 

@@ -32,11 +32,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from modman.validate import is_finite_real, shown
 from modman.errors import ConfigurationError
 from modman.inertia import link_mass_properties
 from modman.kinematics import link_poses
 from modman.model import Model
+from modman.validate import is_finite_real, shown
 
 __all__ = [
     "CONNECTOR_BENDING_FOS",

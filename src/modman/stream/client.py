@@ -20,13 +20,13 @@ from types import TracebackType
 import numpy as np
 from numpy.typing import NDArray
 
-from modman.validate import shown
 from modman.catalog import Catalog
 from modman.errors import ConfigurationError, ModmanError
 from modman.model import Model, build_model
 from modman.stream._ratelimit import RateLimitedLog
 from modman.stream._realtime import make_current_thread_realtime
 from modman.stream.wire import FrameReader, FrameTooLargeError, Hello, Joints, Topology, WireError, decode
+from modman.validate import shown
 
 __all__ = ["ClientStats", "StreamClient", "StreamState", "format_address", "parse_address"]
 

@@ -23,7 +23,6 @@ from types import TracebackType
 import numpy as np
 
 from modman import __version__
-from modman.validate import shown
 from modman.errors import ConfigurationError, ModmanError
 from modman.stream._ratelimit import RateLimitedLog
 from modman.stream._realtime import make_current_thread_realtime
@@ -31,6 +30,7 @@ from modman.stream.client import format_address
 from modman.stream.source import Snapshot, StreamSource
 from modman.stream.ticker import Ticker
 from modman.stream.wire import MAX_DOF, Hello, Joints, Message, Topology, WireError, encode
+from modman.validate import shown
 
 __all__ = ["DEFAULT_PORT", "ServerStats", "StreamServer"]
 

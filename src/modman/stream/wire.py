@@ -36,8 +36,8 @@ from typing import Any
 
 import numpy as np
 
-from modman.validate import shown
 from modman.errors import ModmanError
+from modman.validate import shown
 
 __all__ = [
     "MAX_CODES_CHARS",

@@ -24,13 +24,13 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from modman import PAPER_6DOF
-from modman.validate import is_finite_real, shown
 from modman.assembly import Assembly, assemble
 from modman.catalog import Catalog, as_catalog, builtin_catalog
 from modman.errors import ConfigurationError, ModmanError
 from modman.model import Model, build_model
 from modman.stream import ScriptedSource, StreamClient, Ticker
 from modman.stream._ratelimit import RateLimitedLog
+from modman.validate import is_finite_real, shown
 from modman.viz import configurator
 from modman.viz.cloud import DEFAULT_SAMPLES, Cloud, CloudWorker
 from modman.viz.configurator import Slot

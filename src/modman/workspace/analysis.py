@@ -20,10 +20,10 @@ from contextlib import contextmanager
 import numpy as np
 from numpy.typing import NDArray
 
-from modman.validate import is_finite_real
 from modman.assembly import Assembly
 from modman.errors import ConfigurationError
 from modman.model import Model, as_model
+from modman.validate import is_finite_real
 from modman.workspace.grid import VoxelAccumulator
 from modman.workspace.metrics import AXES, Axes, sample_metrics
 from modman.workspace.result import ReachProfile, Workspace

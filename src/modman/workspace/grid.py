@@ -16,8 +16,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from modman.validate import is_finite_real, shown
 from modman.errors import ConfigurationError
+from modman.validate import is_finite_real, shown
 
 __all__ = ["N_DIRECTIONS", "VoxelAccumulator", "VoxelGrid", "approach_cell"]
 

@@ -21,10 +21,10 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from modman.validate import shown
 from modman.errors import ConfigurationError, UnknownNameError, one_of
 from modman.kinematics import fk_and_jacobian
 from modman.model import Model
+from modman.validate import shown
 
 __all__ = ["AXES", "Axes", "condition_number", "manipulability", "sample_metrics", "singular_values"]
 
