@@ -28,7 +28,9 @@ PAPER_6DOF = "00010-21114-00212-22214-00512-23112-00101"
 """The paper's example (Fig. 8): base-LargeA-LinkA-MedB-LinkB-SmallA-Dummy, a 6-DOF right arm."""
 
 PAPER_7DOF = "00010-21114-11111-00212-22214-00512-23112-00101"
-"""The 7-DOF variant: the 1-DOF module joined directly after the large 2-DOF module."""
+"""The 7-DOF variant: the 1-DOF module joined directly after the large 2-DOF module, as section II-B
+says ("assembled following the first 2-DOF joint module"). Section IV-C instead connects it "at the
+end of the first configuration"; the paper gives no code for either, so this one is our reading."""
 
 __all__ = [
     "PAPER_6DOF",
