@@ -245,3 +245,17 @@ def test_numeric_payloads_of_every_real_type_are_accepted() -> None:
     for m in (1, np.float32(1.0), np.int64(1), [1.0], np.array(1.0)):
         np.testing.assert_allclose(gravity_torques(model, q, payload_kg=m), ref)
     assert not np.allclose(ref, gravity_torques(model, q))
+
+
+def test_loads_beyond_the_documented_bounds_are_refused_not_overflowed() -> None:
+    from modman.statics import MAX_GRAVITY, MAX_PAYLOAD_KG
+
+    model = build_model(PAPER_6DOF)
+    with pytest.raises(ConfigurationError, match=r"payload_kg must be in \[0, 1000\] kg"):
+        check_loads(model, model.zero(), payload_kg=1e308)
+    with pytest.raises(ConfigurationError, match="gravity must be at most 100 m/s"):
+        gravity_torques(model, model.zero(), gravity=[0.0, 0.0, -1e300])
+    with pytest.raises(ConfigurationError, match="payload_com must be finite and within 10 m"):
+        gravity_torques(model, model.zero(), payload_kg=1.0, payload_com=[0.0, 0.0, 1e300])
+    at_bounds = check_loads(model, model.zero(), payload_kg=MAX_PAYLOAD_KG, gravity=[0, 0, -MAX_GRAVITY])
+    assert np.isfinite(at_bounds.tau).all() and np.isfinite(at_bounds.loads.moment).all()

@@ -201,7 +201,7 @@ def test_loads_over_a_workspace_sample(capsys: pytest.CaptureFixture[str], tmp_p
 
 def test_loads_errors(capsys: pytest.CaptureFixture[str]) -> None:
     for args, message in [
-        (("loads", PAPER_6DOF, "--payload", "-1"), "--payload must be a non-negative number"),
+        (("loads", PAPER_6DOF, "--payload", "-1"), "--payload must be a number in [0, 1000]"),
         (("loads", PAPER_6DOF, "--q", "1,2"), "--q: expected 6 joint values"),
         (("loads", PAPER_6DOF, "--samples", "0"), "--samples must be at least 1"),
     ]:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -133,16 +134,50 @@ def parse_q(text: str, model: Model, *, deg: bool = False, option: str = "--q") 
     return q
 
 
+MAX_NPY_VALUES = 20_000_000
+"""The most values an input ``.npy`` may hold (160 MB of float64): checked from its header before
+the data is read, so a 129-byte file that claims 6e11 values is refused at once."""
+
+
 def load_npy(path: str, option: str) -> NDArray[Any]:
-    """Load an ``.npy`` file; any problem is a one-line :class:`ModmanError`."""
+    """Load an ``.npy`` file of real numbers; any problem is a one-line :class:`ModmanError`.
+
+    The header is read first: the dtype must be a plain integer or floating type, the size at
+    most :data:`MAX_NPY_VALUES`, and the file long enough for what the header claims.
+    """
+    from numpy.lib import format as npy_format
+
     try:
-        arr = np.load(path, allow_pickle=False)
+        with open(path, "rb") as f:
+            try:
+                version = npy_format.read_magic(f)
+                if version == (1, 0):
+                    shape, fortran, dtype = npy_format.read_array_header_1_0(f)
+                else:
+                    shape, fortran, dtype = npy_format.read_array_header_2_0(f)
+            except (ValueError, EOFError, SyntaxError) as exc:
+                raise ConfigurationError(f"{option}: {path!r} is not a readable .npy array ({exc})") from None
+            if dtype.kind not in "iuf" or dtype.hasobject:
+                raise ConfigurationError(f"{option}: {path!r} holds {dtype} values, expected real numbers")
+            count = math.prod(shape)
+            if count > MAX_NPY_VALUES:
+                raise ConfigurationError(
+                    f"{option}: {path!r} claims {count:,} values, more than the {MAX_NPY_VALUES:,} "
+                    "an input array may hold"
+                )
+            data_bytes = os.fstat(f.fileno()).st_size - f.tell()
+            if data_bytes < count * dtype.itemsize:
+                raise ConfigurationError(
+                    f"{option}: {path!r} is truncated: its header claims {count:,} values of {dtype}, "
+                    f"the file holds {max(data_bytes, 0):,} bytes of data"
+                )
+            arr = np.fromfile(f, dtype=dtype, count=count).reshape(shape, order="F" if fortran else "C")
     except FileNotFoundError:
         raise ConfigurationError(f"{option}: file {path!r} does not exist") from None
-    except (OSError, ValueError, EOFError) as exc:
-        raise ConfigurationError(f"{option}: {path!r} is not a readable .npy array ({exc})") from None
-    if not isinstance(arr, np.ndarray):
-        raise ConfigurationError(f"{option}: {path!r} holds an archive, not one array")
+    except IsADirectoryError:
+        raise ConfigurationError(f"{option}: {path!r} is a directory, not an .npy file") from None
+    except OSError as exc:
+        raise ConfigurationError(f"{option}: cannot read {path!r}: {exc.strerror or exc}") from None
     return arr
 
 
@@ -165,9 +200,13 @@ def load_q_batch(path: str, model: Model, *, deg: bool = False) -> NDArray[np.fl
 
 
 def save_npy(path: str, arr: NDArray[Any], option: str = "--out") -> None:
-    """Save an array, reporting an unwritable path as a :class:`ModmanError`."""
+    """Save an array to exactly ``path``, which must end in ``.npy`` (numpy would otherwise append
+    it and write another file than the one named); an unwritable path is a :class:`ModmanError`."""
+    if not path.lower().endswith(".npy"):
+        raise ConfigurationError(f"{option}: {path!r} must end in .npy (the file written is .npy)")
     try:
-        np.save(path, arr)
+        with open(path, "wb") as f:
+            np.save(f, arr)
     except OSError as exc:
         raise ModmanError(f"{option}: cannot write {path!r}: {exc.strerror or exc}") from None
 
@@ -183,9 +222,37 @@ def rich_console() -> Any:
     return Console(highlight=False, width=None if sys.stdout.isatty() else 120)
 
 
+def strict_json(doc: Any) -> Any:
+    """``doc`` with every NaN or infinite float replaced by ``null``, and, when there was one, a
+    top-level ``"non_finite"`` list of where (JSON has no NaN or Infinity: strict parsers refuse
+    them). Inputs are bounded so that results stay finite; this is the last guard."""
+    where: list[str] = []
+
+    def walk(x: Any, at: str) -> Any:
+        if isinstance(x, float):
+            if math.isfinite(x):
+                return x
+            where.append(at)
+            return None
+        if isinstance(x, dict):
+            return {k: walk(v, f"{at}.{k}") for k, v in x.items()}
+        if isinstance(x, list | tuple):
+            return [walk(v, f"{at}[{i}]") for i, v in enumerate(x)]
+        return x
+
+    out = walk(doc, "$")
+    if where and isinstance(out, dict):
+        out["non_finite"] = where[:100]
+    return out
+
+
 def emit_json(doc: Any) -> None:
-    """Print one JSON document on stdout."""
-    sys.stdout.write(json.dumps(doc) + "\n")
+    """Print one strict JSON document on stdout (see :func:`strict_json`)."""
+    try:
+        text = json.dumps(doc, allow_nan=False)
+    except ValueError:  # a non-finite float somewhere: null it and say where
+        text = json.dumps(strict_json(doc), allow_nan=False)
+    sys.stdout.write(text + "\n")
 
 
 def matrix(a: NDArray[np.float64]) -> list[Any]:

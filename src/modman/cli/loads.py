@@ -68,11 +68,11 @@ def loads_cmd(
 
     Over --q, --q-file, or a uniform sample of the joint ranges (--samples, --seed).
     """
-    from modman.statics import check_loads
+    from modman.statics import MAX_PAYLOAD_KG, check_loads
     from modman.statics.report import load_report
 
     model = get_model(codes, catalog_path)
-    number(payload, "--payload", low=0.0)
+    number(payload, "--payload", low=0.0, high=MAX_PAYLOAD_KG)
     if q_text is not None and q_file is not None:
         raise ConfigurationError("give either --q or --q-file, not both")
     dropped = 0

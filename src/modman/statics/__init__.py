@@ -36,7 +36,7 @@ from modman.errors import ConfigurationError
 from modman.inertia import link_mass_properties
 from modman.kinematics import link_poses
 from modman.model import Model
-from modman.validate import is_finite_real, shown
+from modman.validate import is_finite_real, real_array, shown
 
 __all__ = [
     "CONNECTOR_BENDING_FOS",
@@ -177,19 +177,22 @@ def _mass(model: Model) -> _Mass:
     return out
 
 
-def _real_array(value: object, name: str, what: str) -> Array:
-    """``value`` as a float64 array; anything but real numbers is a :class:`ConfigurationError`.
+MAX_PAYLOAD_KG = 1000.0
+"""Our bound on a payload mass (kg): far above any ModMan arm's (Table 2's large joint holds 157 Nm),
+low enough that torques and loads stay finite numbers."""
+MAX_PAYLOAD_OFFSET_M = 10.0
+"""Our bound on a payload's offset from its tool frame (m)."""
+MAX_GRAVITY = 100.0
+"""Our bound on the magnitude of the gravity vector (m/s^2, about 10 g)."""
 
-    numpy would parse strings, take bools as 0 and 1 and drop the imaginary part of complex
-    numbers (with a warning): all of them are rejected here, as are mappings and other objects.
-    """
+
+def _real_array(value: object, name: str, what: str) -> Array:
+    """``value`` as a float64 array of real numbers (:func:`modman.validate.real_array`), with
+    this module's message naming ``what`` is expected."""
     try:
-        arr = np.asarray(value)
-    except (TypeError, ValueError):  # ragged nesting
-        arr = None
-    if arr is None or arr.dtype.kind not in "iuf":
-        raise ConfigurationError(f"{name} must be {what}, got {shown(value, 80)}")
-    return arr.astype(np.float64)
+        return real_array(value, name)  # type: ignore[arg-type]
+    except ConfigurationError:
+        raise ConfigurationError(f"{name} must be {what}, got {shown(value, 80)}") from None
 
 
 def _payload(model: Model, payload_kg: ArrayLike, payload_com: ArrayLike | None) -> tuple[Array, Array]:
@@ -205,8 +208,10 @@ def _payload(model: Model, payload_kg: ArrayLike, payload_com: ArrayLike | None)
             m = np.broadcast_to(_real_array(payload_kg, "payload_kg", what), (E,)).copy()
         except ValueError:
             raise ConfigurationError(f"payload_kg must be {what}, got {shown(payload_kg, 80)}") from None
-    if not (np.isfinite(m).all() and (m >= 0).all()):
-        raise ConfigurationError(f"payload_kg must be non-negative, got {m.tolist()}")
+    if not (np.isfinite(m).all() and (m >= 0).all() and (m <= MAX_PAYLOAD_KG).all()):
+        raise ConfigurationError(
+            f"payload_kg must be in [0, {MAX_PAYLOAD_KG:g}] kg, got {shown(m.tolist(), 80)}"
+        )
     if payload_com is None:
         off = _mass(model).no_offset
     else:
@@ -217,8 +222,8 @@ def _payload(model: Model, payload_kg: ArrayLike, payload_com: ArrayLike | None)
             raise ConfigurationError(
                 f"payload_com must have shape (3,) or ({E}, 3), got {np.shape(payload_com)}"
             ) from None
-        if not np.all(np.isfinite(off)):
-            raise ConfigurationError("payload_com must be finite")
+        if not (np.all(np.isfinite(off)) and np.all(np.abs(off) <= MAX_PAYLOAD_OFFSET_M)):
+            raise ConfigurationError(f"payload_com must be finite and within {MAX_PAYLOAD_OFFSET_M:g} m")
     return m, off
 
 
@@ -227,6 +232,10 @@ def _gravity(gravity: ArrayLike) -> Array:
     g = _real_array(gravity, "gravity", what)
     if g.shape != (3,) or not np.all(np.isfinite(g)):
         raise ConfigurationError(f"gravity must be {what}, got {shown(gravity, 80)}")
+    if not (np.abs(g) <= MAX_GRAVITY).all() or float(np.linalg.norm(g)) > MAX_GRAVITY:
+        raise ConfigurationError(
+            f"gravity must be at most {MAX_GRAVITY:g} m/s^2 in magnitude, got {g.tolist()}"
+        )
     return g
 
 
