@@ -26,6 +26,14 @@ from modman.errors import ConfigurationError
 @click.option(
     "--fps", type=click.FloatRange(1.0, 120.0), default=30.0, show_default=True, help="Redraw rate."
 )
+@click.option(
+    "--allow-origin",
+    "allow_origins",
+    multiple=True,
+    metavar="URL",
+    help="Also accept the viewer's WebSocket from pages of this origin (e.g. a reverse proxy's "
+    "https://robots.example.org); every other page is refused at the handshake. Repeatable.",
+)
 @click.option("--duration", type=click.FloatRange(0.0, None), default=None, help="Stop after S seconds.")
 @catalog_option
 def view_cmd(
@@ -34,6 +42,7 @@ def view_cmd(
     port: int,
     host: str,
     fps: float,
+    allow_origins: tuple[str, ...],
     duration: float | None,
     catalog_path: str | None,
 ) -> None:
@@ -43,6 +52,10 @@ def view_cmd(
     modules (the codes update and the scene redraws at once). With --connect HOST:PORT the viewer
     follows a stream server (`modman stream-serve`, or the master of the simulated bus): the
     model is rebuilt on every topology change, with live plots of the joints. Ctrl-C stops.
+
+    Only pages served by the viewer itself (and --allow-origin) may open its WebSocket. Anyone who
+    can reach --host:--port can view and reconfigure the robot shown (there is no login): bind a
+    remote viewer to a trusted network, or keep 127.0.0.1 and use an SSH tunnel.
     """
     from modman.stream.client import parse_address
     from modman.viz import Viewer
@@ -54,7 +67,9 @@ def view_cmd(
     catalog = get_catalog(catalog_path)
     asm = None if codes is None else get_assembly(codes, catalog_path)
     stop = _stop_on_signals()
-    with Viewer(asm, connect=address, catalog=catalog, host=host, port=port, fps=fps) as viewer:
+    with Viewer(
+        asm, connect=address, catalog=catalog, host=host, port=port, fps=fps, allow_origins=allow_origins
+    ) as viewer:
         what = f"following {address}" if address else (viewer.model.codes if viewer.model else "")
         moved = f" (port {port} was taken)" if port and viewer.port != port else ""
         click.echo(f"modman view: {what} at {viewer.url}{moved} (Ctrl-C stops)")

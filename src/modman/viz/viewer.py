@@ -17,6 +17,7 @@ from __future__ import annotations
 import logging
 import threading
 import time
+from collections.abc import Sequence
 from types import TracebackType
 from typing import Any
 
@@ -31,7 +32,7 @@ from modman.model import Model, build_model
 from modman.stream import ScriptedSource, StreamClient, Ticker
 from modman.stream._ratelimit import RateLimitedLog
 from modman.validate import is_finite_real, shown
-from modman.viz import configurator
+from modman.viz import configurator, origin
 from modman.viz.cloud import DEFAULT_SAMPLES, Cloud, CloudWorker
 from modman.viz.configurator import Slot
 from modman.viz.configurator_panel import ConfiguratorPanel
@@ -71,6 +72,9 @@ class Viewer:
             (:func:`modman.viz.cloud.workspace_cloud`, computed on a thread of its own).
         trail_s: Seconds of end-effector trail, at most :data:`MAX_TRAIL_S`.
         label: Title of the side panel.
+        allow_origins: Web origins (``https://host[:port]``) allowed to open the viewer's
+            WebSocket besides its own address, e.g. a reverse proxy's; every other page is refused
+            at the handshake (:mod:`modman.viz.origin`).
 
     Every argument is checked, and a standalone robot built, before the web server starts; if
     anything fails after it has started, it is stopped again before the error is raised.
@@ -102,10 +106,14 @@ class Viewer:
         workspace_samples: int = DEFAULT_SAMPLES,
         trail_s: float = 4.0,
         label: str = "modman",
+        allow_origins: Sequence[str] = (),
     ) -> None:
         import viser
 
         _check_arguments(codes, connect, catalog, host, port, fps, workspace_samples, trail_s, label)
+        if isinstance(allow_origins, str):
+            allow_origins = (allow_origins,)
+        origin.allow(allow_origins)
         if codes is not None and connect is not None:
             raise ConfigurationError("give connection codes (standalone) or a stream to follow, not both")
         self._catalog = codes.catalog if isinstance(codes, Assembly) else (catalog or builtin_catalog())
@@ -138,6 +146,7 @@ class Viewer:
             asm = codes if isinstance(codes, Assembly) else assemble(codes or PAPER_6DOF, self._catalog)
             first = build_model(asm)
 
+        origin.install()  # the handshake refuses pages of other origins (modman.viz.origin)
         server = viser.ViserServer(host=host, port=port, label=label, verbose=False)
         self._server = server
         try:
