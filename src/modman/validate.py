@@ -194,19 +194,24 @@ def choice(
     return value
 
 
+def _bound(v: float) -> str:
+    return str(v) if isinstance(v, int) else f"{v:g}"
+
+
 def _range_text(kind: str, low: float | None, high: float | None, low_open: bool) -> str:
     if low is None and high is None:
         return f"a finite {kind}" if kind == "number" else f"an {kind}"
     article = "a" if kind == "number" else "an"
     if low is not None and high is not None:
-        return f"{article} {kind} {'in (' if low_open else 'in ['}{low:g}, {high:g}]"
+        return f"{article} {kind} {'in (' if low_open else 'in ['}{_bound(low)}, {_bound(high)}]"
     if low is not None:
         if low == 0 and low_open:
             return f"a positive {kind}"
         if low == 0:
             return f"a non-negative {kind}"
-        return f"{article} {kind} {'>' if low_open else '>='} {low:g}"
-    return f"{article} {kind} <= {high:g}"
+        return f"{article} {kind} {'>' if low_open else '>='} {_bound(low)}"
+    assert high is not None
+    return f"{article} {kind} <= {_bound(high)}"
 
 
 # --- arrays ----------------------------------------------------------------------------------

@@ -46,10 +46,12 @@ def test_the_cli_reports_a_point_workspace(capsys: pytest.CaptureFixture[str]) -
 
 
 def test_a_voxel_too_small_for_the_workspace_is_a_configuration_error(model) -> None:  # type: ignore[no-untyped-def]
-    with pytest.raises(ConfigurationError, match=r"more than 1048576 voxels .*voxel 1e-09 m is too small"):
+    # refused before any sample is drawn (the grid's own 2^20-band check guards huge custom arms)
+    with pytest.raises(
+        ConfigurationError, match=r"voxel \(m\) must be a number in \[0\.0001, 100\], got 1e-09"
+    ):
         analyze(model, samples=1000, voxel=1e-9)
-    # a point workspace has no grid extent: the height profile's range is checked instead
-    with pytest.raises(ConfigurationError, match="voxel 1e-30 m is too small"):
+    with pytest.raises(ConfigurationError, match=r"got 1e-30"):
         analyze(build_model(ON_AXIS), samples=10, voxel=1e-30)
 
 
@@ -71,12 +73,12 @@ def test_numpy_scalars_are_accepted_and_give_the_python_numbers_result(model) ->
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [
-        ({"voxel": True}, "voxel must be a finite size > 0"),
-        ({"voxel": "0.1"}, "voxel must be a finite size > 0"),
-        ({"voxel": np.float64("inf")}, "voxel must be a finite size > 0"),
-        ({"samples": True}, "samples must be an integer >= 1"),
-        ({"samples": 10.0}, "samples must be an integer >= 1"),
-        ({"seed": -1}, "seed must be an integer >= 0"),
+        ({"voxel": True}, r"voxel \(m\) must be a number in \[0\.0001, 100\]"),
+        ({"voxel": "0.1"}, r"voxel \(m\) must be a number in \[0\.0001, 100\]"),
+        ({"voxel": np.float64("inf")}, r"voxel \(m\) must be a number in \[0\.0001, 100\]"),
+        ({"samples": True}, r"samples must be an integer in \[1, 100000000\]"),
+        ({"samples": 10.0}, r"samples must be an integer in \[1, 100000000\]"),
+        ({"seed": -1}, "seed must be a non-negative integer"),
     ],
 )
 def test_bad_numbers(model, kwargs: dict, message: str) -> None:  # type: ignore[no-untyped-def,type-arg]
@@ -178,3 +180,17 @@ def test_sections_and_plots_check_their_arguments(tmp_path, model) -> None:  # t
         plot(ws, tmp_path / "x.png", dpi=0)
     with pytest.raises(ConfigurationError, match="path must be a file name"):
         plot(ws, None)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"samples": 10**12}, r"samples must be an integer in \[1, 100000000\], got 1000000000000"),
+        ({"voxel": 1e300}, r"voxel \(m\) must be a number in \[0\.0001, 100\], got 1e\+300"),
+        ({"voxel": 1e-9}, r"voxel \(m\) must be a number in \[0\.0001, 100\]"),
+        ({"chunk": 1 << 30}, r"chunk must be an integer in \[1, 1048576\]"),
+    ],
+)
+def test_work_beyond_the_documented_bounds_is_refused_at_once(model, kwargs: dict, message: str) -> None:  # type: ignore[no-untyped-def,type-arg]
+    with pytest.raises(ConfigurationError, match=message):
+        analyze(model, **kwargs)

@@ -247,9 +247,9 @@ def test_compare_tabulates_candidates() -> None:
 @pytest.mark.parametrize(
     ("kwargs", "error", "message"),
     [
-        ({"samples": 0}, ConfigurationError, "samples must be an integer >= 1"),
-        ({"voxel": -0.1}, ConfigurationError, "voxel must be a finite size > 0"),
-        ({"voxel": float("nan")}, ConfigurationError, "voxel must be"),
+        ({"samples": 0}, ConfigurationError, r"samples must be an integer in \[1, 100000000\]"),
+        ({"voxel": -0.1}, ConfigurationError, r"voxel \(m\) must be a number in \[0\.0001, 100\]"),
+        ({"voxel": float("nan")}, ConfigurationError, r"voxel \(m\) must be"),
         ({"ee": "ee4"}, UnknownNameError, "unknown end effector 'ee4'"),
         ({"axes": "linear"}, UnknownNameError, "unknown Jacobian axes 'linear', one of: all"),
         ({"chunk": 0}, ConfigurationError, "chunk must be"),

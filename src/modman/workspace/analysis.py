@@ -23,12 +23,12 @@ from numpy.typing import NDArray
 from modman.assembly import Assembly
 from modman.errors import ConfigurationError
 from modman.model import Model, as_model
-from modman.validate import is_finite_real
+from modman.validate import integer, number
 from modman.workspace.grid import VoxelAccumulator
 from modman.workspace.metrics import AXES, Axes, sample_metrics
 from modman.workspace.result import ReachProfile, Workspace
 
-__all__ = ["DEFAULT_SAMPLES", "DEFAULT_VOXEL", "analyze"]
+__all__ = ["DEFAULT_SAMPLES", "DEFAULT_VOXEL", "MAX_SAMPLES", "MAX_VOXEL", "MIN_VOXEL", "analyze"]
 
 Array = NDArray[np.float64]
 DEFAULT_SAMPLES = 1 << 21
@@ -40,6 +40,14 @@ DEFAULT_VOXEL = 0.1
 CHUNK = 65_536
 _FLAT = 1e-9  # m: principal spreads below this are no dimension of the workspace
 _MEDIAN_SAMPLES = 1 << 17  # dexterity medians over the first 131,072 samples (uniform draws)
+MAX_SAMPLES = 100_000_000
+"""Most samples of one :func:`analyze` call (our bound: about 5 minutes on this 2-core machine)."""
+MAX_CHUNK = 1 << 20
+"""Largest chunk (about 300 MB of per-sample arrays)."""
+MIN_VOXEL = 1e-4
+"""Smallest voxel edge, m (a 0.1 mm grid of a 2 m arm already has 10^13 cells)."""
+MAX_VOXEL = 100.0
+"""Largest voxel edge, m."""
 _MAX_BAND = 1 << 20  # height bands from the base, as far as the grid reaches (its packed keys)
 
 
@@ -83,14 +91,11 @@ def analyze(
     start = time.perf_counter()
     model = as_model(model)
     e = model.ee_index(0 if ee is None else ee)
-    _check_int("samples", samples, 1)
-    _check_int("chunk", chunk, 1)
-    _check_int("seed", seed, 0)
-    # any real scalar (numpy's too: np.float32(0.1)); a bool is no size
-    if not (is_finite_real(voxel) and voxel > 0.0):
-        raise ConfigurationError(f"voxel must be a finite size > 0 in metres, got {voxel!r}")
     # numpy scalars become Python numbers: float64 arithmetic and JSON-ready results throughout
-    samples, chunk, seed, voxel = int(samples), int(chunk), int(seed), float(voxel)
+    samples = integer(samples, "samples", low=1, high=MAX_SAMPLES)
+    chunk = integer(chunk, "chunk", low=1, high=MAX_CHUNK)
+    seed = integer(seed, "seed", low=0)
+    voxel = number(voxel, "voxel (m)", low=MIN_VOXEL, high=MAX_VOXEL)
     if not isinstance(axes, str) or axes not in AXES:  # a list is unhashable: no lookup
         sample_metrics(model, np.zeros((0, model.dof)), axes=axes)  # raises the naming error
     rng = np.random.default_rng(seed)
@@ -152,11 +157,6 @@ def analyze(
         axes=axes,
         elapsed_s=time.perf_counter() - start,
     )
-
-
-def _check_int(name: str, value: object, lower: int) -> None:
-    if not isinstance(value, int | np.integer) or isinstance(value, bool) or value < lower:
-        raise ConfigurationError(f"{name} must be an integer >= {lower}, got {value!r}")
 
 
 def _checkpoints(samples: int) -> tuple[int, ...]:
