@@ -32,6 +32,10 @@ __all__ = ["ClientStats", "StreamClient", "StreamState", "format_address", "pars
 
 Array = NDArray[np.float64]
 _log = logging.getLogger("modman.stream.client")
+REBUILD_DUTY = 0.2
+"""Most of the client thread's time that model builds may take (our choice): after a build that took
+``d`` seconds the next waits ``4 d``, so a server that sends a large new topology every 10 ms costs
+a fifth of a core, not all of it; in between, the newest topology waits and its joints are dropped."""
 
 
 def parse_address(address: str | tuple[str, int], *, option: str = "address") -> tuple[str, int]:
@@ -245,6 +249,8 @@ class StreamClient:
         self._model: Model | None = None
         self._topology: tuple[int, str] | None = None  # (version, codes) of _model
         self._rejected: int | None = None  # topology version whose codes were rejected
+        self._deferred: Topology | None = None  # the newest topology waiting for a model build
+        self._next_build = 0.0  # monotonic time before which no model is built (REBUILD_DUTY)
         self._n = _Counters()
         self._on_state: list[StateCallback] = []
         self._on_model: list[ModelCallback] = []
@@ -377,6 +383,7 @@ class StreamClient:
             self._n.last_error = f"cannot connect: {exc.strerror or exc}"
             return False
         session = _Session()
+        self._deferred = None  # a new server sends its own topology first
         frames_before = self._n.frames
         try:
             sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
@@ -428,6 +435,8 @@ class StreamClient:
                 return
             self._n.lost += msg.seq - session.seq - 1
         session.seq = msg.seq
+        if self._deferred is not None and time.monotonic() >= self._next_build:
+            self._build(self._deferred)
         if isinstance(msg, Joints):
             self._handle_joints(msg, session, wall, mono)
         elif isinstance(msg, Topology):
@@ -440,6 +449,24 @@ class StreamClient:
         if self._topology == (msg.topology, msg.codes):
             self._n.frames += 1
             return
+        self._n.frames += 1
+        if time.monotonic() < self._next_build:
+            # a server changing topology faster than models can be built: the newest change wins
+            # when the client thread has time again (see REBUILD_DUTY)
+            self._deferred = msg
+            return
+        self._build(msg)
+
+    def _build(self, msg: Topology) -> None:
+        self._deferred = None
+        start = time.monotonic()
+        try:
+            self._accept_model(msg)
+        finally:
+            spent = time.monotonic() - start
+            self._next_build = time.monotonic() + spent * (1.0 / REBUILD_DUTY - 1.0)
+
+    def _accept_model(self, msg: Topology) -> None:
         try:
             model = build_model(msg.codes, catalog=self._catalog)
         except ModmanError as exc:
@@ -456,7 +483,6 @@ class StreamClient:
                 "dof", f"topology {msg.topology}: frame says {msg.dof} joints, the codes give {model.dof}"
             )
             return
-        self._n.frames += 1
         self._n.models += 1
         self._model, self._topology, self._rejected = model, (msg.topology, msg.codes), None
         for callback in self._on_model:
@@ -465,7 +491,9 @@ class StreamClient:
     def _handle_joints(self, msg: Joints, session: _Session, wall: float, mono: float) -> None:
         model, topology = self._model, self._topology
         if model is None or topology is None or msg.topology != topology[0]:
-            quiet = msg.topology == self._rejected
+            quiet = msg.topology == self._rejected or (
+                self._deferred is not None and msg.topology == self._deferred.topology
+            )
             self._n.dropped += 1
             if not quiet:
                 self._problem(

@@ -30,11 +30,18 @@ from modman.stream.client import format_address
 from modman.stream.source import Snapshot, StreamSource
 from modman.stream.ticker import Ticker
 from modman.stream.wire import MAX_DOF, Hello, Joints, Message, Topology, WireError, encode
-from modman.validate import shown
+from modman.validate import boolean, integer, number, shown
 
-__all__ = ["DEFAULT_PORT", "ServerStats", "StreamServer"]
+__all__ = ["DEFAULT_MAX_CLIENTS", "DEFAULT_PORT", "MAX_CLIENTS", "ServerStats", "StreamServer"]
 
 DEFAULT_PORT = 5800
+DEFAULT_MAX_CLIENTS = 128
+"""Clients served at once by default (our choice). Each costs the publisher one encode and one
+non-blocking send per frame, about 20 us at 100 Hz: 128 of them use a quarter of the period."""
+MAX_CLIENTS = 1024
+"""Largest ``max_clients`` (the publisher's work per tick grows with it)."""
+BACKLOG = 128
+"""Connections the kernel queues for the accept thread (a burst of connects is not refused)."""
 _log = logging.getLogger("modman.stream.server")
 
 
@@ -59,6 +66,16 @@ class ServerStats:
     source_errors: int
     clients: int
     clients_total: int
+
+
+def _hung_up(sock: socket.socket) -> bool:
+    """True when the client closed its end (clients send nothing, so a readable EOF means gone)."""
+    try:
+        return sock.recv(1, socket.MSG_PEEK | socket.MSG_DONTWAIT) == b""
+    except (BlockingIOError, InterruptedError):
+        return False
+    except OSError:
+        return True
 
 
 class _Peer:
@@ -87,7 +104,8 @@ class StreamServer:
         host: Address to bind; ``127.0.0.1`` unless another is asked for explicitly.
         port: TCP port; 0 picks a free one (read it back from :attr:`port`).
         rate_hz: Publication rate.
-        max_clients: Connections beyond this are closed at once.
+        max_clients: Clients served at once; a new one beyond this takes the place of the
+            client that has been stalled longest, or is closed at once when none is stalled.
         max_pending_bytes: Unsent bytes per client beyond which its frames are dropped.
         send_timeout_s: A client that accepts no data for this long is disconnected.
         realtime: Run the publisher thread under SCHED_FIFO when permitted (see
@@ -106,7 +124,7 @@ class StreamServer:
         host: str = "127.0.0.1",
         port: int = DEFAULT_PORT,
         rate_hz: float = 100.0,
-        max_clients: int = 16,
+        max_clients: int = DEFAULT_MAX_CLIENTS,
         max_pending_bytes: int = 256 * 1024,
         send_timeout_s: float = 2.0,
         realtime: bool = False,
@@ -115,17 +133,15 @@ class StreamServer:
             raise ConfigurationError(
                 f"a stream source needs a snapshot() method, got {type(source).__name__}"
             )
-        if isinstance(port, bool) or not (isinstance(port, int) and 0 <= port <= 65535):
-            raise ConfigurationError(f"port must be 0..65535, got {port!r}")
         self._source = source
         self._host = host
-        self._requested_port = port
+        self._requested_port = integer(port, "port", low=0, high=65535)
         self._ticker = Ticker(rate_hz)
         self._rate_hz = float(rate_hz)
-        self._max_clients = max_clients
-        self._max_pending = max_pending_bytes
-        self._send_timeout = send_timeout_s
-        self._realtime = realtime
+        self._max_clients = integer(max_clients, "max_clients", low=1, high=MAX_CLIENTS)
+        self._max_pending = integer(max_pending_bytes, "max_pending_bytes", low=1024, high=64 << 20)
+        self._send_timeout = number(send_timeout_s, "send_timeout_s", low=0.0, high=3600.0, low_open=True)
+        self._realtime = boolean(realtime, "realtime")
         self._realtime_refused: str | None = None if realtime else "not requested"
         self._publishing = threading.Event()
         self._listener: socket.socket | None = None
@@ -158,7 +174,7 @@ class StreamServer:
             # Without it a restarted server cannot bind while old connections sit in TIME_WAIT.
             listener.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
             listener.bind(addr)
-            listener.listen(8)
+            listener.listen(BACKLOG)
             listener.settimeout(0.2)
         except OSError as exc:
             listener.close()
@@ -261,8 +277,23 @@ class StreamServer:
                 break  # closed by stop()
             where = f"{addr[0]}:{addr[1]}"
             with self._peers_lock:
-                full = len(self._peers) + len(self._new_peers) >= self._max_clients
-            if full:
+                peers = self._peers + self._new_peers
+            if sum(p.alive for p in peers) >= self._max_clients:
+                for p in peers:  # clients that hung up are noticed here, not only when a send fails
+                    if p.alive and _hung_up(p.sock):
+                        self._close(p)
+            with self._peers_lock:
+                full = sum(p.alive for p in self._peers + self._new_peers) >= self._max_clients
+                # a client that has taken no data for a while makes room for a new one
+                victim = min(
+                    (p for p in self._peers if p.alive and p.stalled_since is not None),
+                    key=lambda p: p.stalled_since or 0.0,
+                    default=None,
+                )
+            if full and victim is not None:
+                self._warn.warning("evict", f"stream server: dropping stalled {victim.address} for {where}")
+                self._close(victim)
+            elif full:
                 self._warn.warning("full", f"stream server: refusing {where}, {self._max_clients} clients")
                 sock.close()
                 continue
