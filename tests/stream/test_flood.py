@@ -11,7 +11,8 @@ from modman.stream import StreamClient
 from modman.stream.client import REBUILD_DUTY
 from modman.stream.wire import Joints, Topology, encode
 
-CHAIN = "00010-" + "-".join(["00211"] * 80) + "-00101"  # 80 link modules: a slow model to build
+CHAIN = "00010-" + "-".join(["00211"] * 80) + "-00101"  # 80 link modules
+REDRAW_S = 0.03  # what a viewer spends redrawing a new robot (its on_model callback)
 
 
 def _cpu() -> float:
@@ -26,6 +27,13 @@ def test_a_topology_every_10_ms_costs_a_fraction_of_a_core_and_the_newest_wins()
     listener.listen(1)
     listener.settimeout(10.0)
     with StreamClient(("127.0.0.1", listener.getsockname()[1]), stale_after_s=60.0) as client:
+
+        @client.on_model
+        def redraw(_model: object) -> None:  # busy, as a scene rebuild is
+            end = time.thread_time() + REDRAW_S
+            while time.thread_time() < end:
+                pass
+
         conn, _ = listener.accept()
         try:
             seq, start_cpu, start = 0, _cpu(), time.monotonic()
@@ -52,5 +60,6 @@ def test_a_topology_every_10_ms_costs_a_fraction_of_a_core_and_the_newest_wins()
         finally:
             conn.close()
             listener.close()
-    assert version > 100 and built < version / 2, (version, built)  # most changes superseded unbuilt
+    # unlimited, every change would be built and redrawn (3 s of work in 2 s: a core pinned)
+    assert version > 50 and built <= 2.0 * REBUILD_DUTY / REDRAW_S + 3, (version, built)
     assert cpu < REBUILD_DUTY + 0.25, cpu  # the builds' share, plus decoding and the sender's own work

@@ -35,7 +35,8 @@ _log = logging.getLogger("modman.stream.client")
 REBUILD_DUTY = 0.2
 """Most of the client thread's time that model builds may take (our choice): after a build that took
 ``d`` seconds the next waits ``4 d``, so a server that sends a large new topology every 10 ms costs
-a fifth of a core, not all of it; in between, the newest topology waits and its joints are dropped."""
+a fifth of a core, not all of it; in between, the newest topology waits, with its newest joints
+frame (older ones are superseded unshown: they would be stale by then)."""
 
 
 def parse_address(address: str | tuple[str, int], *, option: str = "address") -> tuple[str, int]:
@@ -251,6 +252,7 @@ class StreamClient:
         self._rejected: int | None = None  # topology version whose codes were rejected
         self._deferred: Topology | None = None  # the newest topology waiting for a model build
         self._next_build = 0.0  # monotonic time before which no model is built (REBUILD_DUTY)
+        self._held_joints: tuple[Joints, _Session, float, float] | None = None  # of _deferred
         self._n = _Counters()
         self._on_state: list[StateCallback] = []
         self._on_model: list[ModelCallback] = []
@@ -383,7 +385,7 @@ class StreamClient:
             self._n.last_error = f"cannot connect: {exc.strerror or exc}"
             return False
         session = _Session()
-        self._deferred = None  # a new server sends its own topology first
+        self._deferred = self._held_joints = None  # a new server sends its own topology first
         frames_before = self._n.frames
         try:
             sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
@@ -399,6 +401,8 @@ class StreamClient:
                     self._n.last_error = f"connection lost: {exc.strerror or exc}"
                     break
                 now = time.monotonic()
+                if self._deferred is not None and now >= self._next_build:
+                    self._build(self._deferred)
                 if data is None:
                     if now - session.last_frame > self._stale:
                         self._n.closed_bad += 1
@@ -458,13 +462,15 @@ class StreamClient:
         self._build(msg)
 
     def _build(self, msg: Topology) -> None:
-        self._deferred = None
+        held, self._deferred, self._held_joints = self._held_joints, None, None
         start = time.monotonic()
         try:
             self._accept_model(msg)
         finally:
             spent = time.monotonic() - start
             self._next_build = time.monotonic() + spent * (1.0 / REBUILD_DUTY - 1.0)
+        if held is not None and held[0].topology == msg.topology:
+            self._handle_joints(*held)  # the newest reading of the topology that waited
 
     def _accept_model(self, msg: Topology) -> None:
         try:
@@ -489,11 +495,12 @@ class StreamClient:
             self._call(callback, model)
 
     def _handle_joints(self, msg: Joints, session: _Session, wall: float, mono: float) -> None:
+        if self._deferred is not None and msg.topology == self._deferred.topology:
+            self._held_joints = (msg, session, wall, mono)  # shown once its model is built
+            return
         model, topology = self._model, self._topology
         if model is None or topology is None or msg.topology != topology[0]:
-            quiet = msg.topology == self._rejected or (
-                self._deferred is not None and msg.topology == self._deferred.topology
-            )
+            quiet = msg.topology == self._rejected
             self._n.dropped += 1
             if not quiet:
                 self._problem(
