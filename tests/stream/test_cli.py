@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import socket
 import subprocess
 import sys
 
@@ -62,8 +63,18 @@ def test_stream_check_reports_one_json_document() -> None:
 def test_bad_input_is_one_error_line() -> None:
     for args in (
         ["stream-check", "--connect", "nowhere", "--duration", "1"],
+        ["stream-check", "--connect", f"127.0.0.1:{_closed_port()}", "--duration", "1"],
         ["stream-serve", "00010-99914"],
     ):
         out = subprocess.run([*MODMAN, *args], capture_output=True, text=True, timeout=60)
         assert out.returncode == 2, out
-        assert out.stderr.startswith("error: ") and len(out.stderr.strip().splitlines()) == 1, out.stderr
+        # nothing before the error line: no banner on stderr, nothing on stdout
+        assert out.stdout == "" and out.stderr.startswith("error: "), out
+        assert len(out.stderr.strip().splitlines()) == 1, out.stderr
+
+
+def _closed_port() -> int:
+    """A local port nothing listens on (bound, then released)."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])

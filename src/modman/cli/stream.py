@@ -165,7 +165,7 @@ def stream_check_cmd(
     the numbers depend on the load of the machine.
     """
     from modman import PAPER_6DOF
-    from modman.stream.check import measure, spawn_server
+    from modman.stream.check import measure, probe, spawn_server
     from modman.stream.client import parse_address
 
     proc = None
@@ -175,6 +175,7 @@ def stream_check_cmd(
         )
     else:
         parse_address(address, option="--connect")
+        probe(address)  # a closed port is an error line, with nothing printed before it
     try:
         if not as_json:
             click.echo(f"stream-check: following {address} for {duration:g} s ...", err=True)

@@ -10,6 +10,7 @@ between send stamps, the latency, and every lost frame (``seq`` gaps) and skippe
 from __future__ import annotations
 
 import re
+import socket
 import subprocess
 import sys
 import threading
@@ -20,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from modman.errors import ModmanError
-from modman.stream.client import StreamClient, StreamState
+from modman.stream.client import StreamClient, StreamState, parse_address
 
 __all__ = ["TARGET_PERIOD_MS", "measure", "spawn_server"]
 
@@ -72,6 +73,19 @@ def _percentiles(values: np.ndarray) -> dict[str, float | None]:
         "min": float(values.min()),
         "mean": float(values.mean()),
     }
+
+
+def probe(address: str, *, timeout_s: float = 2.0) -> None:
+    """Check that a server accepts connections at ``address`` (before anything is printed).
+
+    Raises:
+        ModmanError: The address cannot be parsed, or nothing accepts a connection there.
+    """
+    host, port = parse_address(address)
+    try:
+        socket.create_connection((host, port), timeout=timeout_s).close()
+    except OSError as exc:
+        raise ModmanError(f"stream-check: cannot connect to {address}: {exc.strerror or exc}") from None
 
 
 def measure(
