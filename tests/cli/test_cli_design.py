@@ -152,3 +152,12 @@ def test_view_serves_the_best_assembly(tmp_path: Path) -> None:
             proc.wait()
     assert proc.returncode == 0
     assert json.loads(out)["best"][0]["code"] == match.group(1)  # stdout is still one JSON document
+
+
+def test_a_search_that_finds_nothing_exits_1_like_an_unsolved_ik(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    far = {**GOOD, "goals": [{"name": "far", "xyz": [5.0, 0.0, 0.0]}]}
+    code, out, err = run(capsys, "design", write(tmp_path, far), "--workers", "1", "--json")
+    doc = json.loads(out)
+    assert code == 1 and doc["feasible"] == 0 and "error" not in err

@@ -85,6 +85,9 @@ def design_cmd(
     filters them cheapest first (reach, wrist torque, IK of every goal, joint limits, torques,
     connector loads, keep-out boxes) and ranks the feasible ones on a Pareto front over mass,
     DOF, module count, worst manipulability and worst torque margin.
+
+    Exit status 0 when the search found feasible assemblies, 1 when none is feasible or some
+    candidates could not be evaluated, 2 on bad input.
     """
     from modman.design import ExecutorSpec, load_task, search
     from modman.design.executor import default_workers
@@ -128,8 +131,8 @@ def design_cmd(
         )
     if view:
         _view(result, catalog_path=catalog_path, port=view_port, duration=view_duration, as_json=as_json)
-    if result.failed:
-        sys.exit(1)
+    if result.failed or result.feasible == 0:
+        sys.exit(1)  # as `modman ik` for "not solved": searched, and found nothing (or not all)
 
 
 def _search_with_progress(task: Any, pool: Any) -> Any:
