@@ -188,3 +188,10 @@ def test_mapping() -> None:
         mapping({"c": 1}, "entry", ("a", "b"))
     with pytest.raises(ConfigurationError, match="entry: missing key 'b'"):
         mapping({"a": 1}, "entry", ("a", "b"), required=("b",))
+
+
+def test_a_bool_among_numbers_is_refused_however_nested() -> None:
+    for bad in ([1, True, 2], [[0.5, 1.0], [False, 2.0]], (1, np.bool_(True))):
+        with pytest.raises(ConfigurationError, match="must be real numbers"):
+            array(bad, "v")
+    assert array([[1, 2], [3, 4]], "v").tolist() == [[1.0, 2.0], [3.0, 4.0]]

@@ -245,7 +245,21 @@ def real_array(value: ArrayLike, name: str) -> Array:
             raise bad() from None
     if raw.dtype.kind not in "iuf":
         raise bad()
+    if not isinstance(value, np.ndarray) and raw.ndim and _holds_a_bool(value):
+        raise bad()  # numpy reads [1, True, 2] as integers: a bool among numbers is still no number
     return np.asarray(raw, dtype=np.float64)
+
+
+def _holds_a_bool(value: object) -> bool:
+    """True when a (nested) list or tuple holds a bool anywhere."""
+    stack = [value]
+    while stack:
+        x = stack.pop()
+        if isinstance(x, bool | np.bool_):
+            return True
+        if isinstance(x, list | tuple):
+            stack.extend(x)
+    return False
 
 
 def array(
