@@ -211,3 +211,47 @@ def test_corrupt_assembly_files(builtin: Catalog, tmp_path: Path) -> None:
 def test_seven_dof_variant(builtin: Catalog) -> None:
     asm = assemble(PAPER_7DOF, builtin)
     assert asm.instances[2].module_id == "111" and asm.instances[2].parent == 1
+
+
+@pytest.mark.parametrize(
+    ("value", "message"),
+    [
+        (True, r"instance 1: 'parent' must be a non-negative integer, got True"),
+        (0.0, r"instance 1: 'parent' must be a non-negative integer, got 0.0"),
+        ("0", r"instance 1: 'parent' must be a non-negative integer, got '0'"),
+        (-1, r"instance 1: 'parent' must be a non-negative integer, got -1"),
+        (10**400, r"instance 1: 'parent' must be a non-negative integer, got an integer of 1329 bits"),
+    ],
+)
+def test_assembly_numbers_follow_the_validation_rules(builtin: Catalog, value: object, message: str) -> None:
+    data = [{"module": "000"}, {"module": "211", "parent": value, "parent_port": 0, "port": 0, "offset": 0}]
+    with pytest.raises(AssemblyError, match=r"^a.yaml, " + message) as info:
+        Assembly.from_data(data, builtin, source="a.yaml")
+    assert "\n" not in str(info.value)
+
+
+def test_numpy_integers_are_integers(builtin: Catalog) -> None:
+    import numpy as np
+
+    data = {
+        "schema": "modman-assembly/1",
+        "modules": [
+            {"module": "000"},
+            {
+                "module": "211",
+                "parent": np.int64(0),
+                "parent_port": np.int32(0),
+                "port": np.uint8(0),
+                "offset": np.int16(270),
+            },
+            {"module": "001", "parent": np.int64(1), "parent_port": 1, "port": 0, "offset": 0, "name": "tip"},
+        ],
+    }
+    assert Assembly.from_data(data, builtin).codes() == "00010-21114-00101"
+
+
+def test_mapping_form_keys_are_checked(builtin: Catalog) -> None:
+    with pytest.raises(AssemblyError, match=r"^a.yaml: unknown key 'module', one of: modules, schema"):
+        Assembly.from_data({"module": []}, builtin, source="a.yaml")
+    with pytest.raises(AssemblyError, match=r"^a.yaml: 'modules' must be a non-empty list"):
+        Assembly.from_data({"schema": "modman-assembly/1", "modules": []}, builtin, source="a.yaml")

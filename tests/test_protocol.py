@@ -54,3 +54,14 @@ def test_random_text_only_raises_modman_errors(text: str) -> None:
 
 def test_module_code_str() -> None:
     assert str(ModuleCode("211", 1, 4)) == "21114"
+
+
+def test_offset_digits_are_quarter_turns() -> None:
+    """Our mapping (the paper gives none): d = 1..4 is (d - 1) x 90 degrees, d = 0 (a base) none."""
+    from modman.protocol import OFFSET_DEGREES, offset_degrees, offset_digit
+
+    assert OFFSET_DEGREES == (0, 90, 180, 270)
+    for d in range(1, 5):
+        assert offset_digit(offset_degrees(d)) == d
+        assert ModuleCode("211", 1, d).phi == pytest.approx((d - 1) * math.pi / 2, abs=1e-15)
+    assert ModuleCode("000", 1, 0).phi == 0.0

@@ -15,16 +15,25 @@ import json
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 from modman.catalog import Catalog, ModuleSpec, as_catalog, builtin_catalog
 from modman.catalog.loader import read_yaml
 from modman.errors import AssemblyError, CatalogError, CodeError, ModmanError, one_of
-from modman.protocol import ModuleCode, format_chains, parse_chains, where
+from modman.fileschema import Index, Integer, ModuleId, NonEmpty, Schema, convert, read_text
+from modman.protocol import (
+    MAX_MODULES,
+    OFFSET_DEGREES,
+    ModuleCode,
+    format_chains,
+    offset_degrees,
+    offset_digit,
+    parse_chains,
+    where,
+)
 
-__all__ = ["Assembly", "ChainEnd", "Instance", "assemble"]
+__all__ = ["OFFSET_DEGREES", "Assembly", "ChainEnd", "Instance", "assemble"]
 
-OFFSET_DEGREES = (0, 90, 180, 270)
 FILE_SCHEMA = "modman-assembly/1"
 
 
@@ -151,10 +160,7 @@ class Assembly:
         0, 90, 180 or 270); optional ``end_port`` (an int or a list) names chain-ending ports.
         """
         p = Path(path)
-        try:
-            text = p.read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
-            raise AssemblyError(f"cannot read assembly file {str(p)!r}: {exc}") from None
+        text = read_text(p, "assembly file", error=AssemblyError)
         try:
             data = json.loads(text) if p.suffix.lower() == ".json" else read_yaml(text, p.name)
         except json.JSONDecodeError as exc:
@@ -175,64 +181,47 @@ class Assembly:
                 raise AssemblyError(
                     f"{source}: unsupported 'schema' {data.get('schema')!r}, expected {FILE_SCHEMA!r}"
                 )
-            data = data.get("modules")
-        if not isinstance(data, list) or not data:
+            data = convert(data, _AssemblyFile, source, error=AssemblyError).modules
+        elif not isinstance(data, list) or not data:
             raise AssemblyError(f"{source}: an assembly is a non-empty list of module instances")
+        else:
+            data = convert(data, list[_Instance], source, error=AssemblyError)
         instances: list[Instance] = []
         end_ports: dict[int, list[int]] = {}
         for i, entry in enumerate(data):
             at = f"{source}, instance {i}"
-            if not isinstance(entry, Mapping):
-                raise AssemblyError(f"{at}: must be a mapping with key 'module'")
-            allowed = {"module", "parent", "parent_port", "port", "offset", "end_port", "name"}
-            for key in entry:
-                if key not in allowed:
-                    raise AssemblyError(f"{at}: unknown key {key!r}, {one_of(sorted(allowed))}")
-            mid = entry.get("module")
-            if not isinstance(mid, str):
-                raise AssemblyError(f"{at}: 'module' must be a quoted three-digit module ID, got {mid!r}")
             if i == 0:
                 for key in ("parent", "parent_port", "port"):
-                    if entry.get(key) is not None:
+                    if getattr(entry, key) is not None:
                         raise AssemblyError(f"{at}: the base (first instance) takes no {key!r}")
-                if entry.get("offset", 0) not in (0, None):
+                if entry.offset not in (0, None):
                     raise AssemblyError(f"{at}: the base (first instance) has no offset")
-                instances.append(Instance(module_id=mid))
+                instances.append(Instance(module_id=entry.module))
             else:
-                vals = {}
                 for key in ("parent", "parent_port", "port", "offset"):
-                    if key not in entry:
+                    if getattr(entry, key) is None:
                         raise AssemblyError(f"{at}: missing key {key!r}")
-                    v = entry[key]
-                    if isinstance(v, bool) or not isinstance(v, int):
-                        raise AssemblyError(f"{at}: {key!r} must be an integer, got {v!r}")
-                    vals[key] = v
-                if vals["offset"] not in OFFSET_DEGREES:
+                assert entry.parent is not None and entry.offset is not None
+                if entry.offset not in OFFSET_DEGREES:
                     raise AssemblyError(
-                        f"{at}: 'offset' is {vals['offset']!r} degrees, {one_of(OFFSET_DEGREES)}"
+                        f"{at}: 'offset' is {entry.offset!r} degrees, {one_of(OFFSET_DEGREES)}"
                     )
-                if not 0 <= vals["parent"] < i:
+                if not 0 <= entry.parent < i:
                     raise AssemblyError(
                         f"{at}: 'parent' must be the index of an earlier instance (0..{i - 1}), "
-                        f"got {vals['parent']}"
+                        f"got {entry.parent}"
                     )
                 instances.append(
                     Instance(
-                        module_id=mid,
-                        parent=vals["parent"],
-                        parent_port=vals["parent_port"],
-                        port=vals["port"],
-                        offset=OFFSET_DEGREES.index(vals["offset"]) + 1,
+                        module_id=entry.module,
+                        parent=entry.parent,
+                        parent_port=entry.parent_port,
+                        port=entry.port,
+                        offset=offset_digit(entry.offset),
                     )
                 )
-            if entry.get("end_port") is not None:
-                ep = entry["end_port"]
-                ports = ep if isinstance(ep, list) else [ep]
-                if not all(isinstance(v, int) and not isinstance(v, bool) for v in ports):
-                    raise AssemblyError(
-                        f"{at}: 'end_port' must be a port index or a list of them, got {ep!r}"
-                    )
-                end_ports[i] = ports
+            if entry.end_port is not None:
+                end_ports[i] = entry.end_port if isinstance(entry.end_port, list) else [entry.end_port]
         try:
             return cls.from_instances(instances, catalog, end_ports=end_ports)
         except ModmanError as exc:
@@ -302,7 +291,7 @@ class Assembly:
                     parent=inst.parent,
                     parent_port=inst.parent_port,
                     port=inst.port,
-                    offset=OFFSET_DEGREES[inst.offset - 1],
+                    offset=offset_degrees(inst.offset),
                 )
             if i in ends:
                 entry["end_port"] = ends[i][0] if len(ends[i]) == 1 else ends[i]
@@ -311,6 +300,26 @@ class Assembly:
 
     def __str__(self) -> str:
         return self.codes()
+
+
+# --- the file schema (see modman.fileschema) ----------------------------------------------------
+
+
+class _Instance(Schema, frozen=True):
+    label: ClassVar[tuple[str, ...]] = ("instance {index}",)
+    module: ModuleId
+    # required for every instance but the base (checked with the index, in Assembly.from_data)
+    parent: Index | None = None
+    parent_port: Index | None = None
+    port: Index | None = None
+    offset: Integer | None = None  # degrees: 0, 90, 180 or 270
+    end_port: Index | list[Index] | None = None
+    name: str | None = None  # a label for people; not interpreted
+
+
+class _AssemblyFile(Schema, frozen=True):
+    modules: NonEmpty[list[_Instance]]
+    schema: str = FILE_SCHEMA
 
 
 def assemble(codes: str, catalog: Catalog | None = None) -> Assembly:
@@ -439,6 +448,11 @@ def _branch(spec: ModuleSpec, code: ModuleCode, at: _Where) -> Any:
 def _validate_tree(instances: Sequence[Instance], catalog: Catalog) -> None:
     if not instances:
         raise AssemblyError("an assembly needs at least a base")
+    if len(instances) > MAX_MODULES:
+        raise AssemblyError(
+            f"an assembly has at most {MAX_MODULES} modules (modman.protocol.MAX_MODULES), "
+            f"this one has {len(instances):,}"
+        )
     taken: dict[tuple[int, int], int] = {}
     for i, inst in enumerate(instances):
         at = f"instance {i} ({inst.module_id})"

@@ -4,6 +4,14 @@ Every connected module reports five digits: a three-digit module ID ``t``, the b
 ``s`` and the offset digit ``d`` (1..4 for 0, 90, 180, 270 degrees; 0 for a base). A serial robot
 is its codes joined by ``-``, base first; a tree is several such chains separated by ``;``.
 Meaning (which module, which ports) needs a catalog and lives in :mod:`modman.assembly`.
+
+Provenance: the five digits and their order (ID, tree ID, offset angle) are the paper's
+(section III-B, Fig. 8); how the fifth digit codes the angle is **our choice**: the paper says the
+connector locks every 90 degrees and that the digit is the offset angle, not which digit is which
+angle. We read ``d = 1..4`` as ``(d - 1) * 90`` degrees and ``d = 0`` as "no offset" (the base),
+which Fig. 8's example (``00010-21114-00212-...``) is consistent with but does not fix. The mapping
+is :data:`OFFSET_DEGREES` (with :func:`offset_digit`, :func:`offset_degrees`) and
+:attr:`ModuleCode.phi`.
 """
 
 from __future__ import annotations
@@ -15,9 +23,42 @@ from dataclasses import dataclass
 
 from modman.errors import CodeError
 
-__all__ = ["ModuleCode", "format_chains", "parse_chains", "where"]
+__all__ = [
+    "MAX_CODE_ENTRIES",
+    "MAX_MODULES",
+    "OFFSET_DEGREES",
+    "ModuleCode",
+    "format_chains",
+    "offset_degrees",
+    "offset_digit",
+    "parse_chains",
+    "where",
+]
 
 _FIVE = re.compile(r"^[0-9]{5}$")
+
+MAX_MODULES = 256
+"""Most module instances in one assembly (our bound; the paper's connector carries up to 7 joints,
+its arms have 7 to 15 modules). Every reader and writer of codes, assembly files and the bus
+enforces it, so whatever modman writes it reads, recursive walks stay far from Python's recursion
+limit, and building a model stays a matter of milliseconds."""
+MAX_CODE_ENTRIES = 4 * MAX_MODULES
+"""Most five-digit entries in one code string: chains repeat their shared prefix, so a tree of
+:data:`MAX_MODULES` modules may take more entries than it has modules."""
+
+OFFSET_DEGREES = (0, 90, 180, 270)
+"""The offset angle of digit ``d = 1..4`` is ``OFFSET_DEGREES[d - 1]`` (our mapping, see above).
+The connector mates at these four angles (section II-A); files and the bus give the angle."""
+
+
+def offset_digit(degrees: int) -> int:
+    """The offset digit ``d`` (1..4) of an angle in :data:`OFFSET_DEGREES`."""
+    return OFFSET_DEGREES.index(degrees) + 1
+
+
+def offset_degrees(digit: int) -> int:
+    """The angle (degrees) of offset digit ``d`` (1..4)."""
+    return OFFSET_DEGREES[digit - 1]
 
 
 @dataclass(frozen=True, slots=True)
@@ -39,8 +80,11 @@ class ModuleCode:
 
     @property
     def phi(self) -> float:
-        """Offset angle in radians, ``(d - 1) * 90`` degrees (0 for a base's ``d = 0``)."""
-        return 0.0 if self.offset == 0 else (self.offset - 1) * math.pi / 2.0
+        """Offset angle in radians, ``(d - 1) * 90`` degrees (0 for a base's ``d = 0``).
+
+        Our mapping of the digit to the angle; the paper does not give one (module docstring).
+        """
+        return 0.0 if self.offset == 0 else math.radians(offset_degrees(self.offset))
 
     @classmethod
     def parse(cls, text: str, *, chain: int = 0, position: int = 0) -> ModuleCode:
@@ -74,6 +118,12 @@ def parse_chains(text: str) -> tuple[tuple[ModuleCode, ...], ...]:
         raise CodeError(f"connection codes must be a string, got {type(text).__name__}")
     if not text.strip():
         raise CodeError("empty connection code string")
+    entries = text.count("-") + text.count(";") + 1  # counted before any parsing: bounded work
+    if entries > MAX_CODE_ENTRIES:
+        raise CodeError(
+            f"connection codes hold {entries:,} entries, more than the {MAX_CODE_ENTRIES:,} a code string "
+            f"may hold (an assembly has at most {MAX_MODULES} modules)"
+        )
     chains = []
     for c, chain_text in enumerate(text.split(";")):
         if not chain_text.strip():

@@ -27,18 +27,29 @@ def test_builtin_catalog_holds_the_paper_family(builtin: Catalog) -> None:
 
 def test_table2_values(builtin: Catalog) -> None:
     # Table 2 of the paper: weight, rated torque, speed (rpm at the link side), 19-bit encoders.
-    table2 = {"1": (5.36, 93.9, 157.0, 42.26), "2": (4.45, 41.5, 82.0, 54.2), "3": (3.7, 22.3, 54.0, 103.47)}
-    for size, (mass, rated, peak, rpm) in table2.items():
+    table2 = {
+        "1": ("large", "TBMS-7615A", 5.36, 93.9, 157.0, 42.26),
+        "2": ("medium", "TBMS-6013A", 4.45, 41.5, 82.0, 54.2),
+        "3": ("small", "RBE-01211A", 3.7, 22.3, 54.0, 103.47),
+    }
+    for s, (size, motor, mass, rated, peak, rpm) in table2.items():
         for t in "12":
-            spec = builtin[f"2{size}{t}"]
+            spec = builtin[f"2{s}{t}"]
             assert spec.mass == mass
-            act = spec.extra["actuator"]
-            assert (act["rated_torque"], act["peak_torque"], act["rated_speed_rpm"]) == (rated, peak, rpm)
-            assert act["gear_ratio"] == 100 and act["encoder_bits"] == 19
+            act = spec.actuator
+            assert act is not None and spec.pid is not None
+            assert (act.size, act.motor) == (size, motor)
+            assert (act.rated_torque, act.peak_torque, act.rated_speed_rpm) == (rated, peak, rpm)
+            assert act.gear_ratio == 100 and act.encoder_bits == 19 and act.resolution_deg == 0.002
+            assert act.rated_speed == pytest.approx(rpm * 2 * math.pi / 60, rel=1e-12)
+            assert not spec.extra and not act.motor_constants
             for joint in spec.joints:
                 assert joint.limits.effort == rated
                 assert joint.limits.velocity == pytest.approx(rpm * 2 * math.pi / 60, abs=1e-4)
     assert builtin["002"].mass == 3.88 and builtin["005"].mass == 3.4
+    # the 1-DOF module's joint unit is the large one (section II-B); links carry no drive
+    assert builtin["111"].actuator == builtin["211"].actuator
+    assert all(builtin[m].actuator is None and builtin[m].pid is None for m in ("000", "001", "002", "005"))
 
 
 def test_type_a_and_type_b_differ(builtin: Catalog) -> None:
@@ -204,7 +215,7 @@ def test_port_count_limits(tmp_path: Path) -> None:
 
 
 def test_unreadable_file(tmp_path: Path) -> None:
-    with pytest.raises(CatalogError, match=r"cannot read catalog"):
+    with pytest.raises(CatalogError, match=r"catalog .*missing.yaml. does not exist"):
         load_catalog(tmp_path / "missing.yaml")
     binary = tmp_path / "binary.yaml"
     binary.write_bytes(b"\xff\xfe\x00garbage")

@@ -121,7 +121,7 @@ def test_codes_and_assembly_files(capsys: pytest.CaptureFixture[str], tmp_path: 
         (["fk", PAPER_6DOF, "--q-file", "missing.npy", "--out", "x.npy"], "does not exist"),
         (["jacobian", PAPER_6DOF, "--q=0,0,0,0,0,0", "--frame", "world"], "Invalid value for '--frame'"),
         (["model", "no-such-file.json"], "does not exist"),
-        (["catalog", "--catalog", "no-such-catalog.yaml"], "cannot read catalog"),
+        (["catalog", "--catalog", "no-such-catalog.yaml"], "catalog 'no-such-catalog.yaml' does not exist"),
         (["fk", "--bogus"], "No such option"),
         (["nosuchcommand"], "No such command"),
     ],

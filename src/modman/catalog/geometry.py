@@ -2,7 +2,8 @@
 
 The primitives serve three users: procedural meshes for the viewer and exports, collision capsules
 for self-collision checks, and mass-property estimates. Coordinates are in the module frame at
-zero configuration, which is also every link element's frame there.
+zero configuration, which is also every link element's frame there. The catalog loader
+(:mod:`modman.catalog.loader`) reads and checks the format below.
 
 Format::
 
@@ -15,17 +16,12 @@ Format::
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from modman.validate import is_finite_real, shown
-from modman.errors import CatalogError, one_of
-
-__all__ = ["Cylinder", "Shape", "Sphere", "parse_geometry"]
+__all__ = ["Cylinder", "Shape", "Sphere"]
 
 Vec3 = tuple[float, float, float]
 
@@ -103,51 +99,3 @@ class Sphere:
 
 
 Shape = Cylinder | Sphere
-
-
-def _vec(entry: Mapping[str, Any], key: str, where: str) -> Vec3:
-    v = entry.get(key)
-    if not isinstance(v, list | tuple) or len(v) != 3 or not all(is_finite_real(x) for x in v):
-        raise CatalogError(f"{where}: {key!r} must be a list of 3 finite numbers, got {shown(v, 80)}")
-    return (float(v[0]), float(v[1]), float(v[2]))
-
-
-def _radius(entry: Mapping[str, Any], where: str) -> float:
-    r = entry.get("radius")
-    if not is_finite_real(r) or not r > 0:
-        raise CatalogError(f"{where}: 'radius' must be a positive number, got {shown(r, 40)}")
-    return float(r)
-
-
-def parse_geometry(raw: Any, links: tuple[str, ...], where: str) -> dict[str, tuple[Shape, ...]]:
-    """Validate a module's ``geometry`` entry: ``{link: [shape, ...]}``."""
-    if not isinstance(raw, Mapping):
-        raise CatalogError(f"{where}: 'geometry' must map link names to lists of shapes")
-    out: dict[str, tuple[Shape, ...]] = {}
-    for link, shapes in raw.items():
-        if link not in links:
-            raise CatalogError(f"{where}, geometry: unknown link {link!r}, {one_of(links)}")
-        if not isinstance(shapes, list):
-            raise CatalogError(f"{where}, geometry {link!r}: must be a list of shapes")
-        parsed: list[Shape] = []
-        for k, entry in enumerate(shapes):
-            at = f"{where}, geometry {link!r} shape {k}"
-            if not isinstance(entry, Mapping):
-                raise CatalogError(f"{at}: must be a mapping with a 'type'")
-            kind = entry.get("type")
-            if kind == "cylinder":
-                allowed = {"type", "from", "to", "radius"}
-                cyl = Cylinder(_vec(entry, "from", at), _vec(entry, "to", at), _radius(entry, at))
-                if cyl.length <= 0:
-                    raise CatalogError(f"{at}: 'from' and 'to' must differ")
-                parsed.append(cyl)
-            elif kind == "sphere":
-                allowed = {"type", "center", "radius"}
-                parsed.append(Sphere(_vec(entry, "center", at), _radius(entry, at)))
-            else:
-                raise CatalogError(f"{at}: 'type' {kind!r} is not {one_of(('cylinder', 'sphere'))}")
-            for key in entry:
-                if key not in allowed:
-                    raise CatalogError(f"{at}: unknown key {key!r}, {one_of(sorted(allowed))}")
-        out[link] = tuple(parsed)
-    return out

@@ -1,7 +1,10 @@
 """Reading ``modman-catalog/1`` YAML files into a :class:`~modman.catalog.schema.Catalog`.
 
-Every problem is reported as a :class:`~modman.errors.CatalogError` naming the file, the module
-and the key, e.g. ``catalog.yaml, module '211', joint 'j1': 'axis' must be unit length``.
+The format is declared once, as the msgspec structs at the end of this module (the pattern of
+:mod:`modman.fileschema`); the top level (``schema``, ``modules``) is read here by hand because
+its keys are module IDs, which the messages name. Every problem is reported as a
+:class:`~modman.errors.CatalogError` naming the file, the module and the key, e.g.
+``catalog.yaml, module '211', joint 'j1': 'axis' must be unit length``.
 """
 
 from __future__ import annotations
@@ -14,32 +17,42 @@ from collections.abc import Mapping
 from importlib import resources
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any
+from typing import Annotated, Any, ClassVar
 
+import msgspec
 import yaml
 
-from modman.validate import is_finite_real, shown
-from modman.catalog.geometry import parse_geometry
+from modman.catalog.geometry import Cylinder, Shape, Sphere
 from modman.catalog.schema import (
-    JOINT_TYPES,
-    MODULE_KINDS,
+    ActuatorSpec,
     Catalog,
     Frame,
     JointLimits,
     JointSpec,
+    JointType,
+    ModuleKind,
     ModuleSpec,
-    check_unit,
+    PIDSpec,
 )
 from modman.errors import CatalogError, ConfigurationError, ModmanError, one_of
+from modman.fileschema import (
+    ID_PATTERN,
+    Finite,
+    Fraction,
+    Name,
+    NonEmpty,
+    NonNegative,
+    Positive,
+    Schema,
+    Vec3,
+    convert,
+    read_text,
+)
 
 __all__ = ["SCHEMA", "builtin_catalog", "catalog_from_dict", "load_catalog"]
 
 SCHEMA = "modman-catalog/1"
-_ID = re.compile(r"^[0-9]{3}$")
-_JOINT_KEYS = {"name", "type", "parent", "child", "axis", "point", "limits"}
-_FRAME_KEYS = {"name", "link", "xyz", "rpy"}
-_LIMIT_KEYS = {"lower", "upper", "velocity", "effort"}
-_MODULE_KEYS = {"name", "kind", "mass", "links", "joints", "ports", "tcp", "geometry"}
+_ID = re.compile(ID_PATTERN)
 
 try:  # libyaml is several times faster; the pure-Python loader is the fallback.
     _BaseLoader: type = yaml.CSafeLoader
@@ -95,10 +108,7 @@ def load_catalog(path: str | Path | None = None) -> Catalog:
     if not isinstance(path, str | os.PathLike):
         raise CatalogError(f"a catalog path must be a str or a path, got {type(path).__name__}")
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise CatalogError(f"cannot read catalog {str(p)!r}: {exc.__class__.__name__}: {exc}") from None
+    text = read_text(p, "catalog", error=CatalogError)
     return catalog_from_dict(read_yaml(text, p.name), source=p.name)
 
 
@@ -160,134 +170,154 @@ def catalog_from_dict(data: Any, *, source: str = "<memory>") -> Catalog:
     return Catalog(out, source=source)
 
 
-# --- field readers ---------------------------------------------------------------------------
+# --- the file schema ------------------------------------------------------------------------
+# One msgspec struct per mapping of the format (see modman.fileschema): keys, types and ranges are
+# declared here; rules that tie keys together are the structs' __post_init__; rules about the
+# whole module (the joint tree, port counts) are ModuleSpec's.
 
 
-def _require(entry: Mapping[str, Any], key: str, where: str) -> Any:
-    if key not in entry:
-        raise CatalogError(f"{where}: missing key {key!r}")
-    return entry[key]
+class _Limits(Schema, frozen=True):
+    lower: Finite
+    upper: Finite
+    velocity: Positive | None = None
+    effort: Positive | None = None
+
+    def __post_init__(self) -> None:
+        if self.lower > self.upper:
+            raise ValueError(f"'lower' {self.lower:g} is above 'upper' {self.upper:g}")
 
 
-def _check_keys(entry: Mapping[str, Any], allowed: set[str], where: str) -> None:
-    for key in entry:
-        if key not in allowed:
-            raise CatalogError(f"{where}: unknown key {key!r}, {one_of(sorted(allowed))}")
+class _Joint(Schema, frozen=True):
+    label: ClassVar[tuple[str, ...]] = ("joint {name!r}", "joint {index}")
+    name: Name
+    type: JointType
+    parent: Name
+    child: Name
+    axis: Vec3
+    point: Vec3 | None = None
+    limits: _Limits | None = None
+
+    def __post_init__(self) -> None:
+        norm = math.sqrt(sum(a * a for a in self.axis))
+        if abs(norm - 1.0) > 1e-6:
+            raise ValueError(f"'axis' must be unit length within 1e-6, has length {norm:.9g}")
+        if self.type == "revolute" and self.point is None:
+            raise ValueError("missing key 'point' (a revolute joint's axis passes through it)")
+        if self.type == "prismatic" and self.point is not None:
+            raise ValueError("a prismatic joint takes no 'point' (its screw is (0, axis))")
+        if self.type == "prismatic" and self.limits is None:
+            raise ValueError("a prismatic joint needs 'limits' (there is no natural default range)")
 
 
-def _number(value: Any, where: str, key: str) -> float:
-    if not is_finite_real(value):
-        raise CatalogError(f"{where}: {key!r} must be a finite number, got {shown(value, 40)}")
-    return float(value)
+class _Port(Schema, frozen=True):
+    label: ClassVar[tuple[str, ...]] = ("port {index}",)
+    name: Name
+    link: Name
+    xyz: Vec3
+    rpy: Vec3
 
 
-def _vector(value: Any, where: str, key: str) -> tuple[float, float, float]:
-    if not isinstance(value, list | tuple) or len(value) != 3:
-        raise CatalogError(f"{where}: {key!r} must be a list of 3 numbers, got {value!r}")
-    x, y, z = (_number(v, where, key) for v in value)
-    return (x, y, z)
+class _Tcp(Schema, frozen=True):
+    link: Name
+    xyz: Vec3
+    rpy: Vec3
+    name: Name = "tcp"
 
 
-def _name(value: Any, where: str, key: str) -> str:
-    if not isinstance(value, str) or not value or not re.match(r"^[A-Za-z0-9_.\-]+$", value):
-        raise CatalogError(
-            f"{where}: {key!r} must be a non-empty name of letters, digits, '_', '-' or '.', got {value!r}"
-        )
-    return value
+class _Cylinder(Schema, frozen=True, tag_field="type", tag="cylinder"):
+    label: ClassVar[tuple[str, ...]] = ("shape {index}",)
+    start: Vec3 = msgspec.field(name="from")
+    end: Vec3 = msgspec.field(name="to")
+    radius: Positive
+
+    def __post_init__(self) -> None:
+        if self.start == self.end:
+            raise ValueError("'from' and 'to' must differ")
 
 
-def _frame(entry: Any, where: str) -> Frame:
-    if not isinstance(entry, Mapping):
-        raise CatalogError(f"{where}: must be a mapping with keys name, link, xyz, rpy")
-    _check_keys(entry, _FRAME_KEYS, where)
-    return Frame(
-        name=_name(_require(entry, "name", where), where, "name"),
-        link=_name(_require(entry, "link", where), where, "link"),
-        xyz=_vector(_require(entry, "xyz", where), where, "xyz"),
-        rpy=_vector(_require(entry, "rpy", where), where, "rpy"),
-    )
+class _Sphere(Schema, frozen=True, tag_field="type", tag="sphere"):
+    label: ClassVar[tuple[str, ...]] = ("shape {index}",)
+    center: Vec3
+    radius: Positive
 
 
-def _limits(entry: Any, where: str) -> JointLimits:
-    if not isinstance(entry, Mapping):
-        raise CatalogError(f"{where}: 'limits' must be a mapping with keys lower, upper, velocity, effort")
-    _check_keys(entry, _LIMIT_KEYS, f"{where}, limits")
-    lower = _number(_require(entry, "lower", f"{where}, limits"), where, "lower")
-    upper = _number(_require(entry, "upper", f"{where}, limits"), where, "upper")
-    if lower > upper:
-        raise CatalogError(f"{where}: limits 'lower' {lower} is above 'upper' {upper}")
-    extra = {}
-    for key in ("velocity", "effort"):
-        if key in entry and entry[key] is not None:
-            v = _number(entry[key], where, key)
-            if v <= 0:
-                raise CatalogError(f"{where}: limits {key!r} must be positive, got {v}")
-            extra[key] = v
-    return JointLimits(lower=lower, upper=upper, **extra)
+class _Actuator(Schema, frozen=True):
+    rated_torque: Positive
+    rated_speed_rpm: Positive
+    size: Name = "generic"
+    motor: str | None = None
+    gear_ratio: Positive = 100.0
+    peak_torque: Positive | None = None  # the rated torque when not given
+    encoder_bits: Annotated[int, msgspec.Meta(ge=1, le=64)] = 19
+    resolution_deg: Positive = 0.002
+    supply_voltage: Positive = 48.0
+    # overrides of the motor constants modman.control.actuator derives from the figures above
+    torque_constant: Positive | None = None
+    resistance: Positive | None = None
+    rotor_inertia: NonNegative | None = None
+    coulomb_friction: NonNegative | None = None
+    viscous_friction: NonNegative | None = None
+
+    def __post_init__(self) -> None:
+        if self.peak_torque is not None and self.peak_torque < self.rated_torque:
+            raise ValueError(
+                f"'peak_torque' {self.peak_torque:g} is below 'rated_torque' {self.rated_torque:g}"
+            )
 
 
-def _joint(entry: Any, where: str) -> JointSpec:
-    if not isinstance(entry, Mapping):
-        raise CatalogError(f"{where}: must be a mapping with keys name, type, parent, child, axis")
-    name = _name(_require(entry, "name", where), where, "name")
-    where = f"{where} {name!r}"
-    _check_keys(entry, _JOINT_KEYS, where)
-    jtype = _require(entry, "type", where)
-    if jtype not in JOINT_TYPES:
-        raise CatalogError(f"{where}: 'type' {jtype!r} is not {one_of(JOINT_TYPES)}")
-    axis = _vector(_require(entry, "axis", where), where, "axis")
-    check_unit(axis, where)
-    point: tuple[float, float, float] | None
-    if jtype == "revolute":
-        point = _vector(_require(entry, "point", where), where, "point")
-    else:
-        if "point" in entry:
-            raise CatalogError(f"{where}: a prismatic joint takes no 'point' (its screw is (0, axis))")
-        point = None
-    if "limits" in entry:
-        limits = _limits(entry["limits"], where)
-    elif jtype == "revolute":
-        limits = JointLimits(lower=-math.pi, upper=math.pi)
-    else:
-        raise CatalogError(f"{where}: a prismatic joint needs 'limits' (there is no natural default range)")
-    return JointSpec(
-        name=name,
-        type=jtype,
-        parent=_name(_require(entry, "parent", where), where, "parent"),
-        child=_name(_require(entry, "child", where), where, "child"),
-        axis=axis,
-        point=point,
-        limits=limits,
-    )
+_MOTOR_CONSTANTS = ("torque_constant", "resistance", "rotor_inertia", "coulomb_friction", "viscous_friction")
+
+
+class _PID(Schema, frozen=True):
+    kp: NonNegative
+    ki: NonNegative
+    kd: NonNegative
+    i_limit: Fraction
+    d_cutoff_hz: Positive
+
+
+class _Module(Schema, frozen=True):
+    name: Name
+    kind: ModuleKind
+    links: NonEmpty[list[Name]]
+    ports: NonEmpty[list[_Port]]
+    mass: Positive | None = None
+    joints: list[_Joint] | None = None
+    tcp: _Tcp | None = None
+    geometry: dict[str, Any] | None = None  # link name -> shapes, read per link (named in errors)
+    actuator: _Actuator | None = None
+    pid: _PID | None = None
+    extra: dict[str, Any] | None = None  # free-form, not interpreted
 
 
 def _module(module_id: str, entry: Any, where: str) -> ModuleSpec:
-    if not isinstance(entry, Mapping):
-        raise CatalogError(f"{where}: must be a mapping with keys name, kind, links, ports")
-    name = _name(_require(entry, "name", where), where, "name")
-    kind = _require(entry, "kind", where)
-    if kind not in MODULE_KINDS:
-        raise CatalogError(f"{where}: 'kind' {kind!r} is not {one_of(MODULE_KINDS)}")
-    links = _require(entry, "links", where)
-    if not isinstance(links, list) or not links:
-        raise CatalogError(f"{where}: 'links' must be a non-empty list of link names")
-    links_t = tuple(_name(v, where, "links") for v in links)
-    repeated = sorted({name for name in links_t if links_t.count(name) > 1})
-    if repeated:  # before the geometry and joints, whose errors would name the wrong problem
+    m = convert(entry, _Module, where, error=CatalogError)
+    links = tuple(m.links)
+    repeated = sorted({name for name in links if links.count(name) > 1})
+    if repeated:  # before the joints, whose errors would name the wrong problem
         raise CatalogError(f"{where}: 'links' names {', '.join(map(repr, repeated))} more than once")
-    joints_raw = entry.get("joints", []) or []
-    if not isinstance(joints_raw, list):
-        raise CatalogError(f"{where}: 'joints' must be a list")
-    joints = tuple(_joint(j, f"{where}, joint") for j in joints_raw)
+    joints = tuple(
+        JointSpec(
+            name=j.name,
+            type=j.type,
+            parent=j.parent,
+            child=j.child,
+            axis=j.axis,
+            point=j.point,
+            limits=(
+                JointLimits(j.limits.lower, j.limits.upper, j.limits.velocity, j.limits.effort)
+                if j.limits is not None
+                else JointLimits(lower=-math.pi, upper=math.pi)
+            ),
+        )
+        for j in m.joints or ()
+    )
     if len({j.name for j in joints}) != len(joints):
         raise CatalogError(f"{where}: duplicate joint name in 'joints'")
-    ports_raw = _require(entry, "ports", where)
-    if not isinstance(ports_raw, list) or not ports_raw:
-        raise CatalogError(f"{where}: 'ports' must be a non-empty list of ports")
-    ports = tuple(_frame(p, f"{where}, port {i}") for i, p in enumerate(ports_raw))
+    ports = tuple(Frame(name=p.name, link=p.link, xyz=p.xyz, rpy=p.rpy) for p in m.ports)
     if len({p.name for p in ports}) != len(ports):
         raise CatalogError(f"{where}: duplicate port name in 'ports'")
-    P = len(ports)
+    P, kind = len(ports), m.kind
     if kind == "end_effector" and P != 1:
         raise CatalogError(f"{where}: an end effector has exactly one port, this one has {P}")
     if kind == "base" and P > 9:
@@ -296,34 +326,57 @@ def _module(module_id: str, entry: Any, where: str) -> ModuleSpec:
         raise CatalogError(
             f"{where}: a non-base module has at most 3 ports (P(P-1) <= 9 branches), this one has {P}"
         )
-    tcp = None
-    if entry.get("tcp") is not None:
-        if kind != "end_effector":
-            raise CatalogError(f"{where}: 'tcp' is for end effectors only, this module is kind {kind!r}")
-        tcp_raw = entry["tcp"]
-        if isinstance(tcp_raw, Mapping) and "name" not in tcp_raw:
-            tcp_raw = {"name": "tcp", **tcp_raw}
-        tcp = _frame(tcp_raw, f"{where}, tcp")
-    mass = None
-    if entry.get("mass") is not None:
-        mass = _number(entry["mass"], where, "mass")
-        if mass <= 0:
-            raise CatalogError(f"{where}: 'mass' must be positive, got {mass}")
-    geometry = parse_geometry(entry["geometry"], links_t, where) if entry.get("geometry") else {}
-    extra = {k: v for k, v in entry.items() if k not in _MODULE_KEYS}
+    if m.tcp is not None and kind != "end_effector":
+        raise CatalogError(f"{where}: 'tcp' is for end effectors only, this module is kind {kind!r}")
+    tcp = Frame(name=m.tcp.name, link=m.tcp.link, xyz=m.tcp.xyz, rpy=m.tcp.rpy) if m.tcp else None
+    geometry = _geometry(m.geometry or {}, links, where)
     try:
         return ModuleSpec(
             id=module_id,
-            name=name,
+            name=m.name,
             kind=kind,
-            links=links_t,
+            links=links,
             joints=joints,
             ports=ports,
             tcp=tcp,
-            mass=mass,
+            mass=m.mass,
             geometry=MappingProxyType(geometry),
-            extra=MappingProxyType(extra),
+            actuator=_actuator(m.actuator),
+            pid=PIDSpec(m.pid.kp, m.pid.ki, m.pid.kd, m.pid.i_limit, m.pid.d_cutoff_hz) if m.pid else None,
+            extra=MappingProxyType(dict(m.extra or {})),
         )
     except ModmanError as exc:
         msg = str(exc)
         raise CatalogError(msg.replace(f"module {module_id!r}", where, 1)) from None
+
+
+def _geometry(raw: Mapping[str, Any], links: tuple[str, ...], where: str) -> dict[str, tuple[Shape, ...]]:
+    out: dict[str, tuple[Shape, ...]] = {}
+    for link, shapes in raw.items():
+        if link not in links:
+            raise CatalogError(f"{where}, geometry: unknown link {link!r}, {one_of(links)}")
+        parsed = convert(shapes, list[_Cylinder | _Sphere], f"{where}, geometry {link!r}", error=CatalogError)
+        out[link] = tuple(
+            Cylinder(s.start, s.end, s.radius) if isinstance(s, _Cylinder) else Sphere(s.center, s.radius)
+            for s in parsed
+        )
+    return out
+
+
+def _actuator(a: _Actuator | None) -> ActuatorSpec | None:
+    if a is None:
+        return None
+    return ActuatorSpec(
+        size=a.size,
+        motor=a.motor,
+        gear_ratio=a.gear_ratio,
+        rated_torque=a.rated_torque,
+        peak_torque=a.peak_torque if a.peak_torque is not None else a.rated_torque,
+        rated_speed_rpm=a.rated_speed_rpm,
+        encoder_bits=a.encoder_bits,
+        resolution_deg=a.resolution_deg,
+        supply_voltage=a.supply_voltage,
+        motor_constants=MappingProxyType(
+            {k: getattr(a, k) for k in _MOTOR_CONSTANTS if getattr(a, k) is not None}
+        ),
+    )

@@ -2,10 +2,19 @@ schema: modman-catalog/1
 # The built-in ModMan module family (Yun et al., "ModMan: An Advanced Reconfigurable Manipulator
 # System ...", Table 2 and section II).
 #
-# FROM THE PAPER: module IDs and kinds, 2-DOF joint masses (5.36 / 4.45 / 3.7 kg), link A / B
-# masses (3.88 / 3.4 kg), motors, gear ratio 1:100, rated / peak torque, rated speed and encoder
-# data of Table 2 (the `actuator` entries; joint `velocity` = rated speed in rad/s at the link,
-# joint `effort` = rated torque).
+# FROM THE PAPER: the seven module IDs of Fig. 8's example code (000 base, 001 dummy end
+# effector, 002 link A, 005 link B, 211 large type A, 222 medium type B, 231 small type A) and
+# the kinds of the modules; the 2-DOF joint masses (5.36 / 4.45 / 3.7 kg), the link A / B masses
+# (3.88 / 3.4 kg), and Table 2's motors, gear ratio 1:100, rated / peak torque (93.9 / 157,
+# 41.5 / 82, 22.3 / 54 Nm), rated speed and encoder data (the `actuator` entries; joint `velocity`
+# = rated speed in rad/s at the link, joint `effort` = rated torque). The peak torque is Table 2's
+# 157 Nm for the large size; the 160 Nm of section II-A is the connector's FEM load, not a rating.
+# The 1-DOF module's joint unit is the large one (section II-B), so it carries the large data.
+#
+# OUR CHOICE (not in the paper): the IDs 003 (torso), 004 (gripper) and 111 (1-DOF module) are our
+# numbering; 212 (large B), 221 (medium A) and 232 (small B) are inferred from the pattern "2st"
+# (s = size, t = type) of the three 2-DOF IDs the paper shows. The supply voltage 48 V is the
+# connector's power rail (Table 1); the `pid` gains are ours (below).
 #
 # ESTIMATES (not in the paper): all geometry (port frames, joint axes, offsets, the capsule
 # geometry), the joint position limits, and the masses of the base (000), dummy end effector (001),
@@ -17,7 +26,8 @@ schema: modman-catalog/1
 # 2 left arm. Type "A" 2-DOF modules roll about the module axis (z) and then pitch about y;
 # type "B" modules pitch about y and then about x, the two axes offset along z.
 # `geometry` lists cylinders (module frame, zero configuration) per link element: used for meshes,
-# collision capsules and inertia estimates.
+# collision capsules and inertia estimates. The keys of every entry are checked when the catalog
+# loads (modman.catalog.loader's schema); free-form data goes under a module's `extra` mapping.
 
 modules:
   "000":

@@ -21,19 +21,22 @@ from modman.catalog.geometry import Shape
 from modman.errors import CatalogError, CodeError, UnknownModuleError, one_of
 
 __all__ = [
+    "FALLBACK_PEAK_RATIO",
+    "ActuatorSpec",
     "Branch",
     "Catalog",
     "Frame",
     "JointLimits",
+    "JointRating",
     "JointSpec",
     "ModuleKind",
     "ModuleSpec",
+    "PIDSpec",
+    "joint_rating",
 ]
 
 ModuleKind = Literal["base", "link", "joint", "end_effector"]
 JointType = Literal["revolute", "prismatic"]
-MODULE_KINDS: tuple[str, ...] = ("base", "link", "joint", "end_effector")
-JOINT_TYPES: tuple[str, ...] = ("revolute", "prismatic")
 
 
 def _frozen(a: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -50,6 +53,105 @@ class JointLimits:
     upper: float
     velocity: float | None = None
     effort: float | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class ActuatorSpec:
+    """The drive of a joint module's joint units: Table 2 of the paper (link-side figures).
+
+    Attributes:
+        size: ``large``, ``medium`` or ``small`` (Table 2's columns), or another name (e.g.
+            ``generic``) for which sized estimates (rotor inertia, drivetrain) are scaled.
+        motor: The motor, e.g. ``TBMS-7615A``; ``None`` when not given.
+        gear_ratio: ``N`` (Table 2: 100).
+        rated_torque: Continuous link torque (Nm; N for a prismatic joint).
+        peak_torque: Peak link torque (Nm), at least the rated torque.
+        rated_speed_rpm: Rated link speed (rpm, as Table 2 gives it).
+        encoder_bits: Link encoder bits per turn (Table 2: 19).
+        resolution_deg: Stated encoder resolution (degrees; Table 2: 0.002).
+        supply_voltage: Bus voltage (V; 48 V is our reading of the connector's 48 V rail, Table 1).
+        motor_constants: Overrides of the motor constants :mod:`modman.control.actuator` derives
+            (``torque_constant``, ``resistance``, ``rotor_inertia``, ``coulomb_friction``,
+            ``viscous_friction``); empty for the built-in catalog.
+    """
+
+    size: str
+    rated_torque: float
+    peak_torque: float
+    rated_speed_rpm: float
+    motor: str | None = None
+    gear_ratio: float = 100.0
+    encoder_bits: int = 19
+    resolution_deg: float = 0.002
+    supply_voltage: float = 48.0
+    motor_constants: Mapping[str, float] = field(default_factory=lambda: MappingProxyType({}))
+
+    @property
+    def rated_speed(self) -> float:
+        """Rated link speed (rad/s)."""
+        return self.rated_speed_rpm * 2.0 * math.pi / 60.0
+
+
+@dataclass(frozen=True, slots=True)
+class PIDSpec:
+    """A joint module's PID gains (:mod:`modman.control.pid`), per module size.
+
+    Attributes:
+        kp: Proportional gain (PWM duty / rad).
+        ki: Integral gain (duty / (rad s)).
+        kd: Derivative gain on the measured speed (duty s / rad).
+        i_limit: Clamp of the integral term (duty), in ``[0, 1]``.
+        d_cutoff_hz: Cut-off of the low-pass on the measured speed (Hz), positive.
+    """
+
+    kp: float
+    ki: float
+    kd: float
+    i_limit: float
+    d_cutoff_hz: float
+
+
+FALLBACK_PEAK_RATIO = 2.0
+"""Peak over rated torque for a joint whose module has no ``actuator`` data (:func:`joint_rating`).
+
+Its ``effort`` limit is read as the rated (continuous) torque, as the built-in catalog writes it
+(``effort`` = Table 2's rated torque), and the peak as twice that: Table 2's peak-to-rated ratios
+are 1.67, 1.98 and 2.42. One rule for every consumer (statics, control, MJCF, design); a peak
+equal to the effort (what the MJCF export used) would make the simulated motor clip at the
+continuous rating while the controller's actuator model allows the peak."""
+
+
+@dataclass(frozen=True, slots=True)
+class JointRating:
+    """What the drive of one joint can do; see :func:`joint_rating`.
+
+    Attributes:
+        rated_torque: Continuous torque (Nm; N if prismatic); ``inf`` when unknown.
+        peak_torque: Peak torque; ``inf`` when unknown.
+        rated_speed: Rated speed (rad/s; m/s if prismatic); ``None`` when unknown.
+        actuator: The module's actuator data, or ``None`` when derived from the joint's limits.
+    """
+
+    rated_torque: float
+    peak_torque: float
+    rated_speed: float | None
+    actuator: ActuatorSpec | None
+
+
+def joint_rating(spec: ModuleSpec, joint: int) -> JointRating:
+    """The rating of joint ``joint`` (index into ``spec.joints``): the one fallback rule.
+
+    With actuator data (Table 2) the module's rated and peak torque and rated speed. Without,
+    the joint's ``effort`` limit as rated torque, :data:`FALLBACK_PEAK_RATIO` times it as peak and
+    its ``velocity`` limit as rated speed; without an ``effort`` limit, unbounded (``inf``).
+    """
+    act = spec.actuator
+    if act is not None:
+        return JointRating(act.rated_torque, act.peak_torque, act.rated_speed, act)
+    limits = spec.joints[joint].limits
+    if limits.effort is None:
+        return JointRating(math.inf, math.inf, limits.velocity, None)
+    return JointRating(limits.effort, FALLBACK_PEAK_RATIO * limits.effort, limits.velocity, None)
 
 
 @dataclass(frozen=True)
@@ -129,8 +231,11 @@ class ModuleSpec:
         tcp: Tool frame of an end effector, or ``None``.
         mass: Module mass in kg, or ``None`` when unknown.
         geometry: Solid primitives per link name (module frame, zero configuration); may be empty.
-        extra: Optional keys of the catalog entry that the core does not interpret
-            (actuator data, geometry, colours), read-only.
+        actuator: The drive of the module's joint units (Table 2), or ``None``; read ratings
+            through :func:`joint_rating`, which holds the fallback for modules without one.
+        pid: The module's PID gains, or ``None`` (the controller then designs gains).
+        extra: The entry's free-form ``extra`` mapping, which modman does not interpret
+            (colours, part numbers), read-only.
     """
 
     id: str
@@ -144,6 +249,8 @@ class ModuleSpec:
     geometry: Mapping[str, tuple[Shape, ...]] = field(
         default_factory=lambda: MappingProxyType({}), compare=False
     )
+    actuator: ActuatorSpec | None = None
+    pid: PIDSpec | None = None
     extra: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}), compare=False)
     branches: tuple[Branch, ...] = field(init=False, repr=False, compare=False)
     _link_index: Mapping[str, int] = field(init=False, repr=False, compare=False)
@@ -375,10 +482,3 @@ class Catalog(Mapping[str, ModuleSpec]):
 
     def __eq__(self, other: object) -> bool:
         return self is other
-
-
-def check_unit(axis: tuple[float, float, float], where: str) -> None:
-    """Raise :class:`CatalogError` unless ``axis`` has unit length within 1e-6."""
-    norm = math.sqrt(sum(a * a for a in axis))
-    if abs(norm - 1.0) > 1e-6:
-        raise CatalogError(f"{where}: 'axis' must be unit length within 1e-6, has length {norm:.9g}")

@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 
 from modman.assembly import Assembly, assemble
 from modman.catalog import Catalog, load_catalog
-from modman.errors import AssemblyError, ConfigurationError, ModmanError
+from modman.errors import ConfigurationError, ModmanError
 from modman.model import Model, build_model
 
 F = TypeVar("F", bound=Callable[..., Any])
@@ -91,9 +91,7 @@ def get_assembly(codes: str, catalog_path: str | None) -> Assembly:
     catalog = get_catalog(catalog_path)
     path = Path(codes)
     if codes.lower().endswith(ASSEMBLY_SUFFIXES):
-        if not path.is_file():
-            raise AssemblyError(f"assembly file {codes!r} does not exist")
-        return Assembly.from_file(path, catalog)
+        return Assembly.from_file(path, catalog)  # a missing or irregular file is named there
     return assemble(codes, catalog)
 
 

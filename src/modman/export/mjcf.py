@@ -25,7 +25,8 @@ chain-by-chain order: use :func:`joint_addresses` to map between the two.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+import math
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 from xml.sax.saxutils import quoteattr
@@ -34,7 +35,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from modman import se3, so3
-from modman.validate import is_finite_real
+from modman.catalog import joint_rating
 from modman.catalog.geometry import Cylinder
 from modman.errors import ConfigurationError, UnknownNameError, one_of
 from modman.export._files import check_name, write_document
@@ -42,6 +43,7 @@ from modman.export.urdf import link_offsets
 from modman.inertia import link_mass_properties
 from modman.meshes import link_color
 from modman.model import Model
+from modman.validate import is_finite_real
 
 if TYPE_CHECKING:
     import mujoco
@@ -86,15 +88,11 @@ def _per_joint(value: float | ArrayLike, n: int, name: str) -> Array:
 
 
 def _peak_torques(model: Model) -> Array:
-    """Per model joint: the catalog's peak torque (actuator data), else its effort, else 0 (none)."""
+    """Per model joint: its peak torque (:func:`modman.catalog.joint_rating`), 0 where unbounded."""
     out = np.zeros(model.dof)
     for k, joint in enumerate(model.joints):
-        actuator = model.assembly.module(joint.instance).extra.get("actuator")
-        peak = actuator.get("peak_torque") if isinstance(actuator, Mapping) else None
-        if isinstance(peak, int | float) and peak > 0:
-            out[k] = float(peak)
-        else:
-            out[k] = float(joint.limits.effort or 0.0)
+        peak = joint_rating(model.assembly.module(joint.instance), joint.module_joint).peak_torque
+        out[k] = peak if math.isfinite(peak) else 0.0  # 0: no ctrlrange (the motor is unlimited)
     return out
 
 
@@ -124,7 +122,7 @@ def to_mjcf(
         damping: Viscous joint damping (Nm s/rad, scalar or ``(n,)``).
         frictionloss: Coulomb joint friction (Nm, scalar or ``(n,)``).
         actuators: Add one ``motor`` per model joint, ctrl = link-side torque, ``ctrlrange`` the
-            catalog peak torque when known.
+            joint's peak torque (:func:`modman.catalog.joint_rating`) when bounded.
         visuals: Add geometry: collision capsules and spheres from the catalog geometry, and
             the meshes with ``meshes``; False: no geoms (the sites stay).
         meshes: Add the link meshes as visuals (inline assets); False: the capsules are drawn.
@@ -185,7 +183,8 @@ def to_mjcf(
         lines.append("  </asset>")
     lines.append("  <worldbody>")
 
-    def body(k: int, depth: int) -> None:
+    def open_body(k: int, depth: int) -> None:
+        """The body's opening tag and everything in it but its child bodies."""
         pad = "  " * depth
         link = model.links[k]
         p = int(model.node_parent[k])
@@ -239,11 +238,18 @@ def to_mjcf(
         for e in sites.get(k, ()):
             ee = model.end_effectors[e]
             lines.append(f"{pad}  <site name={quoteattr(ee)}{_pose(D_inv[k] @ model.ee_X[e])}/>")
-        for child in children[k]:
-            body(child, depth + 1)
-        lines.append(f"{pad}</body>")
 
-    body(0, 2)
+    # depth first without recursion (a deep tree must not meet Python's recursion limit):
+    # (node, depth) opens a body, (-1, depth) closes one
+    stack = [(0, 2)]
+    while stack:
+        k, depth = stack.pop()
+        if k < 0:
+            lines.append(f"{'  ' * depth}</body>")
+            continue
+        open_body(k, depth)
+        stack.append((-1, depth))
+        stack.extend((child, depth + 1) for child in reversed(children[k]))
     lines.append("  </worldbody>")
     if actuators and n:
         peak = _peak_torques(model)

@@ -23,10 +23,10 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from modman.validate import shown
 from modman.control.actuator import ActuatorModel
 from modman.errors import ConfigurationError
 from modman.model import Model
+from modman.validate import shown
 
 __all__ = ["SIZE_DEFAULTS", "Drivetrain", "Transmission"]
 
@@ -140,10 +140,9 @@ class Drivetrain:
             raise ConfigurationError(f"actuator model has {act.dof} joints, the model {model.dof}")
         rows = []
         for k, joint in enumerate(model.joints):
-            entry = model.assembly.module(joint.instance).extra.get("actuator")
-            size = entry.get("size") if isinstance(entry, Mapping) else None
-            if isinstance(size, str) and size in SIZE_DEFAULTS:
-                p, scale = SIZE_DEFAULTS[size], 1.0
+            spec = model.assembly.module(joint.instance).actuator
+            if spec is not None and spec.size in SIZE_DEFAULTS:
+                p, scale = SIZE_DEFAULTS[spec.size], 1.0
             else:
                 p, scale = SIZE_DEFAULTS[_REFERENCE[0]], float(act.rated_torque[k]) / _REFERENCE[1]
             armature = float(act.armature[k])

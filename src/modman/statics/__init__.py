@@ -24,14 +24,13 @@ paper's "torsion about the radial direction"), ``M_z`` torsion about the axis.
 from __future__ import annotations
 
 import math
-import weakref
-from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from modman.catalog import joint_rating
 from modman.errors import ConfigurationError
 from modman.inertia import link_mass_properties
 from modman.kinematics import link_poses
@@ -106,13 +105,11 @@ class _Mass:
     no_offset: Array  # (n_ee, 3) zeros
 
 
-_CACHE: weakref.WeakKeyDictionary[Model, _Mass] = weakref.WeakKeyDictionary()
-
-
 def _mass(model: Model) -> _Mass:
-    cached = _CACHE.get(model)
-    if cached is not None:
-        return cached
+    return model.derived("statics.mass", _build_mass)
+
+
+def _build_mass(model: Model) -> _Mass:
     asm = model.assembly
     props = {i: link_mass_properties(asm.module(i)) for i in range(len(asm.instances))}
     L, n = len(model.links), model.dof
@@ -173,7 +170,6 @@ def _mass(model: Model) -> _Mass:
         no_payload=np.zeros(len(model.end_effectors)),
         no_offset=np.zeros((len(model.end_effectors), 3)),
     )
-    _CACHE[model] = out
     return out
 
 
@@ -453,25 +449,13 @@ class LoadCheck:
 
 
 def torque_ratings(model: Model) -> tuple[Array, Array]:
-    """``(rated (n,), peak (n,))`` joint torques: the module's ``actuator`` entry (Table 2).
+    """``(rated (n,), peak (n,))`` joint torques, by :func:`modman.catalog.joint_rating`.
 
-    A joint of a module without actuator data is rated at its ``effort`` limit with twice that as
-    peak (the convention of :mod:`modman.control.actuator`), and at infinity without one.
+    The module's actuator data (Table 2); for a module without, the joint's ``effort`` limit as
+    rated and :data:`~modman.catalog.FALLBACK_PEAK_RATIO` times it as peak, and infinity without one.
     """
-    rated, peak = [], []
-    for j in model.joints:
-        entry = model.assembly.module(j.instance).extra.get("actuator")
-        if isinstance(entry, Mapping) and "rated_torque" in entry:
-            r = float(entry["rated_torque"])
-            rated.append(r)
-            peak.append(max(float(entry.get("peak_torque", r)), r))
-        elif j.limits.effort is not None:
-            rated.append(j.limits.effort)
-            peak.append(2.0 * j.limits.effort)
-        else:
-            rated.append(math.inf)
-            peak.append(math.inf)
-    return np.array(rated), np.array(peak)
+    ratings = [joint_rating(model.assembly.module(j.instance), j.module_joint) for j in model.joints]
+    return np.array([r.rated_torque for r in ratings]), np.array([r.peak_torque for r in ratings])
 
 
 def check_loads(
