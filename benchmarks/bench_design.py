@@ -3,7 +3,7 @@
 Candidates are fixed before timing, so every row measures the same work:
 
 - **cheap filters**: the reach bound and the wrist torque of the batch kernel
-  (:func:`modman.design.fastbounds.cheap_bounds`) over the first distinct assemblies of the
+  (:func:`modman.design.bounds.cheap_bounds`) over the first distinct assemblies of the
   pick-and-place inventory, per candidate on one core (target: 10,000 candidates/s/core).
 - **full evaluation**: what a worker does with a candidate that passed the cheap filters (its
   skeleton, the IK of every goal, joint limits, manipulability, loads, keep-out), on one core,
@@ -34,13 +34,13 @@ import numpy as np
 
 from common import row
 from modman.design import Candidate, ExecutorSpec, enumerate_assemblies, load_task, search
+from modman.design.bounds import cheap_bounds
+from modman.design.evaluate import evaluate_batch, ref_of
 from modman.design.executor import open_pool
-from modman.design.fastbounds import cheap_bounds
 from modman.design.genetic import _Space
 from modman.design.search import evaluate_candidates
 from modman.design.skeleton import build_steps, signature
 from modman.design.task import Task
-from modman.design.worker import evaluate_batch, ref_of
 
 EXAMPLES = Path(__file__).parent.parent / "examples"
 PICK = EXAMPLES / "10_design_pick_and_place.yaml"

@@ -159,9 +159,14 @@ def test_wrong_joint_values_are_rejected(builtin: Catalog) -> None:
         forward_kinematics(model, np.zeros(5))
     with pytest.raises(ConfigurationError, match=r"expected 6 joint values"):
         forward_kinematics(model, np.zeros((3, 7)))
-    for not_real in (["a"] * 6, np.zeros(6) + 1j, [[0.0] * 6, [0.0] * 5]):
+    for not_real in (["a"] * 6, np.zeros(6) + 1j, [[0.0] * 6, [0.0] * 5], [True] * 6, np.ones(6, dtype=bool)):
         with pytest.raises(ConfigurationError, match="real numbers"):
             forward_kinematics(model, not_real)  # type: ignore[arg-type]
+        with pytest.raises(ConfigurationError, match="real numbers"):
+            model.check_q(not_real)  # type: ignore[arg-type]
+    # numpy integers and floats are numbers
+    for q in ([np.int64(0)] * 6, np.zeros(6, dtype=np.int32), np.zeros(6, dtype=np.float32)):
+        np.testing.assert_array_equal(model.check_q(q), np.zeros(6))
     assert model.ee_index(np.int64(0)) == 0 and model.ee_index(0) == 0
     with pytest.raises(UnknownNameError):
         model.ee_index(True)  # type: ignore[arg-type]
@@ -178,3 +183,65 @@ def test_wrong_joint_values_are_rejected(builtin: Catalog) -> None:
         model.ee_index("ee3")
     with pytest.raises(UnknownNameError, match="frame"):
         modman.jacobian(model, np.zeros(6), frame="world")  # type: ignore[arg-type]
+
+
+def test_the_one_placement_routine() -> None:
+    """The offset table is eqs. 7-8's T_off(phi) at (d - 1) * 90 degrees, and a mount is the product
+    attach @ T_off @ M_pa^-1 (row 0, a root: the attach frame itself)."""
+    from modman import placement
+
+    np.testing.assert_array_equal(placement.CONNECTIONS[0], np.eye(4))
+    rng = np.random.default_rng(3)
+    for d in (1, 2, 3, 4):
+        phi = (d - 1) * np.pi / 2
+        c, s = math.cos(phi), math.sin(phi)
+        # z flips, x turns by phi (the faces meet): written out, not computed by se3
+        expect = np.array([[c, s, 0, 0], [s, -c, 0, 0], [0, 0, -1, 0], [0, 0, 0, 1]])
+        np.testing.assert_allclose(placement.CONNECTIONS[d], expect, atol=1e-15)
+        A = modman.se3.exp(rng.normal(size=6), 1.0)
+        X = modman.se3.exp(rng.normal(size=6), 1.0)
+        np.testing.assert_allclose(placement.module_frame(A, d, X), A @ expect @ X, atol=1e-14)
+    np.testing.assert_array_equal(placement.module_frame(A, 0, X), A)
+
+
+def test_axis_frames_turn_a_screw_into_a_z_motion() -> None:
+    rng = np.random.default_rng(4)
+    w = rng.normal(size=(20, 3))
+    w /= np.linalg.norm(w, axis=1, keepdims=True)
+    w[5] = [1.0, 0.0, 0.0]  # the x axis: the frame's x is then taken from y
+    p = rng.normal(size=(20, 3))
+    S = np.concatenate([w, np.cross(p, w)], axis=1)  # revolute about the line through p along w
+    S[:3, :3], S[:3, 3:] = 0.0, w[:3]  # three prismatic joints along w
+    G = modman.model.axis_frames(S)
+    for k in range(len(S)):
+        R = G[k, :3, :3]
+        np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-12)
+        assert np.linalg.det(R) == pytest.approx(1.0)
+        t = 0.7
+        Z = np.eye(4)
+        if k < 3:
+            Z[2, 3] = t
+        else:
+            Z[:2, :2] = [[math.cos(t), -math.sin(t)], [math.sin(t), math.cos(t)]]
+        np.testing.assert_allclose(G[k] @ Z @ np.linalg.inv(G[k]), modman.se3.exp(S[k], t), atol=1e-12)
+
+
+def test_link_bodies_are_the_catalog_masses_and_shapes(builtin: Catalog) -> None:
+    from modman.inertia import DEFAULT_MODULE_MASS
+    from modman.planning.collision import CollisionModel
+
+    model = build_model(DUAL, catalog=builtin)
+    bodies = model.bodies
+    assert bodies is model.bodies  # computed once
+    for i, inst in enumerate(model.assembly.instances):
+        spec = builtin[inst.module_id]
+        on = [k for k, link in enumerate(model.links) if link.instance == i]
+        expect = DEFAULT_MODULE_MASS if spec.mass is None else spec.mass
+        assert bodies.mass[on].sum() == pytest.approx(expect)
+    # the capsules the self-collision check reads from the catalog on its own, in the same order
+    col = CollisionModel.for_model(model)
+    np.testing.assert_array_equal(bodies.cap_link, col.node)
+    np.testing.assert_array_equal(bodies.cap_a, col.start)
+    np.testing.assert_array_equal(bodies.cap_b, col.end)
+    np.testing.assert_array_equal(bodies.cap_r, col.radius)
+    np.testing.assert_array_equal(bodies.cap_sphere, col.kind == 1)

@@ -10,28 +10,42 @@ Inside a module every link frame coincides with the module frame at zero configu
 ``X = M_ch(parent) @ T_off(phi) @ M_pa^-1`` (eqs. 7-8). End-effector frames hang from link nodes.
 
 The model also keeps a reduced form for the compiled kernels (:class:`JointTree`): one frame per
-model joint with its axis along z, so that each joint contributes ``Rz(q)`` or ``Tz(q)``.
+model joint with its axis along z, so that each joint contributes ``Rz(q)`` or ``Tz(q)``. Modules
+are mounted and axes completed to frames by :mod:`modman.placement` (:func:`axis_frames` is
+re-exported here), the routine the assembly search places its batches with.
 """
 
 from __future__ import annotations
 
 import numbers
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from functools import cached_property
+from typing import Any, Literal, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from modman import se3
-from modman.validate import is_finite_real, real_array, shown
 from modman.assembly import Assembly, assemble
 from modman.catalog import Catalog, JointLimits
 from modman.errors import ConfigurationError, UnknownNameError, one_of
+from modman.validate import array, is_finite_real, real_array, shown
 
-__all__ = ["JointInfo", "JointTree", "LinkInfo", "Model", "as_model", "axis_frames", "build_model"]
+__all__ = [
+    "JointInfo",
+    "JointTree",
+    "LinkBodies",
+    "LinkInfo",
+    "Model",
+    "as_model",
+    "axis_frames",
+    "build_model",
+]
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
+T = TypeVar("T")
 
 
 def _ro(a: ArrayLike, dtype: type = np.float64) -> NDArray[Any]:
@@ -123,6 +137,30 @@ class JointTree:
 
 
 @dataclass(frozen=True, eq=False)
+class LinkBodies:
+    """The link elements of a model as rigid bodies, each in its link frame (the link's module
+    frame at ``q = 0``), from :func:`modman.placement.bodies_of` (the reading the search uses).
+
+    Attributes:
+        mass: ``(n_links,)`` estimated mass of each link element (kg).
+        com: ``(n_links, 3)`` its centre of mass.
+        cap_link: ``(c,)`` the link element of each collision capsule (link order, then the
+            catalog's order).
+        cap_a, cap_b: ``(c, 3)`` capsule end points (a sphere: its centre twice).
+        cap_r: ``(c,)`` radii.
+        cap_sphere: ``(c,)`` True for a sphere.
+    """
+
+    mass: Array
+    com: Array
+    cap_link: IntArray
+    cap_a: Array
+    cap_b: Array
+    cap_r: Array
+    cap_sphere: NDArray[np.bool_]
+
+
+@dataclass(frozen=True, eq=False)
 class Model:
     """Kinematic model of an assembly. Build it with :func:`build_model`.
 
@@ -142,6 +180,7 @@ class Model:
         ee_X: ``(n_ee, 4, 4)`` node frame -> end-effector frame (tool offset included).
         ee_mask: ``(n_ee, n)`` True where joint ``j`` is on end effector ``e``'s chain.
         tree: Reduced joint tree for the compiled kernels.
+        bodies: The link elements' masses and capsules (:class:`LinkBodies`, on first use).
     """
 
     assembly: Assembly
@@ -159,6 +198,32 @@ class Model:
     ee_X: Array
     ee_mask: NDArray[np.bool_]
     tree: JointTree = field(repr=False)
+    _derived: dict[str, Any] = field(default_factory=dict, init=False, repr=False, compare=False)
+
+    def derived(self, key: str, build: Callable[[Model], T]) -> T:
+        """Data other packages derive from this model (collision capsules, mass tables, packed IK
+        inputs), built once by ``build(model)`` and kept with the model, so it is freed with it.
+
+        A cache keyed by the model elsewhere (a weak-key dictionary) would keep the model alive
+        whenever the cached value refers back to it; here the model owns its derived data.
+
+        Args:
+            key: The caller's unique key, e.g. ``"planning.collision"``.
+            build: Makes the value from the model on first use.
+        """
+        try:
+            return self._derived[key]  # type: ignore[no-any-return]
+        except KeyError:
+            value = build(self)
+            return self._derived.setdefault(key, value)  # type: ignore[no-any-return]
+
+    @cached_property
+    def bodies(self) -> LinkBodies:
+        """Masses, centres of mass and collision capsules of the link elements (computed when
+        first asked for: a model build does not pay for them)."""
+        from modman import placement
+
+        return _link_bodies(self.assembly, self.links, placement.bodies_of(self.assembly.catalog))
 
     @property
     def dof(self) -> int:
@@ -198,18 +263,11 @@ class Model:
         """Validate joint values of shape ``(..., n)`` and return them as float64.
 
         Raises:
-            ConfigurationError: Non-numeric values, NaN, or a last axis that is not ``n``.
+            ConfigurationError: Values that are not real numbers (text, bools), NaN, or a last
+                axis that is not ``n``.
         """
-        if type(q) is np.ndarray and q.dtype == np.float64:
-            arr = q  # the common case, checked without a conversion
-        else:
-            try:
-                raw = np.asarray(q)
-                if raw.dtype.kind not in "biuf":  # complex would lose its imaginary part, text parse
-                    raise TypeError
-                arr = raw.astype(np.float64, copy=False)
-            except (TypeError, ValueError):
-                raise ConfigurationError(f"joint values must be real numbers, got {shown(q, 80)}") from None
+        # real numbers of any shape (text and bools refused); the shape message names the model
+        arr = array(q, "joint values", finite=False)
         if arr.ndim == 0 or arr.shape[-1] != self.dof:
             got = "a scalar" if arr.ndim == 0 else f"{arr.shape[-1]} values (shape {arr.shape})"
             raise ConfigurationError(
@@ -292,6 +350,8 @@ def build_model(
         chain_ends.append((end_i, end_spec.link_index(frame.link), end_port))
 
     # --- link nodes: per instance, breadth first from the parent-port link -------------------
+    from modman import placement  # compiled: imported when a model is built, not with modman
+
     links: list[LinkInfo] = []
     node_of: dict[tuple[int, int], int] = {}
     parent_l: list[int] = []
@@ -307,7 +367,10 @@ def build_model(
             assert inst.parent_port is not None and inst.port is not None
             root_link = spec.port_link(inst.port)
             root_parent = node_of[(inst.parent, pspec.port_link(inst.parent_port))]
-            X = pspec.ports[inst.parent_port].T @ _CONNECTION[inst.offset] @ spec.ports[inst.port].T_inv
+            # eqs. 7-8: the parent's port, the offset, the inverse of this module's port
+            X = placement.module_frame(
+                pspec.ports[inst.parent_port].T, inst.offset, spec.ports[inst.port].T_inv
+            )
         for link, from_link, j, sign in spec.walk(root_link):
             node_of[(i, link)] = len(links)
             links.append(LinkInfo(f"m{i}_{spec.links[link]}", i, link, j))
@@ -365,14 +428,6 @@ def build_model(
 
 _EYE = _ro(np.eye(4))
 _ZERO6 = _ro(np.zeros(6))
-_CONNECTION = {d: _ro(se3.connection((d - 1) * np.pi / 2.0)) for d in (1, 2, 3, 4)}
-
-
-def _cross(a: Array, b: Array) -> Array:
-    """Row-wise cross product of ``(k, 3)`` arrays (np.cross is slow for small inputs)."""
-    a0, a1, a2 = a[:, 0], a[:, 1], a[:, 2]
-    b0, b1, b2 = b[:, 0], b[:, 1], b[:, 2]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=1)
 
 
 def _float_array(x: ArrayLike, name: str) -> Array:
@@ -394,23 +449,13 @@ def _transform(T: ArrayLike, name: str) -> Array:
     return arr
 
 
-def axis_frames(S: Array) -> Array:
-    """Frames ``G (k, 4, 4)`` with z along each screw axis of ``S (k, 6)`` and origin on it.
+def axis_frames(S: ArrayLike) -> Array:
+    """Frames ``G (k, 4, 4)`` with z along each screw axis of unit screws ``S (k, 6)`` and origin
+    on it: ``exp([S] t) = G Z(t) G^-1`` with ``Z`` a rotation about (or translation along) z
+    (:func:`modman.placement.axis_frames`, the one completion of an axis to a frame)."""
+    from modman import placement
 
-    Then ``exp([S] t) = G Z(t) G^-1`` with ``Z`` a rotation about (or translation along) z.
-    """
-    w, v = S[:, :3], S[:, 3:]
-    rev = np.einsum("ij,ij->i", w, w) > 1e-24
-    z = np.where(rev[:, None], w, v)
-    z = z / np.linalg.norm(z, axis=1, keepdims=True)
-    a = np.where((np.abs(z[:, 0]) < 0.9)[:, None], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
-    x = a - np.einsum("ij,ij->i", a, z)[:, None] * z
-    x /= np.linalg.norm(x, axis=1, keepdims=True)
-    G = np.zeros((len(S), 4, 4))
-    G[:, :3, 0], G[:, :3, 1], G[:, :3, 2], G[:, 3, 3] = x, _cross(z, x), z, 1.0
-    # the point of a revolute axis closest to the origin
-    G[:, :3, 3] = np.where(rev[:, None], _cross(w, v), 0.0)
-    return G
+    return placement.axis_frames(np.asarray(S, dtype=np.float64))
 
 
 def _reduce(
@@ -473,6 +518,47 @@ def _reduce(
         C_ee=_ro(C_ee),
         link_parent=_ro(link_parent, np.int64),
         C_link=_ro(C_link),
+    )
+
+
+def _link_bodies(asm: Assembly, links: tuple[LinkInfo, ...], bodies: dict[str, Any]) -> LinkBodies:
+    """Each link element's mass, centre of mass and capsules, from its module's bodies."""
+    N = len(links)
+    mass, com = np.empty(N), np.empty((N, 3))
+    cap_node, cap_module = [], []
+
+    start = 0
+    for i in range(len(asm.instances)):  # the nodes of an instance are contiguous
+        b = bodies[asm.module(i).id]
+        L = len(b.mass)
+        ml = np.fromiter((links[k].module_link for k in range(start, start + L)), np.int64, L)
+        mass[start : start + L] = b.mass[ml]
+        com[start : start + L] = b.com[ml]
+        if len(b.cap_r):
+            node = np.empty(L, dtype=np.int64)
+            node[ml] = np.arange(start, start + L)
+            cap_node.append(node[b.cap_link])
+            cap_module.append(b)
+        start += L
+    if cap_node:
+        nodes = np.concatenate(cap_node)
+        order = np.argsort(nodes, kind="stable")  # link order, then catalog order
+        cap_a = np.concatenate([b.cap_a for b in cap_module])[order]
+        cap_b = np.concatenate([b.cap_b for b in cap_module])[order]
+        cap_r = np.concatenate([b.cap_r for b in cap_module])[order]
+        sphere = np.concatenate([b.cap_sphere for b in cap_module])[order]
+        nodes = nodes[order]
+    else:
+        nodes, cap_a, cap_b, cap_r = np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)
+        sphere = np.zeros(0, dtype=np.bool_)
+    return LinkBodies(
+        mass=_ro(mass),
+        com=_ro(com),
+        cap_link=_ro(nodes, np.int64),
+        cap_a=_ro(cap_a),
+        cap_b=_ro(cap_b),
+        cap_r=_ro(cap_r),
+        cap_sphere=_ro(sphere, np.bool_),
     )
 
 

@@ -1,10 +1,11 @@
-"""The compiled filters agree with the readable reference, quantity by quantity.
+"""The compiled filters agree with an independent evaluation, quantity by quantity.
 
-The search evaluates candidates with batch kernels and no model (:mod:`modman.design.pipeline`);
-the reference (:func:`modman.design.evaluate`) builds the model and calls :func:`modman.ik.solve`,
-:mod:`modman.statics` and the numpy keep-out. Both run here on random assemblies of the built-in
+The search evaluates candidates with batch kernels and no model (:mod:`modman.design.evaluate`);
+the reference (:mod:`tests.design.reference`) builds the model and calls :func:`modman.ik.solve`,
+:mod:`modman.statics` and a numpy keep-out. Both run here on random assemblies of the built-in
 catalog and of the test catalog (prismatic joints, a base with a joint, skewed axes, three-port
-modules used in any port pair) and must agree.
+modules used in any port pair) and must agree; the placed batch is checked against
+:func:`modman.build_model` (forward kinematics and the link masses' placed centres).
 """
 
 from __future__ import annotations
@@ -16,21 +17,28 @@ from typing import Any
 import numpy as np
 import pytest
 
-from modman import build_model, forward_kinematics, se3, so3
+from modman import build_model, forward_kinematics, link_poses, se3, so3
 from modman.catalog import load_catalog
-from modman.design import Candidate, checks, evaluate, posed, task_from_dict
-from modman.design.batchik import solve_batch_goals, why_missed
-from modman.design.bounds import reach_bound, wrist_torques
-from modman.design.chain import chain_of, solve_goals
+from modman.design import Candidate, task_from_dict
+from modman.design.bounds import cheap_bounds
 from modman.design.enumerate import codes_of
-from modman.design.fastbounds import cheap_bounds
-from modman.design.fastskeleton import place
+from modman.design.evaluate import (
+    ROWS,
+    evaluate_many,
+    keep_out,
+    loads,
+    manipulability,
+    rows_of,
+    solve_batch_goals,
+    why_missed,
+)
 from modman.design.genetic import _Space
-from modman.design.keepout import body_poses, keep_out_clearance, segment_box_distance
-from modman.design.pipeline import evaluate_many
-from modman.design.skeleton import build_steps, skeleton_of
+from modman.design.skeleton import build_steps, place, skeleton_of
+from modman.inertia import link_mass_properties
 from modman.kinematics import compiled as kinematics_kernels
 from modman.statics import check_loads, gravity_torques
+from tests.design import reference
+from tests.design.reference import body_poses, keep_out_clearance, segment_box_distance
 
 DATA = Path(__file__).parent.parent / "data"
 EXAMPLES = Path(__file__).parent.parent.parent / "examples"
@@ -89,17 +97,17 @@ def test_cheap_kernel_agrees_with_the_readable_bounds(task: Any) -> None:
     b = cheap_bounds(genes, task)
     for i, g in enumerate(genes):
         sk = skeleton_of(build_steps(g, task.catalog, task.T_world_base), task.catalog)
-        centre, radius = reach_bound(sk)
+        centre, radius = reference.reach_bound(sk)
         assert b.radius[i] == pytest.approx(radius, abs=1e-12)
         excess = max(float(np.linalg.norm(x.position - centre)) - radius - x.tol_position for x in task.goals)
         assert b.reach_excess[i] == pytest.approx(excess, abs=1e-12)
-        tau = np.abs(wrist_torques(sk, task))
+        tau = np.abs(reference.wrist_torques(sk, task))
         assert b.wrist_torque[i] == pytest.approx(np.nanmax(tau) if np.isfinite(tau).any() else 0.0, abs=1e-9)
         assert b.wrist_rated[i] == (sk.rated[-1] if sk.dof else math.inf)
         assert b.dof[i] == sk.dof and b.mass[i] == pytest.approx(sk.mass, rel=1e-12)
 
 
-def test_compiled_skeletons_and_chains_agree_with_numpy_and_the_model(task: Any) -> None:
+def test_placed_batch_agrees_with_the_steps_and_the_model(task: Any) -> None:
     genes = random_genes(task, 200, seed=1)
     placed = place(genes, task)
     rng = np.random.default_rng(2)
@@ -123,18 +131,24 @@ def test_compiled_skeletons_and_chains_agree_with_numpy_and_the_model(task: Any)
         np.testing.assert_allclose(sk.conn_T, ref.conn_T, atol=1e-12)
         for name in ("node_seg", "cap_seg", "conn_seg", "conn_node"):
             np.testing.assert_array_equal(getattr(sk, name), getattr(ref, name), err_msg=name)
-        chain, ref_chain = placed.chain(i), chain_of(ref)
-        np.testing.assert_array_equal(chain.idx, ref_chain.idx)
-        for name in ("Cs", "seg_C", "joint"):
-            np.testing.assert_allclose(
-                getattr(chain, name), getattr(ref_chain, name), atol=1e-12, err_msg=name
-            )
-        if i % 10 == 0:  # the chain's forward kinematics is the model's
+        if i % 10 == 0:
             model = build_model(codes_of(g), catalog=task.catalog, T_world_base=task.T_world_base)
+            # the batch's joint tree moves the tool as the model does
+            chain = placed.chain(i)
             q = rng.uniform(model.lower, model.upper, (3, model.dof))
             T = np.empty((3, 1, 16))
             kinematics_kernels.fk_jac(q, chain.idx, chain.Cs, 0, T, np.empty((1, 1, 6, model.dof)))
             np.testing.assert_allclose(T.reshape(3, 4, 4), forward_kinematics(model, q)[:, 0], atol=1e-12)
+            # every link element's centre of mass where the model puts that link at q = 0 (the
+            # model's link order is the pieces' walk, module by module)
+            P = link_poses(model, np.zeros(model.dof))
+            expect = []
+            for k, link in enumerate(model.links):
+                spec = model.assembly.module(link.instance)
+                c = link_mass_properties(spec)[link.module_link].com
+                expect.append(P[k, :3, :3] @ c + P[k, :3, 3])
+            np.testing.assert_allclose(sk.node_com, np.array(expect), atol=1e-12)
+            np.testing.assert_allclose(sk.M, forward_kinematics(model, np.zeros(model.dof))[0], atol=1e-12)
 
 
 def _survivors(task: Any, n: int, seed: int) -> list[tuple[tuple[str, int, int], ...]]:
@@ -144,43 +158,33 @@ def _survivors(task: Any, n: int, seed: int) -> list[tuple[tuple[str, int, int],
     return [g for g, k in zip(genes, ok, strict=True) if k]
 
 
-def test_chain_ik_is_modman_ik_on_the_model(task: Any) -> None:
-    from modman.ik import compiled as ik_kernels
-
+def test_batch_ik_is_modman_ik_on_the_model(task: Any) -> None:
     arm = tuple((c[:3], int(c[3]), int(c[4])) for c in ARMS[task.name].split("-"))
     genes = [arm, *_survivors(task, 400, seed=3)[:30]]
     assert len(genes) >= 20
     placed = place(genes, task)
+    q, reached, within, err = solve_batch_goals(placed, task)
     reached_any = 0
-    for i, g in enumerate(genes):
-        model = checks.model_of(g, task)
-        q_ref, reached_ref, within_ref, why_ref = checks.solve_goals(model, task)
-        signatures = set(ik_kernels.solve_batch.signatures)
-        q, reached, within, why = solve_goals(placed.chain(i), task)
-        # the same compiled specialisation as modman.ik.solve: nothing recompiles in a worker
-        assert set(ik_kernels.solve_batch.signatures) == signatures
-        np.testing.assert_array_equal(reached, reached_ref)
-        np.testing.assert_array_equal(within, within_ref)
+    for b, g in enumerate(genes):
+        model = reference.model_of(g, task)
+        n = model.dof
+        assert int(placed.counts[b, 0]) == n and not q[b, :, n:].any()
+        q_ref, reached_ref, within_ref, why_ref = reference.solve_goals(model, task)
+        np.testing.assert_array_equal(reached[b], reached_ref)
+        np.testing.assert_array_equal(within[b], within_ref)
+        np.testing.assert_array_equal(within[b], model.within_limits(q[b, :, :n], tol=1e-9))
         # goals reached: the same solution; a goal missed ends on its best attempt, which rounding
         # noise of the two trees may change after hundreds of steps
-        np.testing.assert_allclose(q[reached], q_ref[reached], atol=1e-8)
-        assert why.split(":")[0] == why_ref.split(":")[0]
-        reached_any += int(reached.any())
+        np.testing.assert_allclose(q[b, reached[b], :n], q_ref[reached[b]], atol=1e-8)
+        # and a reached goal is reached: the model's tool point within the goal's tolerance
+        T = forward_kinematics(model, q[b, :, :n])[:, 0]
+        for k, goal in enumerate(task.goals):
+            if reached[b, k]:
+                assert np.linalg.norm(T[k, :3, 3] - goal.position) <= goal.tol_position
+        if not reached[b].all():
+            assert why_missed(task, reached[b], err[b]).split(":")[0] == why_ref.split(":")[0]
+        reached_any += int(reached[b].any())
     assert reached_any > 0
-
-
-def test_batch_ik_is_the_ik_of_each_assembly(task: Any) -> None:
-    genes = _survivors(task, 300, seed=9)[:40]
-    placed = place(genes, task)
-    q, reached, within, err = solve_batch_goals(placed, task)
-    for b in range(len(genes)):
-        n = int(placed.counts[b, 0])
-        q1, reached1, within1, why1 = solve_goals(placed.chain(b), task)
-        np.testing.assert_array_equal(q[b, :, :n], q1)  # the same kernel on the same numbers
-        np.testing.assert_array_equal(reached[b], reached1)
-        np.testing.assert_array_equal(within[b], within1)
-        if not reached1.all():
-            assert why_missed(task, reached[b], err[b]) == why1
 
 
 def test_posed_checks_agree_with_statics_and_the_numpy_reference(task: Any) -> None:
@@ -189,26 +193,24 @@ def test_posed_checks_agree_with_statics_and_the_numpy_reference(task: Any) -> N
     rng = np.random.default_rng(5)
     lo = np.array([b.lower for b in task.keep_out])
     hi = np.array([b.upper for b in task.keep_out])
-    rows, count = posed.rows_of(tuple(g.kind for g in task.goals))
+    rows, count = rows_of(tuple(g.kind for g in task.goals))
     inside = 0
     for i, g in enumerate(genes):
         sk, chain = placed.skeleton(i), placed.chain(i)
         model = build_model(codes_of(g), catalog=task.catalog, T_world_base=task.T_world_base)
         q = rng.uniform(model.lower, model.upper, (len(task.goals), model.dof))
-        tau, ratios = posed.loads(sk, chain, q, task.payload_kg)
+        tau, ratios = loads(sk, chain, q, task.payload_kg)
         np.testing.assert_allclose(tau, gravity_torques(model, q, payload_kg=task.payload_kg), atol=1e-9)
         check = check_loads(model, q, payload_kg=task.payload_kg)
         ref = check.connector_ratios()
         np.testing.assert_allclose(np.asarray(check.rated_torque), sk.rated)
         for k, name in enumerate(("force", "bending", "torsion")):
             np.testing.assert_allclose(ratios[:, :, k], ref[name], atol=1e-11, err_msg=name)
-        m = posed.manipulability(chain, q, rows, count)
-        _, J = checks.fk_and_jacobian(model, q, frame="body")
-        expect = [
-            checks.yoshikawa(J[k, 0, list(checks.ROWS[goal.kind])]) for k, goal in enumerate(task.goals)
-        ]
+        m = manipulability(chain, q, rows, count)
+        _, J = reference.fk_and_jacobian(model, q, frame="body")
+        expect = [reference.yoshikawa(J[k, 0, list(ROWS[goal.kind])]) for k, goal in enumerate(task.goals)]
         np.testing.assert_allclose(m, expect, rtol=1e-9, atol=0.0)
-        value, box, goal, cap = posed.keep_out(sk, chain, q, lo, hi)
+        value, box, goal, cap = keep_out(sk, chain, q, lo, hi)
         ref_value, ref_where = keep_out_clearance(sk, q, task.keep_out)
         if math.isfinite(ref_value):
             assert value == pytest.approx(ref_value, abs=1e-9)
@@ -228,9 +230,9 @@ def test_posed_checks_agree_with_statics_and_the_numpy_reference(task: Any) -> N
 def test_manipulability_is_zero_with_fewer_joints_than_constrained_rows() -> None:
     rng = np.random.default_rng(6)
     A = rng.normal(size=(5, 4))  # an axis goal (5 rows) for a 4-DOF arm
-    assert checks.yoshikawa(A) == 0.0
+    assert reference.yoshikawa(A) == 0.0
     B = rng.normal(size=(3, 5))
-    assert checks.yoshikawa(B) == pytest.approx(math.sqrt(np.linalg.det(B @ B.T)), rel=1e-12)
+    assert reference.yoshikawa(B) == pytest.approx(math.sqrt(np.linalg.det(B @ B.T)), rel=1e-12)
 
 
 def summary(e: Any) -> tuple[Any, ...]:
@@ -260,11 +262,11 @@ def points_task(task: Any) -> Any:
 
 
 @pytest.mark.parametrize("points", [False, True], ids=["goals", "points"])
-def test_pipeline_agrees_with_the_reference_evaluation(task: Any, points: bool) -> None:
+def test_batch_evaluation_agrees_with_the_reference_evaluation(task: Any, points: bool) -> None:
     task = points_task(task) if points else task
     cands = [Candidate(g) for g in random_genes(task, 250, seed=7)]
     fast = evaluate_many(cands, task)
-    ref = [evaluate(c, task) for c in cands]
+    ref = [reference.reference_evaluate(c, task) for c in cands]
     assert [summary(e) for e in fast] == [summary(e) for e in ref]
     for f, r in zip(fast, ref, strict=True):
         assert f.mass == pytest.approx(r.mass, rel=1e-12)
@@ -278,12 +280,12 @@ def test_pipeline_agrees_with_the_reference_evaluation(task: Any, points: bool) 
         assert None in failed and len(failed) >= 4, failed
 
 
-def test_pipeline_on_the_example_tasks() -> None:
+def test_batch_evaluation_on_the_example_tasks() -> None:
     from modman.design import load_task
 
     for name in ("10_design_pick_and_place.yaml", "11_design_shelf_and_bin.yaml"):
         task = load_task(EXAMPLES / name)
         cands = [Candidate(g) for g in random_genes(task, 120, seed=8)]
         fast = evaluate_many(cands, task)
-        ref = [evaluate(c, task) for c in cands]
+        ref = [reference.reference_evaluate(c, task) for c in cands]
         assert [summary(e) for e in fast] == [summary(e) for e in ref]

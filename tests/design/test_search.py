@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ast
 import os
 from pathlib import Path
 from typing import Any
@@ -17,12 +18,15 @@ from modman.design import (
     SchedulerError,
     enumerate_raw,
     evaluate,
+    genetic,
     rank,
     search,
     task_from_dict,
 )
 from modman.design.bounds import reach_by_dof
+from modman.design.evaluate import evaluate_many
 from modman.design.executor import open_pool, run_batches
+from modman.design.genetic import evolve
 from modman.design.skeleton import build_steps, signature
 
 ARM = "00010-21111-23111-00101"
@@ -133,6 +137,29 @@ def test_genetic_search_is_seeded(task: Any) -> None:
     b = search(ga, executor=ExecutorSpec(kind="local", workers=2))
     assert a.method == "genetic" and summary(a) == summary(b)
     assert 0 < a.evaluated <= 12 * 5
+
+
+def test_the_genetic_search_asks_and_is_told(task: Any) -> None:
+    """``evolve`` evaluates nothing: driven by hand with the batch evaluation it gives what the
+    search gives, it asks each skeleton once, and it does not import the search."""
+    ga = small_task(method="genetic", population=10, generations=3, seed=5)
+    gen = evolve(ga)
+    asked_keys: list[bytes] = []
+    try:
+        asked = next(gen)
+        while True:
+            assert asked and all(isinstance(c, Candidate) for c in asked)
+            asked_keys += [c.key for c in asked]
+            asked = gen.send(evaluate_many(asked, ga))
+    except StopIteration as done:
+        by_hand = done.value
+    assert len(asked_keys) == len(set(asked_keys)) == len(by_hand)
+    result = search(ga, executor=ExecutorSpec(kind="serial"))
+    assert [e.summary() for e in by_hand] == [e.summary() for e in result.evaluations]
+    # no import cycle: the generator's module imports nothing of the search (at any level)
+    tree = ast.parse(Path(genetic.__file__).read_text())
+    imported = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
+    assert "modman.design.search" not in imported and "modman.design.executor" not in imported
 
 
 @pytest.mark.parametrize("batch_size", [-1, 0, "x", 2.5, True, pytest.param(-(10**5000), id="huge-negative")])

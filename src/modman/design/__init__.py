@@ -7,16 +7,14 @@ Quick start::
     for e in result.best(3):
         print(e.codes, e.mass, e.dof, e.min_manipulability, e.torque_margin)
 
-Modules: :mod:`~modman.design.task` (the task file), :mod:`~modman.design.skeleton` (kinematic
-skeletons and signatures; :mod:`~modman.design.placement` compiles one placed piece),
+Modules: :mod:`~modman.design.task` (the task file), :mod:`~modman.design.skeleton` (skeletons,
+signatures and the padded batch of placed joint trees, all placed by :mod:`modman.placement`),
 :mod:`~modman.design.enumerate` (exhaustive enumeration with symmetry pruning),
-:mod:`~modman.design.genetic` (seeded genetic search), :mod:`~modman.design.bounds`,
-:mod:`~modman.design.checks` and :mod:`~modman.design.keepout` (the filters, readable),
-:mod:`~modman.design.evaluate` (the reference evaluation), :mod:`~modman.design.pipeline` (the
-compiled evaluation of a batch the search runs, with :mod:`~modman.design.packed`,
-:mod:`~modman.design.fastbounds`, :mod:`~modman.design.fastskeleton`, :mod:`~modman.design.chain`,
-:mod:`~modman.design.batchik` and :mod:`~modman.design.posed`), :mod:`~modman.design.ranking`
-(Pareto fronts), :mod:`~modman.design.executor` (local pool or Dask), :mod:`~modman.design.search`.
+:mod:`~modman.design.genetic` (the seeded genetic search, an ask/tell generator),
+:mod:`~modman.design.bounds` (the cheap filters), :mod:`~modman.design.evaluate` (the filters and
+metrics of a batch, compiled), :mod:`~modman.design.ranking` (Pareto fronts),
+:mod:`~modman.design.executor` (local pool or Dask), :mod:`~modman.design.plot` and
+:mod:`~modman.design.search` (which drives them).
 """
 
 from modman.design.enumerate import Candidate, Enumeration, count_raw, enumerate_assemblies, enumerate_raw

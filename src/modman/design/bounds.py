@@ -1,4 +1,4 @@
-"""Cheap necessary conditions, from a skeleton alone (no model, no IK): reach and wrist torque.
+"""Cheap necessary conditions, from the placed modules alone (no model, no IK): reach and wrist torque.
 
 Both only reject assemblies that certainly fail the task, so they never change the result of the
 search, only its speed.
@@ -13,121 +13,33 @@ search, only its speed.
 - **Wrist torque.** At a full-pose goal the tool frame is known, so the last joint's axis and every
   mass it carries (its body and the payload) are known in the world: the static torque it needs
   there is exact, without IK, and must not exceed its rated torque.
+
+The search runs the reach bound and the wrist torque on every candidate, so they are one compiled
+kernel over a batch (:func:`cheap_bounds`), on the pieces placed by :func:`modman.placement.place_piece`;
+the tests check it against a numpy computation of the same bounds and against the model.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
 from modman import se3
-from modman.design.skeleton import Piece, Skeleton, pieces_of
 from modman.design.task import Task
+from modman.placement import CONNECTIONS, Gene, Piece, gene_arrays, matmul4, packed, pieces_of, place_piece
 
-__all__ = [
-    "GRAVITY",
-    "dof_needed",
-    "piece_reach",
-    "reach_bound",
-    "reach_by_dof",
-    "reach_ok",
-    "wrist_torque_ok",
-    "wrist_torques",
-]
+__all__ = ["GRAVITY", "CheapBounds", "cheap_bounds", "dof_needed", "piece_reach", "reach_by_dof"]
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
 """World gravity (m/s^2): z is up."""
 
 Array = NDArray[np.float64]
-
-
-def reach_bound(sk: Skeleton) -> tuple[Array, float]:
-    """Centre ``(3,)`` (a world-fixed point on the first joint axis) and radius of a ball that
-    contains the tool point in every configuration."""
-    if sk.dof == 0:
-        return sk.M[:3, 3].copy(), 0.0
-    # plain floats: a handful of 3-vectors, where numpy's per-call cost would dominate
-    px, py, pz = (float(v) for v in (sk.conn_T[0][:3, 3] if len(sk.conn_T) else sk.M[:3, 3]))
-    radius, first = 0.0, None
-    prev = None
-    for k, (wx, wy, wz, vx, vy, vz) in enumerate(sk.screws.tolist()):
-        ww = wx * wx + wy * wy + wz * wz
-        if ww > 1e-24:
-            # the axis point closest to the origin, then the one closest to the previous point
-            ax, ay, az = (wy * vz - wz * vy) / ww, (wz * vx - wx * vz) / ww, (wx * vy - wy * vx) / ww
-            s = ((px - ax) * wx + (py - ay) * wy + (pz - az) * wz) / ww
-            nx, ny, nz = ax + s * wx, ay + s * wy, az + s * wz
-        else:
-            radius += max(abs(float(sk.lower[k])), abs(float(sk.upper[k])))
-            nx, ny, nz = px, py, pz
-        if prev is not None:
-            radius += math.dist(prev, (nx, ny, nz))
-        else:
-            first = (nx, ny, nz)
-        prev = (nx, ny, nz)
-        px, py, pz = nx, ny, nz
-    assert prev is not None and first is not None
-    radius += math.dist(prev, tuple(float(v) for v in sk.M[:3, 3]))
-    return np.array(first), radius
-
-
-def reach_ok(sk: Skeleton, task: Task) -> tuple[bool, str]:
-    """False (and the goal farthest beyond it) when a goal lies beyond the reach bound."""
-    centre, radius = reach_bound(sk)
-    c = tuple(centre.tolist())
-    excess = [math.dist(c, g.position.tolist()) - radius - g.tol_position for g in task.goals]
-    i = max(range(len(excess)), key=excess.__getitem__)
-    if excess[i] > 0.0:
-        g = task.goals[i]
-        dist = excess[i] + radius + g.tol_position
-        return False, f"goal {g.name!r} is {dist:.3f} m from the first axis, reach is at most {radius:.3f} m"
-    return True, ""
-
-
-def wrist_torques(sk: Skeleton, task: Task) -> Array:
-    """``(n_goals,)`` static torque (Nm; force, N, if prismatic) of the last joint at each full-pose
-    goal, payload included; NaN for position and axis goals (the tool frame is not known there)."""
-    out = np.full(len(task.goals), np.nan)
-    if sk.dof == 0:
-        return out
-    n = sk.dof - 1
-    M_inv = se3.inverse(sk.M)
-    S_tool = se3.adjoint(M_inv) @ sk.screws[n]  # the last axis in tool coordinates
-    carried = sk.node_seg == sk.dof
-    com_tool = sk.node_com[carried] @ M_inv[:3, :3].T + M_inv[:3, 3]
-    masses = np.append(sk.node_mass[carried], task.payload_kg)
-    com_tool = np.concatenate([com_tool, np.zeros((1, 3))])
-    for i, g in enumerate(task.goals):
-        if g.kind != "pose":
-            continue
-        T = g.T
-        S = se3.adjoint(T) @ S_tool
-        w, v = S[:3], S[3:]
-        c = com_tool @ T[:3, :3].T + T[:3, 3]
-        forces = masses[:, None] * GRAVITY
-        if w @ w > 1e-24:
-            p = np.cross(w, v)  # a point on the axis (|w| = 1)
-            out[i] = float(w @ np.cross(c - p, forces).sum(axis=0))
-        else:
-            out[i] = float(v @ forces.sum(axis=0))
-    return out
-
-
-def wrist_torque_ok(sk: Skeleton, task: Task) -> tuple[bool, str]:
-    """False (and the goal where it is largest) when the last joint cannot hold the payload at a
-    full-pose goal."""
-    if sk.dof == 0:
-        return True, ""
-    tau = np.abs(wrist_torques(sk, task))
-    rated = sk.rated[-1]
-    if np.isfinite(tau).any():
-        i = int(np.nanargmax(tau))
-        if tau[i] > rated:
-            g = task.goals[i]
-            return False, f"last joint needs {tau[i]:.1f} Nm at goal {g.name!r}, rated {rated:g} Nm"
-    return True, ""
+IntArray = NDArray[np.int64]
 
 
 def piece_reach(piece: Piece) -> float:
@@ -218,3 +130,243 @@ def dof_needed(task: Task) -> tuple[int | None, str]:
         if d > need:
             need, which = d, g.name
     return need, which
+
+
+@dataclass(frozen=True)
+class CheapBounds:
+    """Cheap-filter results for a batch (see :mod:`modman.design.bounds`).
+
+    Attributes:
+        reach_excess: ``(B,)`` largest ``distance - reach - tol`` over the goals (> 0: rejected).
+        reach_goal: ``(B,)`` the goal where it is largest.
+        radius: ``(B,)`` the reach bound (m).
+        wrist_torque: ``(B,)`` largest last-joint torque over the full-pose goals (0 if none).
+        wrist_goal: ``(B,)`` where (-1 if none).
+        wrist_rated: ``(B,)`` the last joint's rated torque.
+        mass: ``(B,)`` kg. dof: ``(B,)``.
+    """
+
+    reach_excess: Array
+    reach_goal: IntArray
+    radius: Array
+    wrist_torque: Array
+    wrist_goal: IntArray
+    wrist_rated: Array
+    mass: Array
+    dof: IntArray
+
+
+def cheap_bounds(genes: Sequence[tuple[Gene, ...]], task: Task) -> CheapBounds:
+    """Reach bound and wrist torque of every candidate of a batch."""
+    pk = packed(task.catalog)
+    B = len(genes)
+    piece, offset, length = gene_arrays(genes, pk)
+    targets = np.ascontiguousarray(task.targets())
+    kind = np.array([{"pose": 0, "position": 1, "axis": 2}[g.kind] for g in task.goals], dtype=np.int64)
+    tol = np.array([g.tol_position for g in task.goals])
+    out_f = np.zeros((B, 6))
+    out_i = np.zeros((B, 3), dtype=np.int64)
+    _kernel(
+        piece,
+        offset,
+        length,
+        np.ascontiguousarray(task.T_world_base),
+        CONNECTIONS,
+        pk.X_in,
+        pk.T_out,
+        pk.nj,
+        pk.screws,
+        pk.stroke,
+        pk.rated,
+        pk.nn,
+        pk.nc,
+        pk.node_seg,
+        pk.node_mass,
+        pk.points,
+        targets,
+        kind,
+        tol,
+        float(task.payload_kg),
+        GRAVITY,
+        out_f,
+        out_i,
+    )
+    return CheapBounds(
+        reach_excess=out_f[:, 0],
+        reach_goal=out_i[:, 0],
+        radius=out_f[:, 1],
+        wrist_torque=out_f[:, 2],
+        wrist_goal=out_i[:, 1],
+        wrist_rated=out_f[:, 3],
+        mass=out_f[:, 4],
+        dof=out_i[:, 2],
+    )
+
+
+@njit(cache=True)
+def _mv(A: Array, x: Array) -> Array:  # pragma: no cover - compiled
+    """``A[:3, :3] @ x``."""
+    out = np.empty(3)
+    for i in range(3):
+        out[i] = A[i, 0] * x[0] + A[i, 1] * x[1] + A[i, 2] * x[2]
+    return out
+
+
+@njit(cache=True)
+def _mtv(A: Array, x: Array) -> Array:  # pragma: no cover - compiled
+    """``A[:3, :3].T @ x``."""
+    out = np.empty(3)
+    for i in range(3):
+        out[i] = A[0, i] * x[0] + A[1, i] * x[1] + A[2, i] * x[2]
+    return out
+
+
+@njit(cache=True)
+def _kernel(
+    piece: IntArray,
+    offset: IntArray,
+    length: IntArray,
+    base: Array,
+    conn: Array,
+    X_in: Array,
+    T_out: Array,
+    nj: IntArray,
+    screws: Array,
+    stroke: Array,
+    rated: Array,
+    nn: IntArray,
+    nc: IntArray,
+    node_seg: IntArray,
+    node_mass: Array,
+    points: Array,
+    targets: Array,
+    kind: IntArray,
+    tol: Array,
+    payload: float,
+    gravity: Array,
+    out_f: Array,
+    out_i: IntArray,
+) -> None:  # pragma: no cover - compiled; the tests compare it with numpy and the model
+    B = piece.shape[0]
+    G = targets.shape[0]
+    L = node_mass.shape[1]
+    W = np.empty((4, 4))
+    tmp = np.empty((4, 4))
+    attach = np.empty((4, 4))
+    nxt = np.empty((4, 4))
+    ws = np.empty((screws.shape[1], 6))
+    pts = np.empty((points.shape[1], 3))
+    cap = piece.shape[1] * L
+    cm = np.empty(cap)
+    cc = np.empty((cap, 3))
+    cs = np.empty(cap, dtype=np.int64)
+    for b in range(B):
+        attach[:, :] = base
+        dof = 0
+        radius = 0.0
+        have_prev = False
+        # start from the base's child port at q = 0 (a world-fixed point: the first connector)
+        matmul4(base, T_out[piece[b, 0]], tmp)
+        px, py, pz = tmp[0, 3], tmp[1, 3], tmp[2, 3]
+        fx, fy, fz = 0.0, 0.0, 0.0
+        lw = np.zeros(3)
+        lv = np.zeros(3)
+        last_rated = np.inf
+        mass = 0.0
+        nodes = 0
+        for m in range(length[b]):
+            p = piece[b, m]
+            d = offset[b, m]
+            nk, nl, ncap = nj[p], nn[p], nc[p]
+            place_piece(attach, conn, d, X_in[p], T_out[p], screws[p, :nk], points[p, : nl + 2 * ncap],
+                        W, nxt, ws[:nk], pts[: nl + 2 * ncap])  # fmt: skip
+            for k in range(nk):
+                w = ws[k, :3]
+                v = ws[k, 3:]
+                ww = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
+                if ww > 1e-24:
+                    ax = (w[1] * v[2] - w[2] * v[1]) / ww
+                    ay = (w[2] * v[0] - w[0] * v[2]) / ww
+                    az = (w[0] * v[1] - w[1] * v[0]) / ww
+                    s = ((px - ax) * w[0] + (py - ay) * w[1] + (pz - az) * w[2]) / ww
+                    nx, ny, nz = ax + s * w[0], ay + s * w[1], az + s * w[2]
+                else:
+                    radius += stroke[p, k]
+                    nx, ny, nz = px, py, pz
+                if have_prev:
+                    radius += math.sqrt((nx - px) ** 2 + (ny - py) ** 2 + (nz - pz) ** 2)
+                else:
+                    fx, fy, fz = nx, ny, nz
+                    have_prev = True
+                px, py, pz = nx, ny, nz
+                lw[:] = w
+                lv[:] = v
+                last_rated = rated[p, k]
+            for i in range(nn[p]):
+                cm[nodes] = node_mass[p, i]
+                cc[nodes] = pts[i]
+                cs[nodes] = dof + node_seg[p, i]
+                mass += node_mass[p, i]
+                nodes += 1
+            attach[:, :] = nxt
+            dof += nj[p]
+        # attach is now the tool frame M
+        mx, my, mz = attach[0, 3], attach[1, 3], attach[2, 3]
+        if dof == 0:
+            fx, fy, fz = mx, my, mz
+        else:
+            radius += math.sqrt((mx - px) ** 2 + (my - py) ** 2 + (mz - pz) ** 2)
+        worst, wg = -np.inf, 0
+        for g in range(G):
+            dist = math.sqrt(
+                (targets[g, 0, 3] - fx) ** 2 + (targets[g, 1, 3] - fy) ** 2 + (targets[g, 2, 3] - fz) ** 2
+            )
+            e = dist - radius - tol[g]
+            if e > worst:
+                worst, wg = e, g
+        tau_worst, tg = 0.0, -1
+        if dof > 0:
+            # last axis and carried masses in tool coordinates, then at each full-pose goal
+            o = attach[:3, 3].copy()
+            ww = lw[0] * lw[0] + lw[1] * lw[1] + lw[2] * lw[2]
+            revolute = ww > 1e-24
+            w_t = _mtv(attach, lw if revolute else lv)  # the axis direction (a prismatic joint's in v)
+            p_axis = np.empty(3)
+            p_axis[0] = lw[1] * lv[2] - lw[2] * lv[1]
+            p_axis[1] = lw[2] * lv[0] - lw[0] * lv[2]
+            p_axis[2] = lw[0] * lv[1] - lw[1] * lv[0]
+            p_t = _mtv(attach, p_axis / (ww if revolute else 1.0) - o)
+            for g in range(G):
+                if kind[g] != 0:
+                    continue
+                Tg = targets[g]
+                og = Tg[:3, 3]
+                wg_ = _mv(Tg, w_t)
+                pg = _mv(Tg, p_t) + og
+                # payload at the tool point
+                fz_ = payload * gravity[2]
+                if revolute:
+                    rx, ry = og[0] - pg[0], og[1] - pg[1]
+                    tau = wg_[0] * (ry * fz_) + wg_[1] * (-rx * fz_)
+                else:
+                    tau = wg_[2] * fz_
+                for i in range(nodes):
+                    if cs[i] != dof:
+                        continue
+                    c = _mv(Tg, _mtv(attach, cc[i] - o)) + og
+                    f = cm[i] * gravity[2]
+                    if revolute:
+                        rx, ry = c[0] - pg[0], c[1] - pg[1]
+                        tau += wg_[0] * (ry * f) + wg_[1] * (-rx * f)
+                    else:
+                        tau += wg_[2] * f
+                if abs(tau) > tau_worst:
+                    tau_worst, tg = abs(tau), g
+        out_f[b, 0] = worst
+        out_f[b, 1] = radius
+        out_f[b, 2] = tau_worst
+        out_f[b, 3] = last_rated
+        out_f[b, 4] = mass
+        out_i[b, 0] = wg
+        out_i[b, 1] = tg
+        out_i[b, 2] = dof

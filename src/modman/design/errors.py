@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from modman.validate import shown
 from modman.errors import ModmanError
+from modman.validate import shown
 
 __all__ = ["DesignError", "SchedulerError", "TaskError", "shown"]
 

@@ -25,9 +25,9 @@ from typing import Any, Literal
 
 import numpy as np
 
-from modman.validate import is_finite_real, shown
 from modman.design.errors import DesignError, SchedulerError
 from modman.errors import ModmanError
+from modman.validate import is_finite_real, shown
 
 __all__ = [
     "MAX_RETRIES",

@@ -7,23 +7,23 @@ tournaments: one-point crossover of the middle modules (repaired to the inventor
 Individuals are compared by feasibility, then Pareto front, then how many filters they passed,
 then DOF, mass and code. Assemblies with equal skeletons are evaluated once. Every random choice
 comes from one generator seeded with the task's seed, and evaluations come back in submission
-order, so the search is reproducible on every backend.
+order, so the search is reproducible on every backend. :func:`evolve` asks for evaluations and is
+told them (a generator): it does not know how they are made.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Generator
 
 import numpy as np
 
 from modman.design.enumerate import Candidate, moves
 from modman.design.evaluate import FILTERS, Evaluation
-from modman.design.executor import Pool
 from modman.design.ranking import rank
 from modman.design.skeleton import Gene, build_steps, signature
 from modman.design.task import Task
 
-__all__ = ["genetic_search"]
+__all__ = ["evolve"]
 
 Genome = tuple[Gene, ...]
 
@@ -116,25 +116,27 @@ def _sort_key(e: Evaluation, front: dict[tuple[Gene, ...], int]) -> tuple[object
     )
 
 
-def genetic_search(
-    task: Task,
-    pool: Pool,
-    *,
-    batch_size: int | None = None,
-    retries: int = 2,
-    progress: Callable[[int, int], None] | None = None,
-) -> tuple[list[Evaluation], list[tuple[str, str]]]:
-    """Run the genetic search; every distinct evaluation made, and the failed candidates."""
-    from modman.design.search import evaluate_candidates
+def evolve(task: Task) -> Generator[list[Candidate], list[Evaluation], list[Evaluation]]:
+    """The genetic search as an ask/tell generator: it yields the candidates to evaluate next
+    (assemblies not evaluated yet, one per skeleton) and is sent their evaluations, in order (those
+    whose evaluation failed left out); it returns every distinct evaluation made, sorted by genes.
 
+    It evaluates nothing itself, so :func:`modman.design.search.search` drives it on any backend::
+
+        gen = evolve(task)
+        try:
+            batch = next(gen)
+            while True:
+                batch = gen.send(evaluate(batch))
+        except StopIteration as done:
+            evaluations = done.value
+    """
     opts = task.search
     rng = np.random.default_rng(opts.seed)
     space = _Space(task, rng)
     position_only = task.position_only
     by_key: dict[bytes, Evaluation] = {}
     key_of: dict[Genome, bytes] = {}
-    failed: list[tuple[str, str]] = []
-    total = opts.population * opts.generations
 
     def key(g: Genome) -> bytes:
         if g not in key_of:
@@ -143,33 +145,25 @@ def genetic_search(
             )
         return key_of[g]
 
-    def run(genomes: list[Genome]) -> None:
-        fresh: dict[bytes, Candidate] = {}
+    def fresh(genomes: list[Genome]) -> dict[bytes, Candidate]:
+        out: dict[bytes, Candidate] = {}
         for g in genomes:
             k = key(g)
-            if k not in by_key and k not in fresh:
-                fresh[k] = Candidate(g, 1, k)
-        if not fresh:
-            return
-        base = len(by_key)
-        cands = list(fresh.values())
-        evals, bad = evaluate_candidates(
-            task,
-            cands,
-            pool,
-            batch_size=batch_size,
-            retries=retries,
-            progress=None if progress is None else (lambda d, _t: progress(base + d, total)),
-        )
-        failed.extend(bad)
+            if k not in by_key and k not in out:
+                out[k] = Candidate(g, 1, k)
+        return out
+
+    def told(asked: dict[bytes, Candidate], evals: list[Evaluation]) -> None:
         done = {e.genes: e for e in evals}
-        for k, c in fresh.items():
+        for k, c in asked.items():
             if c.genes in done:
                 by_key[k] = done[c.genes]
 
     population = [space.random() for _ in range(opts.population)]
     for _ in range(opts.generations):
-        run(population)
+        asked = fresh(population)
+        if asked:
+            told(asked, (yield list(asked.values())))
         scored = [by_key[key(g)] for g in population if key(g) in by_key]
         front = {e.genes: f for f, e in rank(list(by_key.values()))}
         scored.sort(key=lambda e: _sort_key(e, front))
@@ -185,8 +179,10 @@ def genetic_search(
             if space.valid(child):
                 children.append(child)
         population = children
-    run(population)
-    return sorted(by_key.values(), key=lambda e: e.genes), failed
+    asked = fresh(population)
+    if asked:
+        told(asked, (yield list(asked.values())))
+    return sorted(by_key.values(), key=lambda e: e.genes)
 
 
 def _tournament(parents: list[Genome], rng: np.random.Generator) -> Genome:

@@ -13,22 +13,22 @@ from __future__ import annotations
 import math
 import time
 from collections import Counter
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Generator, Sequence
 from contextlib import nullcontext
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from modman.validate import shown
 from modman.design.bounds import dof_needed
 from modman.design.enumerate import Candidate, count_raw, enumerate_assemblies
 from modman.design.errors import DesignError
-from modman.design.evaluate import FILTERS, Evaluation
+from modman.design.evaluate import FILTERS, Evaluation, evaluate_batch, ref_of
 from modman.design.executor import ExecutorSpec, Pool, check_retries, default_workers, open_pool, run_batches
+from modman.design.genetic import evolve
 from modman.design.ranking import rank
 from modman.design.task import Task
-from modman.design.worker import evaluate_batch, ref_of
+from modman.validate import shown
 
 __all__ = ["SearchResult", "check_batch_size", "evaluate_candidates", "search"]
 
@@ -178,6 +178,43 @@ def evaluate_candidates(
     return evaluations, failed
 
 
+def _offset(progress: Progress, base: int, total: int) -> Progress:
+    """``progress`` of one ask, counted from ``base`` of ``total`` (the whole search)."""
+    return lambda done, _count: progress(base + done, total)
+
+
+def _drive(
+    gen: Generator[list[Candidate], list[Evaluation], list[Evaluation]],
+    task: Task,
+    pool: Pool,
+    *,
+    total: int,
+    batch_size: int | None,
+    retries: int,
+    progress: Progress | None,
+) -> tuple[list[Evaluation], list[tuple[str, str]]]:
+    """Run an ask/tell search (:func:`modman.design.genetic.evolve`): evaluate what it asks on
+    ``pool`` until it returns; its evaluations and the candidates that failed."""
+    failed: list[tuple[str, str]] = []
+    told = 0
+    try:
+        asked = next(gen)
+        while True:
+            evals, bad = evaluate_candidates(
+                task,
+                asked,
+                pool,
+                batch_size=batch_size,
+                retries=retries,
+                progress=None if progress is None else _offset(progress, told, total),
+            )
+            failed.extend(bad)
+            told += len(evals)
+            asked = gen.send(evals)
+    except StopIteration as done:
+        return done.value, failed
+
+
 def search(
     task: Task,
     *,
@@ -263,10 +300,14 @@ def search(
             )
             distinct: int | None = len(enumeration.candidates)
         else:
-            from modman.design.genetic import genetic_search
-
-            evaluations, failed = genetic_search(
-                task, pool, batch_size=batch_size, retries=retries, progress=progress
+            evaluations, failed = _drive(
+                evolve(task),
+                task,
+                pool,
+                total=opts.population * opts.generations,
+                batch_size=batch_size,
+                retries=retries,
+                progress=progress,
             )
             distinct = None
         backend = pool.description

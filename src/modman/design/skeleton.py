@@ -9,157 +9,42 @@ Everything the evaluation computes (IK, manipulability, gravity torques, connect
 distances) is a function of a skeleton, so two assemblies with equal skeletons are the same robot
 for the search; :func:`signature` quantises it into a hashable key.
 
-Skeletons are built incrementally from :class:`Piece` s (one per module and branch, in the module
-frame) with the connection transform of eqs. 7-8, so the enumeration can extend and deduplicate
-prefixes without building models; the tests check them against :func:`modman.build_model`.
+Every placement is :func:`modman.placement.place_piece` (the connection transform of eqs. 7-8 on
+the one offset table, as :func:`modman.build_model` mounts modules): the enumeration extends and
+deduplicates prefixes one :class:`Step` at a time (:func:`apply_piece`), and the evaluation places
+a whole batch into a padded batch of joint trees in one call (:func:`place`, a :class:`Placed`);
+the tests check both against :func:`modman.build_model`.
 """
 
 from __future__ import annotations
 
 import hashlib
-from collections.abc import Mapping
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Any
+from typing import TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
 
-from modman import se3
-from modman.catalog import Catalog, ModuleSpec
-from modman.catalog.geometry import Cylinder
-from modman.inertia import link_mass_properties
+from modman.catalog import Catalog
+from modman.design.task import Task
+from modman.ik.layout import KernelTree
+from modman.placement import CONNECTIONS, Gene, Piece, gene_arrays, packed, pieces_of, place_batch, place_step
 
-__all__ = ["Gene", "Piece", "Skeleton", "Step", "apply_piece", "pieces_of", "signature", "skeleton_of"]
+__all__ = ["Chain", "Gene", "Placed", "Skeleton", "Step", "apply_piece", "place", "signature", "skeleton_of"]
 
 Array = NDArray[np.float64]
-Gene = tuple[str, int, int]
-"""One module of a serial assembly: ``(module ID, branch digit s, offset digit d)``."""
+IntArray = NDArray[np.int64]
 
 QUANTUM = 1e-8
 """Grid (m, rad, kg) on which skeletons are compared: far above rounding, far below any real size."""
-
-_CONNECTION = np.stack([se3.connection(k * np.pi / 2.0) for k in range(4)])  # offset digits 1..4
 
 
 def _ro(a: Array) -> Array:
     a = np.ascontiguousarray(a, dtype=np.float64)
     a.setflags(write=False)
     return a
-
-
-@dataclass(frozen=True, eq=False)
-class Piece:
-    """A module used in one branch, in its module frame at zero configuration.
-
-    Attributes:
-        module_id: Catalog ID.
-        branch: Branch digit ``s``.
-        terminal: True for a chain-ending (single-port) module.
-        X_in: ``(4, 4)`` inverse of the parent-port frame (identity for a base).
-        T_out: ``(4, 4)`` child-port frame, or the tool frame of a terminal module.
-        screws: ``(k, 6)`` signed branch screws in path order (model joint order).
-        lower, upper: ``(k,)`` joint limits.
-        rated: ``(k,)`` rated torques (N m; N if prismatic), as :func:`modman.statics.torque_ratings`
-            reads them: the module's ``actuator`` ``rated_torque`` (Table 2), else the joint's
-            effort limit, else ``inf``.
-        joint_names: ``(k,)`` the module's names of the branch joints.
-        node_seg: ``(L,)`` branch joints crossed to reach each link element.
-        node_mass: ``(L,)`` estimated link masses; ``node_com``: ``(L, 3)`` their centres of mass.
-        cap_seg: ``(c,)``; ``cap_a``, ``cap_b``: ``(c, 3)`` capsule end points; ``cap_r``: ``(c,)``.
-        points: ``(L + 2c, 3)`` ``node_com``, ``cap_a``, ``cap_b`` stacked (placed in one product).
-    """
-
-    module_id: str
-    branch: int
-    terminal: bool
-    X_in: Array
-    T_out: Array
-    screws: Array
-    lower: Array
-    upper: Array
-    rated: Array
-    joint_names: tuple[str, ...]
-    node_seg: NDArray[np.int64]
-    node_mass: Array
-    node_com: Array
-    cap_seg: NDArray[np.int64]
-    cap_a: Array
-    cap_b: Array
-    cap_r: Array
-    points: Array
-
-    @property
-    def dof(self) -> int:
-        """Number of joints on the branch."""
-        return len(self.screws)
-
-
-def _piece(spec: ModuleSpec, s: int) -> Piece:
-    b = spec.branch(s)
-    root = 0 if b.parent_port is None else spec.port_link(b.parent_port)
-    on_branch = dict(zip(b.joints, range(len(b.joints)), strict=True))
-    seg: dict[int, int] = {}
-    for link, from_link, j, _sign in spec.walk(root):
-        seg[link] = 0 if from_link < 0 else seg[from_link] + (1 if j in on_branch else 0)
-    props = link_mass_properties(spec)
-    order = [link for link, *_ in spec.walk(root)]
-    caps: list[tuple[int, tuple[float, ...], tuple[float, ...], float]] = []
-    for link in order:
-        for shape in spec.geometry.get(spec.links[link], ()):
-            if isinstance(shape, Cylinder):
-                caps.append((seg[link], shape.start, shape.end, shape.radius))
-            else:
-                caps.append((seg[link], shape.center_xyz, shape.center_xyz, shape.radius))
-    js = [spec.joints[j] for j in b.joints]
-    X_in = np.eye(4) if b.parent_port is None else spec.ports[b.parent_port].T_inv
-    actuator = spec.extra.get("actuator")
-    rated_torque = actuator.get("rated_torque") if isinstance(actuator, Mapping) else None
-    T_out = spec.ports[b.child_port].T if b.child_port is not None else spec.end_frame().T
-    inf = float("inf")
-    return Piece(
-        module_id=spec.id,
-        branch=s,
-        terminal=b.child_port is None,
-        X_in=_ro(X_in),
-        T_out=_ro(T_out),
-        screws=_ro(np.array([sign * j.screw for j, sign in zip(js, b.signs, strict=True)]).reshape(-1, 6)),
-        lower=_ro(np.array([j.limits.lower for j in js])),
-        upper=_ro(np.array([j.limits.upper for j in js])),
-        rated=_ro(
-            np.array(
-                [
-                    float(rated_torque)
-                    if rated_torque is not None
-                    else (inf if j.limits.effort is None else j.limits.effort)
-                    for j in js
-                ]
-            )
-        ),
-        joint_names=tuple(j.name for j in js),
-        node_seg=np.array([seg[link] for link in order], dtype=np.int64),
-        node_mass=_ro(np.array([props[link].mass for link in order])),
-        node_com=_ro(np.array([props[link].com for link in order]).reshape(-1, 3)),
-        cap_seg=np.array([c[0] for c in caps], dtype=np.int64),
-        cap_a=_ro(np.array([c[1] for c in caps]).reshape(-1, 3)),
-        cap_b=_ro(np.array([c[2] for c in caps]).reshape(-1, 3)),
-        cap_r=_ro(np.array([c[3] for c in caps])),
-        points=_ro(
-            np.concatenate(
-                [
-                    np.array([props[link].com for link in order]).reshape(-1, 3),
-                    np.array([c[1] for c in caps]).reshape(-1, 3),
-                    np.array([c[2] for c in caps]).reshape(-1, 3),
-                ]
-            )
-        ),
-    )
-
-
-@lru_cache(maxsize=64)
-def pieces_of(catalog: Catalog) -> dict[tuple[str, int], Piece]:
-    """Every ``(module ID, branch digit) -> Piece`` of a catalog (cached per catalog object)."""
-    return {(mid, b.index): _piece(spec, b.index) for mid, spec in catalog.items() for b in spec.branches}
 
 
 @dataclass(frozen=True, eq=False)
@@ -212,18 +97,16 @@ def apply_piece(
     screws and mass centres; a capsule is the same solid whichever end comes first, so it enters
     by its midpoint and ``d d^T``; a connector is rated axially and radially, so its point and
     axis matter, not its x axis. The arithmetic is one compiled call
-    (:func:`modman.design.placement.place_step`).
+    (:func:`modman.placement.place_step`).
     """
-    kernel = _PLACE or _place_kernel()
     connected = gene[2] != 0
     L, c, k = len(piece.node_mass), len(piece.cap_r), len(piece.screws)
     W, out = np.empty((4, 4)), np.empty((4, 4))
     screws, pts = np.empty((k, 6)), np.empty((L + 2 * c, 3))
     keys = np.empty(6 * k + 3 * L + 9 * c + (6 if connected else 0), dtype=np.int64)
     out_keys = np.empty((3, 4), dtype=np.int64)
-    conn = _CONNECTION[gene[2] - 1] if connected else _EYE4
-    kernel(attach, conn, piece.X_in, piece.T_out, piece.screws, piece.points, L, c, connected,
-           W, out, screws, pts, QUANTUM, keys, out_keys)  # fmt: skip
+    place_step(attach, CONNECTIONS, gene[2], piece.X_in, piece.T_out, piece.screws, piece.points, L, c,
+               W, out, screws, pts, QUANTUM, keys, out_keys)  # fmt: skip
     attach_port = attach if connected else None
     node_com, cap_a, cap_b = pts[:L], pts[L : L + c], pts[L + c :]
     if not digest:
@@ -233,18 +116,6 @@ def apply_piece(
     h.update(seg0.to_bytes(2, "little"))
     h.update(keys.tobytes())
     return Step(gene, seg0, W, attach_port, out, screws, node_com, cap_a, cap_b, h.digest(), out_keys)
-
-
-_EYE4 = np.eye(4)
-_PLACE: Any = None
-
-
-def _place_kernel() -> Any:
-    global _PLACE
-    from modman.design.placement import place_step
-
-    _PLACE = place_step
-    return _PLACE
 
 
 def state_key(step: Step) -> bytes:
@@ -270,7 +141,7 @@ class Skeleton:
         genes: The modules, base first, as ``(ID, branch, offset)``.
         screws: ``(n, 6)`` world screws ``(w, v)`` at ``q = 0`` (model joint order).
         M: ``(4, 4)`` tool frame at ``q = 0``.
-        lower, upper, rated: ``(n,)`` joint limits and rated torques (see :class:`Piece`).
+        lower, upper, rated: ``(n,)`` joint limits and rated torques (see :class:`~modman.placement.Piece`).
         node_seg, node_mass, node_com: link elements: segment, mass ``(L,)``, centre ``(L, 3)``.
         cap_seg, cap_a, cap_b, cap_r: capsules of every link element, end points ``(c, 3)``.
         conn_seg, conn_T: connectors: segment ``(m,)`` and world frame ``(m, 4, 4)`` at ``q = 0``
@@ -365,3 +236,187 @@ def skeleton_of(steps: tuple[Step, ...], catalog: Catalog) -> Skeleton:
         base_nodes=len(ps[0].node_mass),
         base_caps=len(ps[0].cap_r),
     )
+
+
+@dataclass(frozen=True, eq=False)
+class Chain:
+    """One assembly's joint tree, packed as :class:`modman.model.JointTree` packs it for the
+    kernels (one z-aligned frame per joint, ``exp([S_j] t) = F_j Z(t) F_j^-1``).
+
+    Attributes:
+        idx: ``(2 n + 1,)`` ``[parent | prismatic | ee_parent]``.
+        Cs: ``(n + 1, 16)`` row-major ``[C | C_ee]``.
+        seg_C: ``(n + 1, 16)`` for each segment ``s`` (the body moved by joints ``1..s``), the
+            constant that ``attach(moved_frames, s - 1, seg_C[s])`` turns into the motion of that
+            body relative to ``q = 0``: ``F_{s-1}^-1`` (identity for ``s = 0``). A point ``p`` of
+            the skeleton (world, ``q = 0``) on segment ``s`` is at that motion times ``p``.
+        joint: ``(4, n)`` the IK kernels' joint table: lower, upper, rest (0), revolute flag.
+    """
+
+    idx: IntArray
+    Cs: Array
+    seg_C: Array
+    joint: Array
+
+    @property
+    def dof(self) -> int:
+        """Number of joints."""
+        return (len(self.idx) - 1) // 2
+
+
+_A = TypeVar("_A", bound=np.ndarray)  # type: ignore[type-arg]
+
+
+def _view(a: _A) -> _A:
+    v: _A = a.view()
+    v.setflags(write=False)
+    return v
+
+
+@dataclass(frozen=True, eq=False)
+class Placed:
+    """A padded batch of placed assemblies and their joint trees (``N`` joints, ``L`` link
+    elements, ``K`` capsules, ``W`` modules at most); entry ``b`` uses the first ``n[b]``, ``L[b]``,
+    ... rows (:func:`modman.placement.place_batch`)."""
+
+    genes: tuple[tuple[Gene, ...], ...]
+    counts: IntArray  # (B, 6): joints, link elements, capsules, connectors, base elements, base capsules
+    screws: Array  # (B, N, 6)
+    M: Array  # (B, 4, 4)
+    limits: Array  # (B, 3, N): lower, upper, rated
+    node_seg: IntArray  # (B, L)
+    node_mass: Array  # (B, L)
+    node_com: Array  # (B, L, 3)
+    cap_seg: IntArray  # (B, K)
+    cap_a: Array  # (B, K, 3)
+    cap_b: Array  # (B, K, 3)
+    cap_r: Array  # (B, K)
+    conn_seg: IntArray  # (B, W)
+    conn_node: IntArray  # (B, W)
+    conn_T: Array  # (B, W, 4, 4)
+    idx: IntArray  # (B, 2 N + 1): the first 2 n + 1 entries are the chain's idx
+    Cs: Array  # (B, N + 1, 16)
+    seg_C: Array  # (B, N + 1, 16)
+    joint: Array  # (B, 4 N): the first 4 n entries are the chain's (4, n) joint table
+
+    def skeleton(self, b: int) -> Skeleton:
+        """Assembly ``b``'s skeleton (views into the batch arrays)."""
+        n, L, K, C, bn, bc = (int(x) for x in self.counts[b])
+        lim = self.limits[b]
+        return Skeleton(
+            genes=self.genes[b],
+            screws=_view(self.screws[b, :n]),
+            M=_view(self.M[b]),
+            lower=_view(np.ascontiguousarray(lim[0, :n])),
+            upper=_view(np.ascontiguousarray(lim[1, :n])),
+            rated=_view(np.ascontiguousarray(lim[2, :n])),
+            node_seg=_view(self.node_seg[b, :L]),
+            node_mass=_view(self.node_mass[b, :L]),
+            node_com=_view(self.node_com[b, :L]),
+            cap_seg=_view(self.cap_seg[b, :K]),
+            cap_a=_view(self.cap_a[b, :K]),
+            cap_b=_view(self.cap_b[b, :K]),
+            cap_r=_view(self.cap_r[b, :K]),
+            conn_seg=_view(self.conn_seg[b, :C]),
+            conn_T=_view(self.conn_T[b, :C]),
+            conn_node=_view(self.conn_node[b, :C]),
+            base_nodes=bn,
+            base_caps=bc,
+        )
+
+    def kernel_tree(self) -> KernelTree:
+        """The batch's joint trees as the IK kernels take a padded batch (views, no copy)."""
+        n = self.counts[:, 0]
+        N = self.screws.shape[1]
+        dep = (np.arange(N)[None, :] < n[:, None])[:, None, :]  # a serial chain: every joint
+        return KernelTree(
+            idx=_view(self.idx),
+            Cs=_view(self.Cs),
+            joint=_view(self.joint),
+            dep=_view(np.ascontiguousarray(dep)),
+            counts=_view(np.ascontiguousarray(np.stack([n, np.ones_like(n)], axis=1))),
+            batch=True,
+        )
+
+    def chain(self, b: int) -> Chain:
+        """Assembly ``b``'s packed joint tree (views into the batch arrays)."""
+        n = int(self.counts[b, 0])
+        return Chain(
+            idx=_view(self.idx[b, : 2 * n + 1]),
+            Cs=_view(self.Cs[b, : n + 1]),
+            seg_C=_view(self.seg_C[b, : n + 1]),
+            joint=_view(self.joint[b, : 4 * n].reshape(4, n)),
+        )
+
+
+def place(genes: Sequence[tuple[Gene, ...]], task: Task) -> Placed:
+    """Skeletons and chains of a batch of serial assemblies on the task's base pose."""
+    pk = packed(task.catalog)
+    piece, offset, length = gene_arrays(genes, pk)
+    used = np.arange(piece.shape[1])[None, :] < length[:, None]
+    B = len(genes)
+    N = max(1, int((pk.nj[piece] * used).sum(axis=1).max(initial=0)))
+    L = max(1, int((pk.nn[piece] * used).sum(axis=1).max(initial=0)))
+    K = max(1, int((pk.nc[piece] * used).sum(axis=1).max(initial=0)))
+    W = piece.shape[1]
+    out = Placed(
+        genes=tuple(genes),
+        counts=np.zeros((B, 6), dtype=np.int64),
+        screws=np.zeros((B, N, 6)),
+        M=np.zeros((B, 4, 4)),
+        limits=np.zeros((B, 3, N)),
+        node_seg=np.zeros((B, L), dtype=np.int64),
+        node_mass=np.zeros((B, L)),
+        node_com=np.zeros((B, L, 3)),
+        cap_seg=np.zeros((B, K), dtype=np.int64),
+        cap_a=np.zeros((B, K, 3)),
+        cap_b=np.zeros((B, K, 3)),
+        cap_r=np.zeros((B, K)),
+        conn_seg=np.zeros((B, W), dtype=np.int64),
+        conn_node=np.zeros((B, W), dtype=np.int64),
+        conn_T=np.zeros((B, W, 4, 4)),
+        idx=np.zeros((B, 2 * N + 1), dtype=np.int64),
+        Cs=np.zeros((B, N + 1, 16)),
+        seg_C=np.zeros((B, N + 1, 16)),
+        joint=np.zeros((B, 4 * N)),
+    )
+    place_batch(
+        piece,
+        offset,
+        length,
+        np.ascontiguousarray(task.T_world_base),
+        CONNECTIONS,
+        pk.X_in,
+        pk.T_out,
+        pk.nj,
+        pk.screws,
+        pk.lower,
+        pk.upper,
+        pk.rated,
+        pk.nn,
+        pk.node_seg,
+        pk.node_mass,
+        pk.nc,
+        pk.points,
+        pk.cap_seg,
+        pk.cap_r,
+        out.counts,
+        out.screws,
+        out.M,
+        out.limits,
+        out.node_seg,
+        out.node_mass,
+        out.node_com,
+        out.cap_seg,
+        out.cap_a,
+        out.cap_b,
+        out.cap_r,
+        out.conn_seg,
+        out.conn_node,
+        out.conn_T,
+        out.idx,
+        out.Cs,
+        out.seg_C,
+        out.joint,
+    )
+    return out

@@ -40,12 +40,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from modman import se3, so3
-from modman.validate import is_finite_real, shown
 from modman.catalog import Catalog, load_catalog
 from modman.catalog.loader import read_yaml
 from modman.design.errors import TaskError
 from modman.errors import CatalogError, one_of
 from modman.ik.options import MAX_ITERATIONS, MAX_RESTARTS
+from modman.validate import is_finite_real, shown
 
 __all__ = [
     "SCHEMA",

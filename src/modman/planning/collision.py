@@ -23,7 +23,6 @@ on any joint; nothing between those samples is checked (no swept volumes).
 from __future__ import annotations
 
 import math
-import weakref
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -190,16 +189,10 @@ def _joints_between(model: Model) -> NDArray[np.int64]:
     return out
 
 
-_CACHE: weakref.WeakKeyDictionary[Model, CollisionModel] = weakref.WeakKeyDictionary()
-
-
 def collision_model(model: Model) -> CollisionModel:
-    """The (cached) :class:`CollisionModel` of a model without padding."""
-    cm = _CACHE.get(model)
-    if cm is None:
-        cm = CollisionModel.for_model(model)
-        _CACHE[model] = cm
-    return cm
+    """The :class:`CollisionModel` of a model without padding, kept with the model (it refers
+    back to it: a weak-key cache of it would never be freed)."""
+    return model.derived("planning.collision", CollisionModel.for_model)
 
 
 def check_configurations(model: Model, q: ArrayLike, *, what: str = "path") -> None:
