@@ -4,12 +4,26 @@ The same random reachable targets (FK of random configurations within limits) fo
 6-DOF right arm and its 7-DOF variant, exported to URDF for the peers. Every solver's answer,
 modman's included, is checked with one independent FK (pinocchio on the URDF): a solve counts as
 a success only when the position error is within 1e-6 m, the orientation error within 1e-6 rad
-and q within the joint limits, whatever the solver itself reports.
+and q within the joint limits, whatever the solver itself reports (checked after the timing).
 
 roboticstoolbox's ``tol`` bounds ``E = 0.5 |e|^2``, not ``|e|``: its default 1e-6 accepts errors
-up to ~1.4e-3, so it runs with ``tol=5e-13`` (``|e| <= 1e-6``). Per-target times are measured
-interleaved (modman, then each peer, target by target); the batched modman time is one call for
-all targets, on all cores. rtb's restarts are its own (not seeded here).
+up to ~1.4e-3, so it runs with ``tol=5e-13`` (``|e| <= 1e-6``). rtb's restarts are its own (not
+seeded here).
+
+Per-target times are interleaved as in :func:`common.side_by_side`: each solver solves a chunk of
+:data:`CHUNK` targets in a row (a loop of single solves, as a planner makes them), then the next
+solver the same chunk, the order of the solvers rotating from chunk to chunk. Interleaving target
+by target instead puts every call right after another solver's: after the pinocchio loop (5-10 ms
+of Python) a call finds its caches evicted, modman's single solve then costs about 130 us instead
+of 40 us and ik_LM's 160 us instead of 105 us (measured on this machine). That cold case has a row
+of its own (one call right after the pinocchio loop on the same target, modman and ik_LM alike).
+The batched modman time is one call for all targets, on all cores.
+
+The overhead row is what a single ``solve`` costs beyond its kernel: per target, the time of
+``solve(model, T)`` minus the time of the compiled kernel alone (``modman.ik.compiled.solve_batch``
+on the same target, its inputs packed and its outputs allocated beforehand; numba's dispatch of
+the call is counted as kernel), timed back to back (in alternating order) in a loop of their own,
+the median of the differences.
 """
 
 from __future__ import annotations
@@ -28,7 +42,9 @@ import modman
 from common import row
 from modman import PAPER_6DOF, PAPER_7DOF, build_model, forward_kinematics
 from modman.export import to_urdf
-from modman.ik import solve
+from modman.ik import SolverOptions, compiled, layout, solve
+from modman.ik.seeds import seed_table
+from modman.ik.solver import kernel_tree
 
 try:
     import pinocchio as pin
@@ -43,6 +59,9 @@ except ImportError:  # pragma: no cover
     rtb = None
 
 TOL = 1e-6
+CHUNK = 25
+"""Targets a solver solves in a row before the next solver takes over (see the module docstring)."""
+NR = SolverOptions(method="nr")  # built once, as a caller would
 
 
 class Checker:
@@ -131,6 +150,26 @@ def rtb_solver(
     return solve_one
 
 
+def _kernel_alone(model: modman.Model) -> Callable[[np.ndarray], float]:
+    """Microseconds of the compiled kernel alone on one target, as ``solve`` runs it (default
+    options, nearest starts), inputs packed and outputs allocated before the clock starts."""
+    opts = SolverOptions()
+    template = layout.pack(kernel_tree(model), np.eye(4)[None, None], options=opts, seeds=seed_table(model))
+    out_q, out_f = np.empty((1, model.dof)), np.empty((1, 3))
+    out_i = np.empty((1, 3), dtype=np.int64)
+
+    def run(T: np.ndarray) -> float:
+        args = (
+            layout.pack(kernel_tree(model), T[None, None], options=opts, seeds=seed_table(model)).args[0],
+        )
+        args += template.args[1:]
+        t0 = time.perf_counter()
+        compiled.solve_batch(*args, out_q, out_f, out_i)
+        return (time.perf_counter() - t0) * 1e6
+
+    return run
+
+
 def _timed(fn: Callable[[np.ndarray], Any], T: np.ndarray) -> tuple[Any, float]:
     t0 = time.perf_counter()
     out = fn(T)
@@ -163,22 +202,46 @@ def run(quick: bool = False) -> list[dict[str, Any]]:
             return solve(model, Tb).q  # type: ignore[no-any-return]
 
         def ours_nr(Tb: np.ndarray, model: modman.Model = model) -> np.ndarray:
-            return solve(model, Tb, method="nr").q  # type: ignore[no-any-return]
+            return solve(model, Tb, options=NR).q  # type: ignore[no-any-return]
 
-        for method in ("dls", "nr"):  # warm up: compile or load the kernels, serial and parallel
-            solve(model, T[:10], method=method)  # type: ignore[arg-type]
-            solve(model, T[0], method=method)  # type: ignore[arg-type]
-        times: dict[str, list[float]] = {"modman": [], "modman nr": [], **{p: [] for p in peers}}
+        for opts in (None, NR):  # warm up: compile or load the kernels, serial and parallel
+            solve(model, T[:10], options=opts)
+            solve(model, T[0], options=opts)
+        kernel = _kernel_alone(model)
+        solvers = [("modman", ours), ("modman nr", ours_nr), *peers.items()]
+        times: dict[str, list[float]] = {name: [] for name, _ in solvers}
         solved: dict[str, int] = dict.fromkeys(times, 0)
+        for c, lo in enumerate(range(0, B, CHUNK)):
+            chunk = range(lo, min(lo + CHUNK, B))
+            k = c % len(solvers)  # the order of the solvers rotates from chunk to chunk
+            for name, fn in solvers[k:] + solvers[:k]:
+                answers = []
+                for b in chunk:
+                    q, us = _timed(fn, T[b])
+                    times[name].append(us)
+                    answers.append(q)
+                # verdicts after the chunk: pinocchio's FK would evict the solver's caches
+                solved[name] += sum(checker.ok(q, T[b]) for q, b in zip(answers, chunk, strict=True))
+        # one call right after 5-10 ms of other Python (the pinocchio loop on the same target):
+        # what a single solve costs with cold caches, for modman and ik_LM alike
+        cold: dict[str, list[float]] = {"modman": [], "roboticstoolbox ik_LM": []}
+        clik, lm = peers["pinocchio CLIK (Python)"], peers["roboticstoolbox ik_LM"]
+        for b in range(0, B, 5):
+            for name, fn in (("modman", ours), ("roboticstoolbox ik_LM", lm))[:: 1 if b % 2 else -1]:
+                clik(T[b])
+                cold[name].append(_timed(fn, T[b])[1])
+        # the call minus its kernel, back to back on each target (the order alternating)
+        overhead: list[float] = []
+        call_us: list[float] = []
         for b in range(B):
-            for name, fn in (("modman", ours), ("modman nr", ours_nr)):
-                q, us = _timed(fn, T[b])
-                times[name].append(us)
-                solved[name] += checker.ok(q, T[b])
-            for name, peer in peers.items():
-                q, us = _timed(peer, T[b])
-                times[name].append(us)
-                solved[name] += checker.ok(q, T[b])
+            if b % 2:
+                k_us = kernel(T[b])
+                _, c_us = _timed(ours, T[b])
+            else:
+                _, c_us = _timed(ours, T[b])
+                k_us = kernel(T[b])
+            overhead.append(c_us - k_us)
+            call_us.append(c_us)
         batch_us = []
         for _ in range(3 if quick else 5):
             t0 = time.perf_counter()
@@ -218,6 +281,26 @@ def run(quick: bool = False) -> list[dict[str, Any]]:
                     **extra,
                 )
             )
+        rows.append(
+            row(
+                f"IK single target, call overhead (call minus its kernel), median ({label})",
+                B,
+                statistics.median(overhead),
+                "-",
+                None,
+                call_us=statistics.median(call_us),
+                kernel_us=statistics.median(call_us) - statistics.median(overhead),
+            )
+        )
+        rows.append(
+            row(
+                f"IK single target after 5-10 ms of other Python (cold caches), median ({label})",
+                len(cold["modman"]),
+                statistics.median(cold["modman"]),
+                "roboticstoolbox ik_LM (cold caches too)",
+                statistics.median(cold["roboticstoolbox ik_LM"]),
+            )
+        )
         nr_rate = solved["modman nr"] / B
         rows.append(
             row(

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 import modman
-from modman.ik import TaskMask, solve
+from modman.ik import SolverOptions, TaskMask, solve
 
 model = modman.build_model(modman.PAPER_6DOF)
 rng = np.random.default_rng(0)
@@ -29,7 +29,7 @@ batch = solve(model, T_batch)
 print(f"batch: {batch.success_rate:.1%} solved, mean {batch.iterations.mean():.1f} iterations per target")
 
 # The paper's Newton-Raphson (Moore-Penrose pseudo-inverse of the body Jacobian) from a nearby guess.
-nr = solve(model, T_world_target, method="nr", q0=q_true + 0.05, restarts=0)
+nr = solve(model, T_world_target, q0=q_true + 0.05, options=SolverOptions(method="nr", restarts=0))
 print("nr:", bool(nr.success), int(nr.iterations), "iterations")
 
 # Position only, and position + approach axis (free to roll about the tool z axis).

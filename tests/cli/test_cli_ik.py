@@ -133,7 +133,7 @@ def test_ik_position_mask_accepts_a_point(capsys: pytest.CaptureFixture[str]) ->
         (["--target", "0.4,0.2,0.9,1,0,0,0", "--q0", "1,2"], "--q0: expected 6 joint values"),
         (
             ["--target", "0.4,0.2,0.9,1,0,0,0", "--tol-position", "0"],
-            "--tol-position must be a finite number > 0",
+            "--tol-position must be a positive number",
         ),
         (["--target", "0.4,0.2,0.9,1,0,0,0", "--method", "lm"], "Invalid value for '--method'"),
         (["--target", "0.4,0.2,0.9,1,0,0,0", "--out", "q.npy"], "--out is for batches"),
@@ -214,7 +214,7 @@ def test_compare_table_and_json(capsys: pytest.CaptureFixture[str]) -> None:
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (["workspace", PAPER_6DOF, "--voxel", "0"], "voxel must be a finite size > 0"),
+        (["workspace", PAPER_6DOF, "--voxel", "0"], "voxel (m) must be a number in [0.0001, 100], got 0.0"),
         (["workspace", PAPER_6DOF, "--samples", "0"], "--samples"),
         (["workspace", PAPER_6DOF, "--ee", "ee3"], "unknown end effector 'ee3'"),
         (

@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 
 from modman import PAPER_6DOF, PAPER_7DOF, build_model, forward_kinematics, se3
 from modman.catalog import Catalog, load_catalog
-from modman.ik import solve
+from modman.ik import SolverOptions, solve
 from modman.model import Model
 from tests.conftest import DATA
 from tests.ik.checks import axis_angle, pose_errors, reached
@@ -56,23 +56,30 @@ def test_paper_arms_reach_every_reachable_target(code: str) -> None:
 def test_single_target_shapes_and_tighter_tolerance() -> None:
     model = build_model(PAPER_6DOF)
     _, T = targets_of(model, np.random.default_rng(4), 1)
-    res = solve(model, T[0, 0], tol_position=1e-10, tol_orientation=1e-10)
+    res = solve(model, T[0, 0], options=SolverOptions(tol_position=1e-10, tol_orientation=1e-10))
     assert res.q.shape == (6,) and res.success.shape == () and bool(res.success)
     assert_solved(model, res, T[0, 0], tol=1e-10)
     assert res.ee == ("ee0",) and res.method == "dls"
+    for a in (res.q, res.success, res.position_error, res.orientation_error, res.iterations, res.attempts):
+        assert not a.flags.writeable  # the answer cannot be edited in place
+    assert res.success.dtype == np.bool_ and res.iterations.dtype == np.int64
+    with pytest.raises(ValueError, match="read-only"):
+        res.q[0] = 1.0
 
 
 @pytest.mark.parametrize("method", ["dls", "nr"])
 def test_batched_and_single_solves_agree(method: str) -> None:
     model = build_model(PAPER_7DOF)
     _, T = targets_of(model, np.random.default_rng(5), 12)
-    batch = solve(model, T[:, 0], method=method, seed=7)  # 12 targets: the parallel kernel
+    batch = solve(
+        model, T[:, 0], options=SolverOptions(method=method, seed=7)
+    )  # 12 targets: the parallel kernel
     for b in range(12):
-        one = solve(model, T[b, 0], method=method, seed=7)
+        one = solve(model, T[b, 0], options=SolverOptions(method=method, seed=7))
         np.testing.assert_array_equal(one.q, batch.q[b])
         assert one.success == batch.success[b] and one.iterations == batch.iterations[b]
     # any leading batch shape
-    grid = solve(model, T[:, 0].reshape(3, 4, 4, 4), method=method, seed=7)
+    grid = solve(model, T[:, 0].reshape(3, 4, 4, 4), options=SolverOptions(method=method, seed=7))
     np.testing.assert_array_equal(grid.q.reshape(12, 7), batch.q)
 
 
@@ -83,7 +90,12 @@ def test_nr_is_the_newton_raphson_of_the_paper() -> None:
     q_true, T = targets_of(model, rng, 50)
     q_true = np.clip(q_true, model.lower + 0.1, model.upper - 0.1)
     T = forward_kinematics(model, q_true)
-    res = solve(model, T[:, 0], method="nr", q0=q_true + rng.normal(0.0, 0.02, q_true.shape), restarts=0)
+    res = solve(
+        model,
+        T[:, 0],
+        q0=q_true + rng.normal(0.0, 0.02, q_true.shape),
+        options=SolverOptions(method="nr", restarts=0),
+    )
     assert res.success.all() and res.method == "nr"
     assert np.median(res.iterations) <= 3 and res.iterations.max() <= 8
     assert_solved(model, res, T[:, 0])
@@ -92,7 +104,7 @@ def test_nr_is_the_newton_raphson_of_the_paper() -> None:
 def test_nr_reaches_random_targets_with_restarts() -> None:
     model = build_model(PAPER_7DOF)
     _, T = targets_of(model, np.random.default_rng(7), 30)
-    res = solve(model, T[:, 0], method="nr")
+    res = solve(model, T[:, 0], options=SolverOptions(method="nr"))
     assert res.success.mean() >= 0.95
     ok = res.success
     dp, dw = pose_errors(reached(model, res.q[ok], 0), T[ok, 0])
@@ -205,8 +217,13 @@ def test_rest_posture_pulls_redundant_solutions_toward_it() -> None:
     q_true = rng.uniform(model.lower + 0.5, model.upper - 0.5, size=(100, 7))
     T = forward_kinematics(model, q_true)[:, 0]
     q0 = q_true + rng.normal(0.0, 0.15, q_true.shape)
-    free = solve(model, T, q0=q0, restarts=0)
-    posed = np.stack([solve(model, T[b], q0=q0[b], rest=q_true[b], restarts=0).q for b in range(len(T))])
+    free = solve(model, T, q0=q0, options=SolverOptions(restarts=0))
+    posed = np.stack(
+        [
+            solve(model, T[b], q0=q0[b], rest=q_true[b], options=SolverOptions(restarts=0)).q
+            for b in range(len(T))
+        ]
+    )
     ok = free.success
     assert ok.mean() > 0.9
     dist_free = np.linalg.norm(free.q[ok] - q_true[ok], axis=1)
@@ -223,7 +240,7 @@ def test_unreachable_targets_fail_within_the_iteration_bound() -> None:
     T = np.tile(np.eye(4), (3, 1, 1))
     T[:, :3, 3] = [[3.0, 0.0, 0.5], [0.0, -4.0, 1.0], [0.0, 0.0, -5.0]]  # far outside the ~1.4 m reach
     t0 = time.perf_counter()
-    res = solve(model, T, max_iterations=20, restarts=15)
+    res = solve(model, T, options=SolverOptions(max_iterations=20, restarts=15))
     assert time.perf_counter() - t0 < 5.0
     assert not res.success.any()
     assert np.all(res.attempts == 16)
@@ -248,7 +265,13 @@ def test_success_is_never_reported_above_tolerance(data: st.DataObject) -> None:
     T = T[:, 0]
     # perturb some targets so they may be unreachable
     T[:3, :3, 3] += rng.normal(0.0, 0.3, (3, 3))
-    res = solve(model, T, ee=0, method=method, mask=mask, tol_position=tol, tol_orientation=tol, restarts=5)
+    res = solve(
+        model,
+        T,
+        ee=0,
+        mask=mask,
+        options=SolverOptions(method=method, tol_position=tol, tol_orientation=tol, restarts=5),
+    )
     T_got = reached(model, res.q, 0)
     dp, dw = pose_errors(T_got, T)
     if mask == "axis":

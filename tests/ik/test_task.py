@@ -66,18 +66,33 @@ def test_targets_are_packed_per_end_effector() -> None:
         (lambda: solve(MODEL, np.eye(4), q0=np.zeros(5)), "expected 6 joint values"),
         (lambda: solve(MODEL, np.tile(np.eye(4), (3, 1, 1)), q0=np.zeros((2, 6))), "q0 must have shape"),
         (lambda: solve(MODEL, np.eye(4), rest=np.zeros((2, 6))), "rest must have shape"),
-        (lambda: solve(MODEL, np.eye(4), method="lm"), "unknown IK method 'lm', one of: dls, nr"),  # type: ignore[arg-type]
-        (lambda: solve(MODEL, np.eye(4), tol_position=0.0), "tol_position must be a finite number > 0"),
-        (lambda: solve(MODEL, np.eye(4), restarts=-1), r"restarts must be an integer in \[0, 10000\]"),
-        (lambda: solve(MODEL, np.eye(4), restarts=10**9), r"restarts must be an integer in \[0, 10000\]"),
         (
-            lambda: solve(MODEL, np.eye(4), max_iterations=10**6),
+            lambda: solve(MODEL, np.eye(4), options=SolverOptions(method="lm")),
+            "unknown IK method 'lm', one of: dls, nr",
+        ),  # type: ignore[arg-type]
+        (
+            lambda: solve(MODEL, np.eye(4), options=SolverOptions(tol_position=0.0)),
+            "tol_position must be a positive number",
+        ),
+        (
+            lambda: solve(MODEL, np.eye(4), options=SolverOptions(restarts=-1)),
+            r"restarts must be an integer in \[0, 10000\]",
+        ),
+        (
+            lambda: solve(MODEL, np.eye(4), options=SolverOptions(restarts=10**9)),
+            r"restarts must be an integer in \[0, 10000\]",
+        ),
+        (
+            lambda: solve(MODEL, np.eye(4), options=SolverOptions(max_iterations=10**6)),
             r"max_iterations must be an integer in \[1, 10000\]",
         ),
-        (lambda: solve(MODEL, np.eye(4), max_iterations=2.5), "max_iterations must be an integer"),  # type: ignore[arg-type]
-        (lambda: solve(MODEL, np.eye(4), seed=-3), "seed must be an integer in"),
-        (lambda: solve(MODEL, np.eye(4), backend="gpu"), "unknown backend 'gpu'"),
-        (lambda: SolverOptions(stall_ratio=2.0), "stall_ratio must be in"),
+        (
+            lambda: solve(MODEL, np.eye(4), options=SolverOptions(max_iterations=2.5)),
+            "max_iterations must be an integer",
+        ),  # type: ignore[arg-type]
+        (lambda: solve(MODEL, np.eye(4), options=SolverOptions(seed=-3)), "seed must be an integer in"),
+        (lambda: solve(MODEL, np.eye(4), options={"method": "nr"}), "options must be a SolverOptions"),  # type: ignore[arg-type]
+        (lambda: SolverOptions(stall_ratio=2.0), r"stall_ratio must be a number in \(0, 1\]"),
         (lambda: solve(MODEL, np.eye(4, dtype=complex)), "poses must be real, got complex values"),
         (lambda: solve(MODEL, (np.eye(4) + 0j).tolist()), "poses must be real"),
         (
@@ -108,14 +123,31 @@ def test_complex_targets_are_refused_without_a_warning() -> None:
             build_task(MODEL, np.tile(np.eye(4), (3, 1, 1)).astype(np.complex64))
 
 
-def test_option_checks_do_not_depend_on_earlier_calls() -> None:
-    """30 == 30.0 and 1 == True: the options cache must not accept one for the other."""
+def test_options_follow_the_one_number_rule() -> None:
+    """numpy numbers are numbers (stored as float and int); bools and text are not."""
+    opts = SolverOptions(tol_position=np.float32(1e-5), max_iterations=np.int64(20), damping=np.float64(1e-8))
+    assert type(opts.tol_position) is float and opts.tol_position == pytest.approx(1e-5)
+    assert type(opts.max_iterations) is int and opts.max_iterations == 20
+    assert opts == SolverOptions(tol_position=float(np.float32(1e-5)), max_iterations=20, damping=1e-8)
+    for name, bad in (
+        ("tol_position", True),
+        ("seed", False),
+        ("max_iterations", 30.0),
+        ("damping", "1e-9"),
+        ("nullspace_gain", -0.1),
+        ("stall_ratio", 0.0),
+        ("max_step", float("nan")),
+        ("restarts", np.float32(3)),
+    ):
+        with pytest.raises(ConfigurationError, match=name) as info:
+            SolverOptions(**{name: bad})
+        assert "\n" not in str(info.value)
+    with pytest.raises(UnknownNameError, match="unknown IK start 'best', one of: nearest, random"):
+        SolverOptions(start="best")  # type: ignore[arg-type]
+    with pytest.raises(TypeError):
+        SolverOptions("nr")  # type: ignore[misc]  # keyword-only
     T = forward_kinematics(MODEL, MODEL.zero())[0]
-    for good, bad, name in ((30, 30.0, "max_iterations"), (1, True, "tol_position"), (0, False, "seed")):
-        solve(MODEL, T, **{name: good})  # fills the cache
-        with pytest.raises(ConfigurationError, match=name):
-            solve(MODEL, T, **{name: bad})
-    solve(MODEL, T, max_iterations=np.int64(30))  # numpy integers are still integers
+    assert bool(solve(MODEL, T, options=opts).success)
 
 
 def test_end_effectors_as_a_numpy_array() -> None:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Any
 
@@ -25,35 +24,9 @@ from modman.cli._common import (
 )
 from modman.errors import ConfigurationError
 from modman.model import Model
+from modman.validate import number, pose_from_xyz_quat
 
 Array = NDArray[np.float64]
-QUAT_TOL = 1e-3
-"""How far from unit length a typed quaternion may be; it is normalised after the check."""
-
-
-def pose_from_xyz_quat(values: Array, where: str) -> Array:
-    """``(..., 7)`` rows ``x, y, z, qw, qx, qy, qz`` as ``(..., 4, 4)`` poses.
-
-    Raises:
-        ConfigurationError: A quaternion whose length is not 1 within :data:`QUAT_TOL`.
-    """
-    from modman import so3
-
-    quat = values[..., 3:7]
-    norm = np.linalg.norm(quat, axis=-1)
-    bad = np.flatnonzero(np.abs(norm - 1.0) > QUAT_TOL)
-    if len(bad):
-        k = int(bad[0])
-        at = f"{where}, row {k + 1}" if values.ndim > 1 else where
-        length = float(norm.flat[k])
-        raise ConfigurationError(
-            f"{at}: the quaternion (qw, qx, qy, qz) must be unit length, has length {length:.6g}"
-        )
-    T = np.zeros((*values.shape[:-1], 4, 4))
-    T[..., :3, :3] = so3.from_quaternion(quat / norm[..., None])
-    T[..., :3, 3] = values[..., :3]
-    T[..., 3, 3] = 1.0
-    return T
 
 
 def _target(text: str, k: int, position_only: bool) -> Array:
@@ -111,14 +84,14 @@ def _read_csv(path: str, width: int) -> Array:
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigurationError(f"--targets: cannot read {path!r} ({exc})") from None
     rows = []
-    for number, line in enumerate(lines, start=1):
+    for line_no, line in enumerate(lines, start=1):
         if not line.strip():
             continue
-        values = parse_floats(line, f"--targets {path!r}, line {number}")
+        values = parse_floats(line, f"--targets {path!r}, line {line_no}")
         if len(values) != width:
             layout = "x,y,z,qw,qx,qy,qz" + (" per end effector" if width > 7 else "")
             raise ConfigurationError(
-                f"--targets {path!r}, line {number}: expected {width} numbers ({layout}), got {len(values)}"
+                f"--targets {path!r}, line {line_no}: expected {width} numbers ({layout}), got {len(values)}"
             )
         rows.append(values)
     if not rows:
@@ -266,12 +239,11 @@ def ik_cmd(
     modman ik TREE --target ... --ee ee0 --target ... --ee ee1     (solved together)
     modman ik CODES --targets poses.csv --json --out q.npy          (a batch)
     """
-    from modman.ik import solve
+    from modman.ik import SolverOptions, solve
 
     model = get_model(codes, catalog_path)
     for name, tol in (("--tol-position", tol_position), ("--tol-orientation", tol_orientation)):
-        if not (math.isfinite(tol) and tol > 0.0):
-            raise ConfigurationError(f"{name} must be a finite number > 0, got {tol!r}")
+        number(tol, name, low=0.0, low_open=True)  # named by its option, before the solver sees it
     if targets_file is not None and target_texts:
         raise ConfigurationError("give either --target or --targets FILE, not both")
     if targets_file is None and not target_texts:
@@ -297,19 +269,15 @@ def ik_cmd(
     targets = {name: T[..., k, :, :] for k, name in enumerate(names)}
     if len(targets) != len(names):
         raise ConfigurationError(f"an end effector is given twice in --ee: {', '.join(names)}")
-    res = solve(
-        model,
-        targets,
-        q0=q0,
-        method=method,  # type: ignore[arg-type]
+    options = SolverOptions(
+        method=method,  # type: ignore[arg-type]  # click.Choice: dls or nr
         tol_position=tol_position,
         tol_orientation=tol_orientation,
         max_iterations=max_iterations,
         restarts=restarts,
         seed=seed,
-        mask=mask,
-        rest=rest,
     )
+    res = solve(model, targets, q0=q0, mask=mask, rest=rest, options=options)
     if out is not None:
         save_npy(out, np.asarray(res.q))
     if as_json:

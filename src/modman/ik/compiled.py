@@ -1,11 +1,13 @@
-"""Compiled (numba) IK: the algorithm of :mod:`modman.ik.reference` as scalar loops.
+"""Compiled (numba) IK: damped least squares and Newton-Raphson with restarts, as scalar loops.
 
 Each target is solved on its own (attempts, then iterations) inside one kernel call for the whole
 batch, so a batch costs no Python per target; :func:`solve_batch_parallel` splits the batch over
-the cores. Forward kinematics and the body Jacobian come from the core's
-:func:`modman.kinematics.compiled.one_config`, inlined here. Kernels are cached on disk.
+the cores, and :func:`solve_trees` solves the same targets on each tree of a padded batch (the
+design search). Forward kinematics and the body Jacobian come from the core's
+:func:`modman.kinematics.compiled.one_config`. Kernels are cached on disk.
 
-Packed arguments (built by :func:`modman.ik.solver.solve`), so a single-target call stays cheap:
+The arguments are packed by :func:`modman.ik.layout.pack` (the one packing, used by
+:func:`modman.ik.solve` and the design search):
 
 - ``targets (B, k, 16)``: row-major target poses of the ``k`` constrained end effectors.
 - ``q0 (B0, n)``: first guesses (``B0`` is ``B``, or 1 for one guess shared by the batch; unused
@@ -15,8 +17,10 @@ Packed arguments (built by :func:`modman.ik.solver.solve`), so a single-target c
   vectors ``u, v`` completing it to an orthonormal basis (rows).
 - ``dep (k, n)``: 1 where target ``i``'s end effector depends on joint ``j`` (restarts of a tree keep
   the joints of the chains already solved).
-- ``seeds``: the seed table ``(q, poses, keys, order, cell)`` of :mod:`modman.ik.seeds` for the
-  first attempt without ``q0`` (empty arrays for random starts only).
+- ``seed_q, seed_poses, seed_keys, seed_order, seed_cell``: the seed table of
+  :mod:`modman.ik.seeds` for the first attempt without ``q0`` (empty arrays for random starts),
+  passed one by one: numba types a tuple argument in Python, which costs microseconds per call.
+- ``idx``, ``Cs``: the packed joint tree (:class:`modman.model.JointTree`).
 - ``joint (4, n)``: lower limits, upper limits, rest posture, 1.0 for revolute joints.
 - ``fp``, ``ip``: float and integer options, indexed by the constants of :mod:`modman.ik.layout`.
 - outputs ``out_q (B, n)``, ``out_f (B, 3)`` (position error, orientation error, squared task
@@ -76,6 +80,7 @@ __all__ = [
     "seed_start",
     "solve_batch",
     "solve_batch_parallel",
+    "solve_trees",
     "step",
 ]
 
@@ -87,7 +92,7 @@ _CELL_BITS = CELL_BITS
 _CELL_OFFSET = 1 << (CELL_BITS - 1)
 
 
-@njit(cache=True, boundscheck=False, inline="always")
+@njit(cache=True, boundscheck=False)
 def _mix(x):  # type: ignore[no-untyped-def]
     """The splitmix64 finalizer (a bijective 64-bit hash)."""
     x = (x ^ (x >> np.uint64(30))) * _M1
@@ -95,7 +100,7 @@ def _mix(x):  # type: ignore[no-untyped-def]
     return x ^ (x >> np.uint64(31))
 
 
-@njit(cache=True, boundscheck=False, inline="always")
+@njit(cache=True, boundscheck=False)
 def random_unit(seed, attempt, j):  # type: ignore[no-untyped-def]
     """A uniform number in [0, 1) that depends only on (seed, attempt, joint).
 
@@ -108,7 +113,7 @@ def random_unit(seed, attempt, j):  # type: ignore[no-untyped-def]
     return float(x >> np.uint64(11)) * (1.0 / 9007199254740992.0)
 
 
-@njit(cache=True, boundscheck=False, inline="always")
+@njit(cache=True, boundscheck=False)
 def random_start(seed, attempt, joint, q):  # type: ignore[no-untyped-def]
     """Fill ``q (n,)`` with a uniform random configuration for attempt ``attempt``.
 
@@ -123,7 +128,7 @@ def random_start(seed, attempt, joint, q):  # type: ignore[no-untyped-def]
         q[j] = 0.5 * (lo + hi) + (random_unit(seed, attempt, j) - 0.5) * f * (hi - lo)
 
 
-@njit(cache=True, boundscheck=False, inline="always")
+@njit(cache=True, boundscheck=False)
 def project(q, joint, clamp):  # type: ignore[no-untyped-def]
     """Wrap revolute joints to the turn nearest the middle of their range; clamp if asked.
 
@@ -145,7 +150,7 @@ def project(q, joint, clamp):  # type: ignore[no-untyped-def]
     return inside
 
 
-@njit(cache=True, boundscheck=False, inline="always")
+@njit(cache=True, boundscheck=False)
 def at_limit(q, joint):  # type: ignore[no-untyped-def]
     """True when some joint of ``q`` is at (or beyond) one of its limits."""
     for j in range(q.shape[0]):  # noqa: SIM110  (numba compiles loops, not generator expressions)
@@ -154,7 +159,7 @@ def at_limit(q, joint):  # type: ignore[no-untyped-def]
     return False
 
 
-@njit(cache=True, boundscheck=False, inline="always")
+@njit(cache=True, boundscheck=False)
 def keep_solved(errs, dep, fp, q, keep):  # type: ignore[no-untyped-def]
     """Mark in ``keep (n,)`` the joints that move only targets already within tolerance.
 
@@ -171,7 +176,7 @@ def keep_solved(errs, dep, fp, q, keep):  # type: ignore[no-untyped-def]
                     keep[j] = False
 
 
-@njit(cache=True, boundscheck=False, inline="always")
+@njit(cache=True, boundscheck=False)
 def rotation_log(r00, r01, r02, r10, r11, r12, r20, r21, r22):  # type: ignore[no-untyped-def]
     """Rotation vector and angle of a rotation matrix, as :func:`modman.so3.log`."""
     cos = min(max(0.5 * (r00 + r11 + r22 - 1.0), -1.0), 1.0)
@@ -197,7 +202,7 @@ def rotation_log(r00, r01, r02, r10, r11, r12, r20, r21, r22):  # type: ignore[n
     return scale * vx, scale * vy, scale * vz, th
 
 
-@njit(cache=True, boundscheck=False, inline="always")
+@njit(cache=True, boundscheck=False)
 def axis_error(ax, ay, az, tx, ty, tz, ux, uy, uz):  # type: ignore[no-untyped-def]
     """Rotation vector turning unit axis ``a`` onto unit axis ``t`` about ``a x t``, and its angle.
 
@@ -217,7 +222,7 @@ def axis_error(ax, ay, az, tx, ty, tz, ux, uy, uz):  # type: ignore[no-untyped-d
     return 0.0, 0.0, 0.0, th
 
 
-@njit(cache=True, boundscheck=False, inline="always")
+@njit(cache=True, boundscheck=False)
 def residual(T, J, target, ee, kind, frame, e, A, errs):  # type: ignore[no-untyped-def]
     """Task residual ``e (m,)`` and its Jacobian rows ``A (m, n)``, both in end-effector frames.
 
@@ -288,7 +293,7 @@ def residual(T, J, target, ee, kind, frame, e, A, errs):  # type: ignore[no-unty
     return sq, pmax, omax
 
 
-@njit(cache=True, boundscheck=False, inline="always")
+@njit(cache=True, boundscheck=False)
 def chol_solve(G, d, y, floor=0.0):  # type: ignore[no-untyped-def]
     """Solve ``G[:d, :d] x = y[:d]`` in place (``y`` becomes ``x``) for symmetric positive ``G``.
 
@@ -322,7 +327,7 @@ def chol_solve(G, d, y, floor=0.0):  # type: ignore[no-untyped-def]
     return True
 
 
-@njit(cache=True, boundscheck=False, inline="always")
+@njit(cache=True, boundscheck=False)
 def step(A, e, m, lam, z, G, y, dq, floor=0.0):  # type: ignore[no-untyped-def]
     """Damped least-squares step ``dq = z + A^T (A A^T + lam I)^-1 (e - A z)`` over ``m`` rows.
 
@@ -376,14 +381,14 @@ def step(A, e, m, lam, z, G, y, dq, floor=0.0):  # type: ignore[no-untyped-def]
     return True
 
 
-@njit(cache=True, boundscheck=False, inline="always")
+@njit(cache=True, boundscheck=False)
 def posture(q, joint, fp, ip, z):  # type: ignore[no-untyped-def]
     """Fill ``z (n,)`` with the posture motion ``gain * (rest - q)``, zero without a rest posture."""
     for j in range(q.shape[0]):
         z[j] = fp[NULL_GAIN] * (joint[REST, j] - q[j]) if ip[HAS_REST] else 0.0
 
 
-@njit(cache=True, boundscheck=False, inline="always")
+@njit(cache=True, boundscheck=False)
 def dls_step(q, A, e, m, sq, z, joint, fp, G, y, dq):  # type: ignore[no-untyped-def]
     """The damped least-squares update ``dq (n,)`` at ``q``; ``A`` and ``z`` are modified.
 
@@ -437,14 +442,13 @@ def nr_step(A, e, m, z, G, y, dq):  # type: ignore[no-untyped-def]
         dq[c] = s
 
 
-@njit(cache=True, boundscheck=False, inline="always")
-def seed_start(target, ee, kind, frame, seeds, q):  # type: ignore[no-untyped-def]
+@njit(cache=True, boundscheck=False)
+def seed_start(target, ee, kind, frame, sq_table, poses, keys, order, cell, q):  # type: ignore[no-untyped-def]
     """Fill ``q`` with the seed-table entry nearest the targets; False if none shares the cell.
 
-    ``seeds = (q (K, n), poses (K, n_ee, 12), keys (n_ee, K), order (n_ee, K), cell)``, see
+    The table is ``q (K, n), poses (K, n_ee, 12), keys (n_ee, K), order (n_ee, K), cell``, see
     :mod:`modman.ik.seeds`; an empty table (``K = 0``) never matches.
     """
-    sq_table, poses, keys, order, cell = seeds
     K = sq_table.shape[0]
     if K == 0:
         return False
@@ -508,7 +512,11 @@ def _solve_one(  # type: ignore[no-untyped-def]
     kind,
     frame,
     dep,
-    seeds,
+    seed_q,
+    seed_poses,
+    seed_keys,
+    seed_order,
+    seed_cell,
     idx,
     Cs,
     joint,
@@ -552,7 +560,9 @@ def _solve_one(  # type: ignore[no-untyped-def]
             row = q0[b if q0.shape[0] > 1 else 0]
             for j in range(n):
                 q[j] = row[j]
-        elif attempt > 0 or not seed_start(target, ee, kind, frame, seeds, q):
+        elif attempt > 0 or not seed_start(
+            target, ee, kind, frame, seed_q, seed_poses, seed_keys, seed_order, seed_cell, q
+        ):
             if attempt > 0 and ee.shape[0] > 1:
                 keep_solved(errs, dep, fp, q, keep)  # errs are those of the last q evaluated
                 for j in range(n):
@@ -605,7 +615,28 @@ def _solve_one(  # type: ignore[no-untyped-def]
 
 @njit(cache=True, boundscheck=False)
 def _solve_range(  # type: ignore[no-untyped-def]
-    lo, hi, targets, q0, ee, kind, frame, dep, seeds, idx, Cs, joint, fp, ip, n_ee, out_q, out_f, out_i
+    lo,
+    hi,
+    targets,
+    q0,
+    ee,
+    kind,
+    frame,
+    dep,
+    seed_q,
+    seed_poses,
+    seed_keys,
+    seed_order,
+    seed_cell,
+    idx,
+    Cs,
+    joint,
+    fp,
+    ip,
+    n_ee,
+    out_q,
+    out_f,
+    out_i,
 ):
     """Targets ``lo .. hi-1``, with scratch arrays allocated once for them."""
     n = out_q.shape[1]
@@ -628,13 +659,16 @@ def _solve_range(  # type: ignore[no-untyped-def]
     keep = np.zeros(n, dtype=np.bool_)
     for b in range(lo, hi):
         _solve_one(
-            b, targets[b], q0, ee, kind, frame, dep, seeds, idx, Cs, joint, fp, ip, M, T, J, e, A, G, y, z,
-            dq, q, qbest, errs, keep, out_q, out_f, out_i,
+            b, targets[b], q0, ee, kind, frame, dep, seed_q, seed_poses, seed_keys, seed_order, seed_cell,
+            idx, Cs, joint, fp, ip, M, T, J, e, A, G, y, z, dq, q, qbest, errs, keep, out_q, out_f, out_i,
         )  # fmt: skip
 
 
 @njit(cache=True, boundscheck=False)
-def solve_batch(targets, q0, ee, kind, frame, dep, seeds, idx, Cs, joint, fp, ip, n_ee, out_q, out_f, out_i):  # type: ignore[no-untyped-def]
+def solve_batch(  # type: ignore[no-untyped-def]
+    targets, q0, ee, kind, frame, dep, seed_q, seed_poses, seed_keys, seed_order, seed_cell, idx, Cs, joint,
+    fp, ip, n_ee, out_q, out_f, out_i,
+):  # fmt: skip
     """Solve every target of the batch in turn (arguments: see the module docstring)."""
     _solve_range(
         0,
@@ -645,7 +679,11 @@ def solve_batch(targets, q0, ee, kind, frame, dep, seeds, idx, Cs, joint, fp, ip
         kind,
         frame,
         dep,
-        seeds,
+        seed_q,
+        seed_poses,
+        seed_keys,
+        seed_order,
+        seed_cell,
         idx,
         Cs,
         joint,
@@ -660,7 +698,27 @@ def solve_batch(targets, q0, ee, kind, frame, dep, seeds, idx, Cs, joint, fp, ip
 
 @njit(cache=True, boundscheck=False, parallel=True)
 def solve_batch_parallel(  # type: ignore[no-untyped-def]
-    targets, q0, ee, kind, frame, dep, seeds, idx, Cs, joint, fp, ip, n_ee, out_q, out_f, out_i, chunks
+    targets,
+    q0,
+    ee,
+    kind,
+    frame,
+    dep,
+    seed_q,
+    seed_poses,
+    seed_keys,
+    seed_order,
+    seed_cell,
+    idx,
+    Cs,
+    joint,
+    fp,
+    ip,
+    n_ee,
+    out_q,
+    out_f,
+    out_i,
+    chunks,
 ):
     """As :func:`solve_batch`, the batch split into ``chunks`` contiguous parts run in parallel."""
     B = targets.shape[0]
@@ -676,7 +734,11 @@ def solve_batch_parallel(  # type: ignore[no-untyped-def]
             kind,
             frame,
             dep,
-            seeds,
+            seed_q,
+            seed_poses,
+            seed_keys,
+            seed_order,
+            seed_cell,
             idx,
             Cs,
             joint,
@@ -687,3 +749,40 @@ def solve_batch_parallel(  # type: ignore[no-untyped-def]
             out_f,
             out_i,
         )
+
+
+@njit(cache=True, boundscheck=False)
+def solve_trees(  # type: ignore[no-untyped-def]
+    targets, ee, kind, frame, counts, idx, Cs, joint, dep, fp, ip, out_q, out_f, out_i
+):
+    """The same targets on every tree of a padded batch, random starts only.
+
+    ``counts (B, 2)``, ``idx (B, 2 N + E)``, ``Cs (B, N + E, 16)``, ``joint (B, 4 N)``, ``dep
+    (B, k, N)``: the padded trees of :func:`modman.ik.layout.pack_trees`; outputs ``out_q (B, G,
+    N)`` (tree ``b``'s first ``n_b`` columns written), ``out_f (B, G, 3)``, ``out_i (B, G, 3)``.
+    """
+    G = targets.shape[0]
+    for b in range(counts.shape[0]):
+        n = counts[b, 0]
+        n_ee = counts[b, 1]
+        tree = np.ascontiguousarray(idx[b, : 2 * n + n_ee])
+        C = np.ascontiguousarray(Cs[b, : n + n_ee])
+        jt = np.ascontiguousarray(joint[b, : 4 * n]).reshape((4, n))
+        d = np.ascontiguousarray(dep[b, :, :n])
+        seed_q = np.zeros((0, n))
+        seed_poses = np.zeros((0, n_ee, 12))
+        seed_keys = np.zeros((n_ee, 0), dtype=np.int64)
+        q0 = np.zeros((1, n))
+        oq = np.empty((G, n))
+        of = np.empty((G, 3))
+        oi = np.empty((G, 3), dtype=np.int64)
+        _solve_range(
+            0, G, targets, q0, ee, kind, frame, d, seed_q, seed_poses, seed_keys, seed_keys, 1.0, tree, C, jt,
+            fp, ip, n_ee, oq, of, oi,
+        )  # fmt: skip
+        for g in range(G):
+            for j in range(n):
+                out_q[b, g, j] = oq[g, j]
+            for c in range(3):
+                out_f[b, g, c] = of[g, c]
+                out_i[b, g, c] = oi[g, c]

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -16,7 +16,8 @@ class IKResult:
 
     Shapes follow the targets' leading batch shape ``lead``: ``()`` for one ``(4, 4)`` target,
     ``(B,)`` for ``(B, 4, 4)``. Errors are measured on what the task mask constrains; for a tree
-    they are the largest over the end effectors solved together. Arrays are read-only.
+    they are the largest over the end effectors solved together. Arrays are read-only views of the
+    kernel's outputs, made when read (a single solve then pays only for what it reads).
 
     Attributes:
         q: ``(*lead, n)`` joint values: the solution, or the best configuration found when
@@ -30,33 +31,69 @@ class IKResult:
         attempts: ``lead`` attempts made (1 + restarts used).
         ee: Names of the end effectors solved for, in target order.
         method: ``dls`` or ``nr``.
+        lead: The targets' leading batch shape.
     """
 
-    q: NDArray[np.float64]
-    success: NDArray[np.bool_]
-    position_error: NDArray[np.float64]
-    orientation_error: NDArray[np.float64]
-    iterations: NDArray[np.int64]
-    attempts: NDArray[np.int64]
     ee: tuple[str, ...]
     method: str
+    lead: tuple[int, ...]
+    # the kernel's outputs, (B, n), (B, 3) errors and (B, 3) success, iterations, attempts
+    out_q: NDArray[np.float64] = field(repr=False)
+    out_f: NDArray[np.float64] = field(repr=False)
+    out_i: NDArray[np.int64] = field(repr=False)
 
     def __post_init__(self) -> None:
-        for name in ("q", "success", "position_error", "orientation_error", "iterations", "attempts"):
-            a = getattr(self, name)
-            if a.flags.writeable:  # views of read-only arrays are read-only already
+        for a in (self.out_q, self.out_f, self.out_i):
+            if a.flags.writeable:  # read-only, so that every view of them is
                 a.setflags(write=False)
+
+    def _column(self, a: NDArray, c: int) -> NDArray:  # type: ignore[type-arg]
+        # one target: a 0-d view (indexing with ... is cheaper than reshaping)
+        return a[0, c, ...] if not self.lead else a[:, c].reshape(self.lead)
+
+    @property
+    def q(self) -> NDArray[np.float64]:
+        """``(*lead, n)`` joint values."""
+        return self.out_q[0] if not self.lead else self.out_q.reshape(*self.lead, self.out_q.shape[1])
+
+    @property
+    def success(self) -> NDArray[np.bool_]:
+        """``lead`` True where solved (within both tolerances and the joint limits)."""
+        ok = self._column(self.out_i, 0).astype(np.bool_)
+        ok.setflags(write=False)
+        return ok
+
+    @property
+    def position_error(self) -> NDArray[np.float64]:
+        """``lead`` position errors, m."""
+        return self._column(self.out_f, 0)
+
+    @property
+    def orientation_error(self) -> NDArray[np.float64]:
+        """``lead`` orientation (or axis) errors, rad."""
+        return self._column(self.out_f, 1)
+
+    @property
+    def iterations(self) -> NDArray[np.int64]:
+        """``lead`` steps over all attempts."""
+        return self._column(self.out_i, 1)
+
+    @property
+    def attempts(self) -> NDArray[np.int64]:
+        """``lead`` attempts made."""
+        return self._column(self.out_i, 2)
 
     @property
     def success_rate(self) -> float:
         """Share of targets solved, in [0, 1]."""
-        return float(np.mean(self.success)) if self.success.size else 1.0
+        return float(np.mean(self.out_i[:, 0] == 1)) if len(self.out_i) else 1.0
 
     def __repr__(self) -> str:
-        shape = self.success.shape
+        shape = self.lead
+        n = len(self.out_i)
         return (
             f"IKResult({self.method}, ee={list(self.ee)}, targets={shape or 1}, "
-            f"solved={int(np.sum(self.success))}/{self.success.size}, "
-            f"max position error={np.max(self.position_error, initial=0.0):.3g} m, "
-            f"max orientation error={np.max(self.orientation_error, initial=0.0):.3g} rad)"
+            f"solved={int(np.sum(self.out_i[:, 0]))}/{n}, "
+            f"max position error={np.max(self.out_f[:, 0], initial=0.0):.3g} m, "
+            f"max orientation error={np.max(self.out_f[:, 1], initial=0.0):.3g} rad)"
         )

@@ -15,6 +15,7 @@ for positions. A target in an empty cell starts at random.
 
 from __future__ import annotations
 
+import functools
 import weakref
 from dataclasses import dataclass
 
@@ -57,7 +58,7 @@ class SeedTable:
     order: IntArray
 
     def packed(self) -> tuple[Array, Array, IntArray, IntArray, float]:
-        """The tuple the kernels take."""
+        """The five kernel arguments ``seed_q, seed_poses, seed_keys, seed_order, seed_cell``."""
         return self.q, self.poses, self.keys, self.order, self.cell
 
 
@@ -67,21 +68,19 @@ def cell_keys(p: Array, cell: float) -> IntArray:
     return (i[..., 0] << (2 * _BITS)) | (i[..., 1] << _BITS) | i[..., 2]  # type: ignore[no-any-return]
 
 
-def empty_table(model: Model) -> SeedTable:
-    """A table without entries: every first attempt starts at random."""
-    table = _EMPTY.get(model)
-    if table is None:
-        n_ee = len(model.end_effectors)
-        table = SeedTable(
-            q=np.zeros((0, model.dof)),
-            poses=np.zeros((0, n_ee, 12)),
-            cell=1.0,
-            keys=np.zeros((n_ee, 0), dtype=np.int64),
-            order=np.zeros((n_ee, 0), dtype=np.int64),
-        )
-        for a in (table.q, table.poses, table.keys, table.order):
-            a.setflags(write=False)
-        _EMPTY[model] = table
+@functools.lru_cache(maxsize=64)
+def empty_table(n: int, n_ee: int) -> SeedTable:
+    """A table without entries for ``n`` joints and ``n_ee`` end effectors: every first attempt
+    starts at random."""
+    table = SeedTable(
+        q=np.zeros((0, n)),
+        poses=np.zeros((0, n_ee, 12)),
+        cell=1.0,
+        keys=np.zeros((n_ee, 0), dtype=np.int64),
+        order=np.zeros((n_ee, 0), dtype=np.int64),
+    )
+    for a in (table.q, table.poses, table.keys, table.order):
+        a.setflags(write=False)
     return table
 
 
@@ -95,7 +94,6 @@ def seed_table(model: Model) -> SeedTable:
 
 
 _TABLES: weakref.WeakKeyDictionary[Model, SeedTable] = weakref.WeakKeyDictionary()
-_EMPTY: weakref.WeakKeyDictionary[Model, SeedTable] = weakref.WeakKeyDictionary()
 
 
 def _build(model: Model) -> SeedTable:

@@ -14,8 +14,8 @@ target are free.
 
 from __future__ import annotations
 
-import functools
 import math
+import weakref
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -23,11 +23,11 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from modman.validate import shown
 from modman.errors import ConfigurationError, UnknownNameError, one_of
 from modman.model import Model
+from modman.validate import shown
 
-__all__ = ["MaskKind", "Task", "TaskMask", "build_task"]
+__all__ = ["MaskKind", "Task", "TaskMask", "TaskSpec", "build_task", "task_parts"]
 
 Array = NDArray[np.float64]
 MaskKind = Literal["pose", "position", "axis"]
@@ -124,11 +124,11 @@ class Task:
         ee: ``(k,)`` end-effector indices in the model, in the order given.
         ee_names: Their names.
         masks: One :class:`TaskMask` per end effector.
-        T_world_target: ``(B, k, 4, 4)`` target poses, C-contiguous.
+        T_world_target: ``(B, k, 4, 4)`` target poses, C-contiguous and read-only.
         lead: Leading batch shape of the targets as given (``()`` for a single target).
+        dep: ``(k, n)`` True where target ``i``'s end effector depends on joint ``j``.
         kinds: ``(k,)`` mask kinds as integers (0 pose, 1 position, 2 axis).
         frames: ``(k, 3, 3)`` axis frames of the masks (see :meth:`TaskMask.frame`).
-        dep: ``(k, n)`` True where target ``i``'s end effector depends on joint ``j``.
     """
 
     ee: NDArray[np.int64]
@@ -137,15 +137,8 @@ class Task:
     T_world_target: Array
     lead: tuple[int, ...]
     dep: NDArray[np.bool_] = field(repr=False)
-    kinds: NDArray[np.int64] = field(init=False, repr=False)
-    frames: Array = field(init=False, repr=False)
-
-    def __post_init__(self) -> None:
-        self.ee.setflags(write=False)
-        self.dep.setflags(write=False)
-        kinds, frames = _packed_masks(self.masks)
-        object.__setattr__(self, "kinds", kinds)
-        object.__setattr__(self, "frames", frames)
+    kinds: NDArray[np.int64] = field(repr=False)
+    frames: Array = field(repr=False)
 
     @property
     def batch(self) -> int:
@@ -158,13 +151,67 @@ class Task:
         return sum(mask.rows for mask in self.masks)
 
 
-@functools.lru_cache(maxsize=128)
-def _packed_masks(masks: tuple[TaskMask, ...]) -> tuple[NDArray[np.int64], Array]:
-    kinds = np.array([_KINDS[m.kind] for m in masks], dtype=np.int64)
-    frames = np.array([m._frame for m in masks]).reshape(-1, 3, 3)
-    kinds.setflags(write=False)
-    frames.setflags(write=False)
-    return kinds, frames
+@dataclass(frozen=True, eq=False)
+class TaskSpec:
+    """What a task takes from its end effectors and masks alone (the fields of :class:`Task`
+    of the same names), resolved once per model and (hashable) ``ee`` and ``mask`` arguments:
+    single solves repeat them. Compared and hashed by identity."""
+
+    ee: NDArray[np.int64]
+    ee_names: tuple[str, ...]
+    masks: tuple[TaskMask, ...]
+    dep: NDArray[np.bool_]
+    kinds: NDArray[np.int64]
+    frames: Array
+
+
+def _ro(a: Any, dtype: Any) -> Any:
+    out = np.ascontiguousarray(a, dtype=dtype)
+    out.setflags(write=False)
+    return out
+
+
+def _spec(model: Model, names: list[Any], mask: Any) -> TaskSpec:
+    idx = [model.ee_index(_ee_name(name)) for name in names]
+    ee_names = tuple(model.end_effectors[i] for i in idx)
+    if len(set(idx)) != len(idx):
+        raise ConfigurationError(f"an end effector is targeted twice: {', '.join(ee_names)}")
+    masks = _masks(model, mask, ee_names)
+    return TaskSpec(
+        ee=_ro(idx, np.int64),
+        ee_names=ee_names,
+        masks=masks,
+        dep=_ro(model.ee_mask[idx], np.bool_),
+        kinds=_ro([_KINDS[m.kind] for m in masks], np.int64),
+        frames=_ro(np.array([m.frame() for m in masks]).reshape(-1, 3, 3), np.float64),
+    )
+
+
+_SPECS: weakref.WeakKeyDictionary[Model, dict[Any, TaskSpec]] = weakref.WeakKeyDictionary()
+_SPECS_MAX = 64  # distinct (ee, mask) arguments kept per model
+
+
+_ONLY: list[Any] = [0]  # the names of the only end effector's targets
+_ONLY_KEY = ((int, 0),)
+
+
+def _cached_spec(model: Model, names: list[Any], mask: Any) -> TaskSpec:
+    # typed key: 1 and True (and 1.0) hash alike, but True is no end-effector index
+    try:
+        key = (_ONLY_KEY if names is _ONLY else tuple([(type(n), n) for n in names]), type(mask), mask)
+        hash(key)
+    except TypeError:  # a mapping of masks, or an array name: resolved without the cache
+        return _spec(model, names, mask)
+    specs = _SPECS.get(model)
+    if specs is None:
+        specs = _SPECS[model] = {}
+    spec = specs.get(key)
+    if spec is None:
+        spec = _spec(model, names, mask)
+        if len(specs) >= _SPECS_MAX:
+            specs.clear()
+        specs[key] = spec
+    return spec
 
 
 def build_task(
@@ -190,29 +237,54 @@ def build_task(
         ConfigurationError: Shapes that do not fit, non-finite values, or a pose that is not a
             rigid transform.
     """
-    names, arrays = _pair(model, targets, ee)
-    idx = [model.ee_index(_ee_name(name)) for name in names]
-    ee_names = tuple(model.end_effectors[i] for i in idx)
-    if len(set(idx)) != len(idx):
-        raise ConfigurationError(f"an end effector is targeted twice: {', '.join(ee_names)}")
-    poses = [_poses(a, ee_names[k]) for k, a in enumerate(arrays)]
-    if len(poses) == 1:
-        lead = poses[0].shape[:-2]
-        stacked = np.ascontiguousarray(poses[0].reshape(-1, 1, 4, 4))
+    spec, stacked, lead = task_parts(model, targets, ee=ee, mask=mask)
+    return Task(
+        ee=spec.ee,
+        ee_names=spec.ee_names,
+        masks=spec.masks,
+        T_world_target=stacked,
+        lead=lead,
+        dep=spec.dep,
+        kinds=spec.kinds,
+        frames=spec.frames,
+    )
+
+
+def task_parts(
+    model: Model,
+    targets: ArrayLike | Mapping[Any, ArrayLike] | Sequence[ArrayLike],
+    *,
+    ee: str | int | Sequence[str | int] | None = None,
+    mask: str | TaskMask | Mapping[Any, str | TaskMask] | None = None,
+) -> tuple[TaskSpec, Array, tuple[int, ...]]:
+    """:func:`build_task` without the :class:`Task`: ``(spec, T_world_target, lead)``.
+
+    ``spec`` holds what depends on the end effectors and masks only; for the same (hashable)
+    ``ee`` and ``mask`` arguments it is the same object, so that a repeated solve can key its
+    packed call on it. Raises as :func:`build_task`.
+    """
+    if ee is None and mask is None and type(targets) is np.ndarray and len(model.end_effectors) == 1:
+        # the common call (one end effector, an array of poses), without the general pairing
+        names, arrays = _ONLY, [targets]
     else:
+        names, arrays = _pair(model, targets, ee)
+    spec = _cached_spec(model, names, mask)
+    ee_names = spec.ee_names
+    if len(arrays) == 1:
+        T = _poses(arrays[0], ee_names[0])
+        lead = T.shape[:-2]
+        stacked = T.reshape(-1, 1, 4, 4)  # a new view (or a copy): its flags are ours to set
+        if not stacked.flags.c_contiguous:
+            stacked = np.ascontiguousarray(stacked)
+    else:
+        poses = [_poses(a, ee_names[k]) for k, a in enumerate(arrays)]
         lead = _common_lead(poses, ee_names)
         B = math.prod(lead)
         stacked = np.empty((B, len(poses), 4, 4))
         for k, T in enumerate(poses):
             stacked[:, k] = np.broadcast_to(T, (*lead, 4, 4)).reshape(B, 4, 4)
-    return Task(
-        ee=np.array(idx, dtype=np.int64),
-        ee_names=ee_names,
-        masks=_masks(model, mask, ee_names),
-        T_world_target=stacked,
-        lead=lead,
-        dep=np.ascontiguousarray(model.ee_mask[idx]),
-    )
+    stacked.setflags(write=False)  # a view: the caller's array keeps its flags
+    return spec, stacked, lead
 
 
 def _pair(
@@ -264,6 +336,9 @@ def _ee_name(name: Any) -> Any:
 
 
 def _poses(a: Any, name: str) -> Array:
+    if type(a) is np.ndarray and a.dtype == np.float64 and a.shape == (4, 4):
+        _check_one(a.ravel().tolist(), name)  # the common single target, without conversions
+        return a
     try:
         T = np.asarray(a)
         if T.dtype.kind == "c":  # a cast to float64 would drop the imaginary part with a warning
