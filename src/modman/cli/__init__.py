@@ -26,6 +26,7 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "urdf": ("modman.cli.core", "urdf_cmd", "Export the model as URDF."),
     "codes": ("modman.cli.core", "codes_cmd", "Convert between connection codes and assembly files."),
     "demo": ("modman.cli.demo", "demo_cmd", "The live system: simulated ModMan, stream, browser viewer."),
+    "compile": ("modman.cli.compile", "compile_cmd", "Compile and cache the numba kernels ahead of use."),
     # --- ik and workspace (issue 3) ---
     "ik": ("modman.cli.ik", "ik_cmd", "Inverse kinematics: joint values that reach target poses."),
     "workspace": ("modman.cli.workspace", "workspace_cmd", "Workspace volume, reach and dexterity."),

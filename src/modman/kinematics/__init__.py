@@ -12,6 +12,11 @@ arrays with the same leading shape:
 
 ``backend="numba"`` runs the compiled kernels, ``"numpy"`` the readable reference, ``"auto"`` the
 kernels when numba is installed. Joint limits are never enforced here.
+
+One float64 configuration ``q (n,)`` (a control loop's call) goes straight to an eagerly compiled
+kernel (:mod:`modman.kinematics.single`) that checks types, sizes and finiteness itself; anything
+else is validated and converted here first. ``out=`` writes the results into preallocated arrays
+instead of new ones (the counterpart of pinocchio's preallocated ``Data``).
 """
 
 from __future__ import annotations
@@ -38,8 +43,11 @@ _PARALLEL_MIN = 4096  # below this, starting the threads costs more than they sa
 _HAVE_NUMBA = importlib.util.find_spec("numba") is not None
 _NO_J = np.empty((1, 1, 1, 1))
 _F64 = np.dtype(np.float64)
+_NDARRAY = np.ndarray  # a module global: the single-configuration test runs on every call
+_NON_FINITE = 1  # modman.kinematics.single.NON_FINITE, here so the fast path needs no lookup
 # numba's fallback "workqueue" threading layer aborts the process when two Python threads launch
-# parallel kernels at once (a viewer thread and a simulation thread, say): serialise them.
+# parallel kernels at once (a viewer thread and a simulation thread, say): serialise them (the IK
+# and the workspace take this lock too).
 _PARALLEL_LOCK = threading.Lock()
 _parallel_allowed = True
 
@@ -54,6 +62,7 @@ def _no_parallel_after_fork() -> None:
 
 os.register_at_fork(after_in_child=_no_parallel_after_fork)
 _kernels: Any = None  # modman.kinematics.compiled, imported on first use (numba is slow to import)
+_one: Any = None  # modman.kinematics.single, likewise
 
 
 def _compiled() -> Any:
@@ -65,6 +74,15 @@ def _compiled() -> Any:
     return _kernels
 
 
+def _single() -> Any:
+    global _one
+    if _one is None:
+        from modman.kinematics import single
+
+        _one = single
+    return _one
+
+
 def _use_numba(backend: str) -> bool:
     if backend == "auto":
         return _HAVE_NUMBA
@@ -73,90 +91,147 @@ def _use_numba(backend: str) -> bool:
     raise UnknownNameError(f"unknown backend {backend!r}, {one_of(('auto', 'numba', 'numpy'))}")
 
 
-def _flat(model: Model, q: ArrayLike, kernel_checks: bool = False) -> tuple[Array, tuple[int, ...]]:
-    """``q (..., n)`` as a C-contiguous ``(B, n)`` float array and the leading shape.
-
-    With ``kernel_checks`` a single float64 configuration skips the finiteness check, which the
-    serial kernels do themselves.
-    """
-    if (
-        kernel_checks
-        and type(q) is np.ndarray
-        and q.dtype is _F64
-        and q.ndim == 1
-        and q.shape[0] == model.dof
-    ):
-        return q[None], ()
+def _flat(model: Model, q: ArrayLike) -> tuple[Array, tuple[int, ...]]:
+    """``q (..., n)``, validated, as a C-contiguous ``(B, n)`` float array and the leading shape."""
     arr = model.check_q(q)
     lead = arr.shape[:-1]
     return np.ascontiguousarray(arr.reshape(math.prod(lead), model.dof)), lead
 
 
-def _run(model: Model, q2: Array, mode: int) -> tuple[Array, Array]:
+def _run(model: Model, q2: Array, mode: int, T16: Array, J: Array) -> None:
+    """Batch kernels: ``q2 (B, n)`` into ``T16 (B, n_ee, 16)`` and, unless ``mode`` is 0, ``J``."""
     kernels = _kernels or _compiled()
-    B, n = q2.shape
-    m = len(model.end_effectors)
-    T = np.empty((B, m, 4, 4))
-    J = np.empty((B, m, 6, n)) if mode else _NO_J
     t = model.tree
-    T16 = T.reshape(B, m, 16)
-    if B >= _PARALLEL_MIN and _parallel_allowed:
+    if q2.shape[0] >= _PARALLEL_MIN and _parallel_allowed:
         # check_q has already rejected non-finite values on this (general) path
         with _PARALLEL_LOCK:
             kernels.fk_jac_parallel(q2, t.idx, t.Cs, mode, T16, J, 4 * (os.cpu_count() or 1))
     elif kernels.fk_jac(q2, t.idx, t.Cs, mode, T16, J):
         raise ConfigurationError("joint values must be finite numbers (no NaN or inf)")
-    return T, J
+
+
+def _output(out: object, shape: tuple[int, ...], name: str) -> Array:
+    """``out`` if it can take a result of ``shape`` in place, else a new array."""
+    if out is None:
+        return np.empty(shape)
+    if not (
+        type(out) is np.ndarray
+        and out.dtype == _F64
+        and out.shape == shape
+        and out.flags.c_contiguous
+        and out.flags.writeable
+    ):
+        if isinstance(out, np.ndarray):
+            got = f"a {out.dtype} array of shape {out.shape}"
+            got += "" if out.flags.c_contiguous else ", not C-contiguous"
+            got += "" if out.flags.writeable else ", read-only"
+        else:
+            got = type(out).__name__
+        raise ConfigurationError(
+            f"{name} must be a writeable C-contiguous float64 array of shape {shape}, got {got}"
+        )
+    return out
 
 
 def _shape(a: Array, lead: tuple[int, ...]) -> Array:
     return a[0] if lead == () else a.reshape(*lead, *a.shape[1:])
 
 
-def forward_kinematics(model: Model, q: ArrayLike, *, backend: Backend = "auto") -> Array:
-    """End-effector poses ``T_world_ee``: ``q (..., n) -> (..., n_ee, 4, 4)``."""
+def forward_kinematics(
+    model: Model, q: ArrayLike, *, out: Array | None = None, backend: Backend = "auto"
+) -> Array:
+    """End-effector poses ``T_world_ee``: ``q (..., n) -> (..., n_ee, 4, 4)``.
+
+    Args:
+        model: The model.
+        q: Joint values ``(..., n)``.
+        out: A writeable C-contiguous float64 array of the result's shape to write into (and
+            return) instead of a new one.
+        backend: ``"auto"``, ``"numba"`` or ``"numpy"``.
+    """
+    if ((backend == "auto" and _HAVE_NUMBA) or backend == "numba") and type(q) is _NDARRAY and q.ndim == 1:
+        # One configuration: the eagerly compiled kernel checks its types (TypeError for anything
+        # but float64), sizes and finiteness itself; everything else takes the path below. (The
+        # TypeError costs 0.1 ms, hence the test for one dimension first: batches skip it.)
+        t = model.tree
+        T1 = np.empty((t.n_ee, 4, 4)) if out is None else out
+        try:
+            status = (_one or _single()).fk_one(q, t.idx, t.Cs, T1)
+        except TypeError:
+            status = -1
+        if not status:
+            return T1
+        if status == _NON_FINITE:
+            raise ConfigurationError("joint values must be finite numbers (no NaN or inf)")
+        # anything else (other types, wrong sizes): the general path converts or explains
     numba = _use_numba(backend)
-    q2, lead = _flat(model, q, numba)
+    q2, lead = _flat(model, q)
+    m = model.tree.n_ee
+    T = _output(out, (*lead, m, 4, 4), "out")
     if numba:
-        T, _ = _run(model, q2, 0)
+        _run(model, q2, 0, T.reshape(q2.shape[0], m, 16), _NO_J)
     else:
         from modman.kinematics import reference
 
-        T = reference.ee_poses(model, q2)
-    return _shape(T, lead)
+        T[...] = reference.ee_poses(model, q2).reshape(T.shape)
+    return T
 
 
 def fk_and_jacobian(
-    model: Model, q: ArrayLike, *, frame: Frame = "space", backend: Backend = "auto"
+    model: Model,
+    q: ArrayLike,
+    *,
+    frame: Frame = "space",
+    out: tuple[Array, Array] | None = None,
+    backend: Backend = "auto",
 ) -> tuple[Array, Array]:
-    """Poses and Jacobians: ``q (..., n) -> (T (..., n_ee, 4, 4), J (..., n_ee, 6, n))``."""
+    """Poses and Jacobians: ``q (..., n) -> (T (..., n_ee, 4, 4), J (..., n_ee, 6, n))``.
+
+    Args:
+        model: The model.
+        q: Joint values ``(..., n)``.
+        frame: ``"space"`` or ``"body"``.
+        out: ``(T, J)``, writeable C-contiguous float64 arrays of the results' shapes to write into
+            (and return) instead of new ones.
+        backend: ``"auto"``, ``"numba"`` or ``"numpy"``.
+    """
     mode = _MODES.get(frame)
     if mode is None:
         raise UnknownNameError(f"unknown Jacobian frame {frame!r}, {one_of(_MODES)}")
-    if (
-        backend == "auto"
-        and _HAVE_NUMBA
-        and type(q) is np.ndarray
-        and q.dtype is _F64
-        and q.ndim == 1
-        and q.shape[0] == model.dof
-    ):
-        # The single-configuration call of control loops: one kernel call, no reshapes.
+    if ((backend == "auto" and _HAVE_NUMBA) or backend == "numba") and type(q) is _NDARRAY and q.ndim == 1:
+        # The single configuration of control loops, as in forward_kinematics.
         t = model.tree
-        T1 = np.empty((t.n_ee, 4, 4))
-        J1 = np.empty((t.n_ee, 6, q.shape[0]))
-        if (_kernels or _compiled()).fk_jac_one(q, t.idx, t.Cs, mode, T1, J1):
+        T1: Any
+        J1: Any
+        if out is None:
+            T1, J1 = np.empty((t.n_ee, 4, 4)), np.empty((t.n_ee, 6, t.parent.shape[0]))
+        else:  # anything but a pair of arrays fails the kernel's types, and is explained below
+            T1, J1 = out if type(out) is tuple and len(out) == 2 else (None, None)
+        try:
+            status = (_one or _single()).fk_jac_one(q, t.idx, t.Cs, mode, T1, J1)
+        except TypeError:
+            status = -1
+        if not status:
+            return T1, J1
+        if status == _NON_FINITE:
             raise ConfigurationError("joint values must be finite numbers (no NaN or inf)")
-        return T1, J1
     numba = _use_numba(backend)
-    q2, lead = _flat(model, q, numba)
+    q2, lead = _flat(model, q)
+    m, n = model.tree.n_ee, model.dof
+    if out is not None and not (isinstance(out, tuple) and len(out) == 2):
+        got = f"a tuple of {len(out)}" if isinstance(out, tuple) else type(out).__name__
+        raise ConfigurationError(f"out must be a tuple (T, J) of two arrays, got {got}")
+    T = _output(None if out is None else out[0], (*lead, m, 4, 4), "out[0] (poses)")
+    J = _output(None if out is None else out[1], (*lead, m, 6, n), "out[1] (Jacobians)")
     if numba:
-        T, J = _run(model, q2, mode)
+        _run(model, q2, mode, T.reshape(q2.shape[0], m, 16), J.reshape(q2.shape[0], m, 6, n))
     else:
         from modman.kinematics import reference
 
-        T, J = reference.jacobians(model, q2, frame)
-    return _shape(T, lead), _shape(J, lead)
+        Tr, Jr = reference.jacobians(model, q2, frame)
+        T[...] = Tr.reshape(T.shape)
+        J[...] = Jr.reshape(J.shape)
+    return T, J
 
 
 def jacobian(model: Model, q: ArrayLike, *, frame: Frame = "space", backend: Backend = "auto") -> Array:

@@ -3,7 +3,11 @@
 Same equations as :mod:`modman.kinematics.reference`, written as scalar loops over the
 :class:`~modman.model.JointTree`: each joint frame is ``F_j = M_parent @ C_j`` and its moved frame
 ``M_j = F_j @ Rz(q_j)`` (or ``Tz``), so a revolute joint costs one 3x4 product and a rotation of
-two columns. Kernels are cached on disk (``cache=True``) so processes do not recompile them.
+two columns. Kernels are cached on disk (``cache=True``) so processes do not recompile them, and
+compiled ahead of use by :mod:`modman.precompile`. The helpers are inlined (at numba's IR level)
+into the kinematics' own kernels only, where it pays (a batch runs about 20% faster): inlining
+re-types and re-lowers a body in every caller, and the IK, workspace, statics and planning
+kernels, which call them too, compile seconds faster without it (the IK kernels about 3x).
 
 The tree comes packed, to keep the call overhead of a single configuration low:
 ``idx = [parent (n) | prismatic (n) | ee_parent (n_ee)]`` and ``Cs (n + n_ee, 16)``, the
@@ -13,13 +17,21 @@ Modes: 0 forward kinematics only, 1 with the space Jacobian, 2 with the body Jac
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numba import njit, prange
 
-__all__ = ["fk_jac", "fk_jac_one", "fk_jac_parallel", "links_kernel", "moved_frames", "one_config"]
+__all__ = ["attach", "fk_jac", "fk_jac_parallel", "links_kernel", "moved_frames", "one_config"]
 
 
-@njit(cache=True, boundscheck=False, inline="always")
+def _in_kinematics(expr: object, caller_ir: Any, callee_ir: object) -> bool:
+    """numba's per-call-site inlining rule (given the call and both untyped IRs): inline into
+    modman.kinematics' own kernels only."""
+    return bool(caller_ir.func_id.modname.startswith("modman.kinematics"))
+
+
+@njit(cache=True, boundscheck=False, inline=_in_kinematics)
 def moved_frames(q, idx, Cs, M):  # type: ignore[no-untyped-def]
     """Fill ``M (n, 12)`` with each joint's moved frame ``F_j @ Z(q_j)`` for ``q (n,)``."""
     n = q.shape[0]
@@ -58,7 +70,7 @@ def moved_frames(q, idx, Cs, M):  # type: ignore[no-untyped-def]
             o[8], o[9], o[10], o[11] = cs * r20 + sn * r21, cs * r21 - sn * r20, r22, t2
 
 
-@njit(cache=True, boundscheck=False, inline="always")
+@njit(cache=True, boundscheck=False, inline=_in_kinematics)
 def attach(M, p, c, o):  # type: ignore[no-untyped-def]
     """``o (16,) = M[p] @ c`` as a row-major 4x4 (``c`` alone when ``p < 0``)."""
     if p < 0:
@@ -75,7 +87,7 @@ def attach(M, p, c, o):  # type: ignore[no-untyped-def]
     o[12], o[13], o[14], o[15] = 0.0, 0.0, 0.0, 1.0
 
 
-@njit(cache=True, boundscheck=False, inline="always")
+@njit(cache=True, boundscheck=False, inline=_in_kinematics)
 def one_config(q, idx, Cs, mode, M, T, J):  # type: ignore[no-untyped-def]
     """FK of one configuration, with Jacobians when ``mode`` is 1 (space) or 2 (body).
 
@@ -136,21 +148,6 @@ def fk_jac(q, idx, Cs, mode, T, J):  # type: ignore[no-untyped-def]
             if not np.isfinite(q[b, j]):
                 bad += 1
         one_config(q[b], idx, Cs, mode, M, T[b], J[b] if mode else J[0])
-    return bad
-
-
-@njit(cache=True, boundscheck=False)
-def fk_jac_one(q, idx, Cs, mode, T, J):  # type: ignore[no-untyped-def]
-    """One configuration without batch axes: ``q (n,)``, ``T (n_ee, 4, 4)``, ``J (n_ee, 6, n)``.
-
-    Returns the number of non-finite joint values, like :func:`fk_jac`.
-    """
-    bad = 0
-    for j in range(q.shape[0]):
-        if not np.isfinite(q[j]):
-            bad += 1
-    M = np.empty((max(q.shape[0], 1), 12))
-    one_config(q, idx, Cs, mode, M, T.reshape((T.shape[0], 16)), J)
     return bad
 
 
