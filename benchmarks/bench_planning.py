@@ -3,10 +3,12 @@
 - Trapezoid: planning one synchronised 7-DOF move, and sampling it at 1 kHz, against ruckig
   (time synchronisation, infinite jerk: the same time-optimal problem). Both durations are
   recorded (``duration_ratio`` = ours / ruckig's), and ruckig's with a jerk limit for reference.
-- Cartesian: planning time per metre of path on the paper's 7-DOF arm (1 mm IK samples). The peer
-  is roboticstoolbox's compiled ``ik_LM`` solving the same samples in sequence, each seeded with
-  the previous solution, on the URDF modman exports: the IK alone, no spline, timing or checks.
-  Its solutions are checked to reach the poses before timing.
+- Cartesian: planning time per metre of path on the paper's 7-DOF arm (1 mm IK samples): spline,
+  IK, singularity/limit/step checks, timing and the joint trajectory; a second row adds the
+  accuracy report the plan computes when first read (FK of the executed trajectory at 1 kHz). The
+  peer is roboticstoolbox's compiled ``ik_LM`` solving the same samples in sequence, each seeded
+  with the previous solution, on the URDF modman exports: the IK alone, no spline, timing or
+  checks. Its solutions are checked to reach the poses before timing.
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ from ruckig import InputParameter, Result, Ruckig, Synchronization, Trajectory
 from common import row, side_by_side
 from modman import PAPER_7DOF, build_model, forward_kinematics
 from modman.export import to_urdf
-from modman.planning import plan_cartesian, plan_joint_move
+from modman.planning import CartesianOptions, plan_cartesian, plan_joint_move
 from modman.planning.trapezoid import joint_limits
 
 
@@ -87,7 +89,8 @@ def run(quick: bool = False) -> list[dict[str, Any]]:
     q_start = np.array([0.0, 0.5, 0.0, 1.2, 0.0, 0.8, 0.0])
     p0 = forward_kinematics(model, q_start)[0, :3, 3]
     waypoints = p0 + np.array([[0.1, 0.0, 0.0], [0.1, 0.15, 0.0], [0.0, 0.15, -0.1]])
-    plan = plan_cartesian(model, q_start, waypoints, check_collisions=False)
+    no_check = CartesianOptions(check_collisions=False)
+    plan = plan_cartesian(model, q_start, waypoints, options=no_check)
     metres = plan.position_length
     path = plan.path
     p_ref, R_ref = path.poses(plan.s)
@@ -117,7 +120,7 @@ def run(quick: bool = False) -> list[dict[str, Any]]:
 
     calls = 1 if quick else 3
     ours, peer = side_by_side(
-        lambda: plan_cartesian(model, q_start, waypoints, check_collisions=False),
+        lambda: plan_cartesian(model, q_start, waypoints, options=no_check),
         rtb_path,
         calls=calls,
         repeats=reps,
@@ -133,6 +136,21 @@ def run(quick: bool = False) -> list[dict[str, Any]]:
             max_deviation_mm=plan.max_deviation_mm,
             peer_max_position_error_mm=peer_error * 1000.0,
             path_m=metres,
+        )
+    )
+
+    def with_report() -> float:
+        # the accuracy report (1 kHz FK of the executed trajectory) is computed when first read
+        return plan_cartesian(model, q_start, waypoints, options=no_check).max_deviation_mm
+
+    ours, peer = side_by_side(with_report, rtb_path, calls=calls, repeats=reps, per=1)
+    rows.append(
+        row(
+            "Cartesian path, plan + its 1 kHz accuracy report, per metre",
+            len(plan.s),
+            ours / metres,
+            "roboticstoolbox ik_LM loop",
+            peer / metres,
         )
     )
     (with_checks,) = side_by_side(

@@ -105,11 +105,27 @@ def test_plan_cartesian_from_a_waypoint_file(capsys: pytest.CaptureFixture[str],
     [
         ("waypoints: []\n", "'waypoints' must be a non-empty list"),
         ("wp: [1]\n", "must be a mapping with a 'waypoints' list"),
-        ("waypoints: [{xyz: [1, 2]}]\n", "waypoint 1, 'xyz' must be a list of 3 numbers"),
-        ("orientation: slerp\nwaypoints: [{xyz: [0.1, 0, 0]}]\n", "slerp needs 'rpy' or 'quat'"),
+        ("waypoints: [{xyz: [1, 2]}]\n", r"waypoint 1, 'xyz' must have shape (3,), got (2,)"),
+        ("orientation: slerp\nwaypoints: [{xyz: [0.1, 0, 0]}]\n", "slerp needs 'rpy' or 'quat_wxyz'"),
         ("waypoints: [{xyz: [0.1, 0, 0], rpy: [0, 0, 1]}]\n", "constant takes no 'rpy'"),
-        ("speed: fast\nwaypoints: [{xyz: [0.1, 0, 0]}]\n", "'speed' must be a finite number"),
+        ("orientation: spline\nwaypoints: [{xyz: [0.1, 0, 0]}]\n", "one of: constant, slerp"),
+        ("relative: 1\nwaypoints: [{xyz: [0.1, 0, 0]}]\n", "'relative' must be true or false"),
+        ("speed: fast\nwaypoints: [{xyz: [0.1, 0, 0]}]\n", "'speed' must be a positive number, got 'fast'"),
+        ("speed: 0\nwaypoints: [{xyz: [0.1, 0, 0]}]\n", "'speed' must be a positive number, got 0"),
+        ("start: [0, 0]\nwaypoints: [{xyz: [0.1, 0, 0]}]\n", "'start' must have 7 joint values"),
+        ("schema: modman-waypoints/2\nwaypoints: [{xyz: [0.1, 0, 0]}]\n", "schema must be"),
+        ("waypoints: [{xyz: [0.1, 0, 0]}]\nextra: 1\n", "unknown key 'extra'"),
         ("waypoints: [{xyz: [0.1, 0, 0], rot: 1}]\n", "unknown key 'rot'"),
+        (
+            "orientation: slerp\nwaypoints:\n"
+            "  - {xyz: [0.1, 0, 0], quat_wxyz: [1, 0, 0, 0], quat: [1, 0, 0, 0]}\n",
+            "give 'quat_wxyz' or its alias 'quat', not both",
+        ),
+        (
+            "orientation: slerp\nwaypoints: [{xyz: [0.1, 0, 0], quat: [1, 0.1, 0, 0]}]\n",
+            "waypoint 1 ('quat' read as 'quat_wxyz'), 'quat_wxyz': the quaternion (qw, qx, qy, qz) must be "
+            "unit length within 0.001",
+        ),
         ("waypoints: [{xyz: [9.0, 0, 0]}]\n", "Cartesian path infeasible at"),
         ("waypoints: [[\n", "not valid YAML"),
     ],
@@ -122,6 +138,63 @@ def test_plan_cartesian_errors(
     code, out, err = run(capsys, "plan", "cartesian", PAPER_7DOF, "--waypoints", str(path), "--from", Q0)
     assert code == 2 and out == ""
     assert err.startswith("error: ") and message in err and len(err.strip().splitlines()) == 1
+
+
+def test_quaternions_in_waypoint_files(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    """``quat_wxyz`` (w first, normalised within 1e-3) and its alias ``quat`` give the same plan,
+    and the last sample reaches the waypoint's orientation (checked with pinocchio)."""
+    from scipy.spatial.transform import Rotation
+
+    model = build_model(PAPER_7DOF)
+    q0 = np.array([0.0, 0.5, 0.0, 1.2, 0.0, 0.8, 0.0])
+    T0 = forward_kinematics(model, q0)[0]
+    R_goal = Rotation.from_rotvec([0.0, 0.0, 0.3]).as_matrix() @ T0[:3, :3]
+    x, y, z, w = Rotation.from_matrix(R_goal).as_quat()
+    quat = [round(v, 4) for v in (w, x, y, z)]  # four digits: within the 1e-3 tolerance, normalised
+    goal = (T0[:3, 3] + [0.05, 0.0, 0.0]).tolist()
+    ends = []
+    for key in ("quat_wxyz", "quat"):
+        path = tmp_path / f"{key}.json"
+        path.write_text(json.dumps({"orientation": "slerp", "waypoints": [{"xyz": goal, key: quat}]}))
+        out = tmp_path / f"{key}.npz"
+        args = ("--waypoints", str(path), "--from", Q0, "--out", str(out), "--json")
+        code, stdout, err = run(capsys, "plan", "cartesian", PAPER_7DOF, *args)
+        assert code == 0, err
+        assert json.loads(stdout)["orientation"] == "slerp"
+        with np.load(out) as data:
+            ends.append(data["q"][-1])
+    np.testing.assert_array_equal(ends[0], ends[1])
+    pm = pin.buildModelFromXML(to_urdf(model))
+    pd = pm.createData()
+    qp = np.zeros(pm.nq)
+    qp[[pm.joints[pm.getJointId(n)].idx_q for n in model.joint_names]] = ends[0]
+    pin.framesForwardKinematics(pm, pd, qp)
+    pose = pd.oMf[pm.getFrameId("ee0")]
+    np.testing.assert_allclose(pose.translation, goal, atol=1e-7)
+    q_unit = np.array(quat) / np.linalg.norm(quat)
+    R_file = Rotation.from_quat([*q_unit[1:], q_unit[0]]).as_matrix()
+    angle = Rotation.from_matrix(R_file.T @ pose.rotation).magnitude()
+    assert angle < 1e-6
+
+
+def test_options_from_file_and_command_line(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    """The file's speed replaces the default, --speed replaces the file's: the durations of a
+    straight line at constant orientation follow (longer than length / speed, and ordered)."""
+    path = tmp_path / "wp.yaml"
+    durations = []
+    for file_speed, cli in ((None, ()), (0.05, ()), (0.05, ("--speed", "0.2"))):
+        head = "" if file_speed is None else f"speed: {file_speed}\n"
+        path.write_text(head + "relative: true\nwaypoints: [{xyz: [0.0, 0.1, 0.0]}]\n")
+        code, stdout, err = run(
+            capsys, "plan", "cartesian", PAPER_7DOF, "--waypoints", str(path), "--from", Q0, "--json", *cli
+        )
+        assert code == 0, err
+        doc = json.loads(stdout)
+        assert doc["length_m"] == pytest.approx(0.1, abs=1e-9)
+        durations.append(doc["duration"])
+    default, slow, fast = durations
+    assert slow > 0.1 / 0.05 and default > 0.1 / 0.1 and fast > 0.1 / 0.2
+    assert slow > default > fast
 
 
 def test_plan_errors(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
@@ -224,10 +297,11 @@ def _yaml_example(text: str, first_line: str) -> str:
 
 def test_the_documented_waypoint_files_are_valid(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
     import modman.cli.plan as plan_cli
+    import modman.planning.waypoints as waypoints
 
     docs = Path(__file__).resolve().parents[2] / "docs" / "planning-control.md"
     examples = [
-        _yaml_example(plan_cli.__doc__ or "", "schema: modman-waypoints/1"),
+        _yaml_example(waypoints.__doc__ or "", "schema: modman-waypoints/1"),
         _yaml_example(plan_cli.plan_cartesian_cmd.help or "", "start:"),
         _yaml_example(docs.read_text(), "start: [0.0, 0.5"),
     ]

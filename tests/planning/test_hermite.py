@@ -58,3 +58,22 @@ def test_sampling_errors() -> None:
     assert len(traj.times(MAX_SAMPLES / 2 - 1)) <= MAX_SAMPLES
     t, q, _, _ = traj.sampled(np.int64(2))
     assert t.tolist() == [0.0, 0.5, 1.0, 1.5, 2.0] and q[-1, 0] == 1.0
+
+
+def test_sampling_matches_scipy_cubic_hermite_spline() -> None:
+    """The compiled sampler against scipy's CubicHermiteSpline (an independent implementation)."""
+    from scipy.interpolate import CubicHermiteSpline
+
+    rng = np.random.default_rng(3)
+    t = np.concatenate([[0.0], np.cumsum(rng.uniform(0.05, 0.5, 12))])
+    q = rng.normal(size=(13, 3))
+    qd = rng.normal(size=(13, 3))
+    traj = HermiteTrajectory(t=t, q=q, qd=qd)
+    ref = CubicHermiteSpline(t, q, qd, axis=0)
+    tt = np.concatenate([rng.uniform(0.0, t[-1], 500), t])  # unsorted, and the knots themselves
+    qs, qds, qdds = traj.sample(tt)
+    np.testing.assert_allclose(qs, ref(tt), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(qds, ref(tt, 1), rtol=0, atol=1e-11)
+    # at a knot the second derivative jumps: compare strictly inside the intervals
+    inside = np.abs(tt[:, None] - t[None, :]).min(axis=1) > 1e-9
+    np.testing.assert_allclose(qdds[inside], ref(tt[inside], 2), rtol=0, atol=1e-9)

@@ -55,7 +55,16 @@ def test_limits_never_exceeded_and_end_points_exact(
     move: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray], sync: str
 ) -> None:
     q0, q1, v, a = move
-    traj = plan_joint_move(q0, q1, v_max=v, a_max=a, sync=sync)  # type: ignore[arg-type]
+    try:
+        traj = plan_joint_move(q0, q1, v_max=v, a_max=a, sync=sync)  # type: ignore[arg-type]
+    except PlanningError as exc:
+        # refused only where a moving joint's D / a underflows to 0 (e.g. D = 5e-324): its
+        # acceleration time, and with it the move's, would round to 0 s
+        d = np.abs(q1 - q0)
+        assert "rounds to 0 s" in str(exc) and np.any((d > 0.0) & (d / a == 0.0))
+        return
+    d = np.abs(q1 - q0)
+    assert not np.any((d > 0.0) & (d / a == 0.0))  # such moves are refused, never planned
     # Dense samples plus the phase boundaries, where the extremes are.
     t = np.concatenate(
         [np.linspace(0.0, traj.duration, 2001), traj.t_acc, traj.duration - traj.t_acc, [traj.duration]]
@@ -75,6 +84,11 @@ def test_limits_never_exceeded_and_end_points_exact(
 @given(moves())
 def test_duration_is_the_time_optimal_one_of_ruckig(move: tuple[np.ndarray, ...]) -> None:
     q0, q1, v, a = move
+    d = np.abs(q1 - q0)
+    if np.any((d > 0.0) & (d / a == 0.0)):  # refused: see test_limits_never_exceeded_...
+        with pytest.raises(PlanningError, match="rounds to 0 s"):
+            plan_joint_move(q0, q1, v_max=v, a_max=a)
+        return
     traj = plan_joint_move(q0, q1, v_max=v, a_max=a)
     reference = ruckig_duration(q0, q1, v, a, float("inf")).duration
     assert traj.duration == pytest.approx(reference, rel=1e-6, abs=1e-6)
@@ -191,6 +205,39 @@ def test_errors() -> None:
         traj.sampled(0.0)
 
 
+def test_float64_arrays_take_the_same_checks() -> None:
+    """float64 arrays go straight to the compiled planner; its refusals get the same messages."""
+    one, nan = np.array([1.0]), np.array([np.nan])
+    with pytest.raises(ConfigurationError, match="q_from must be a 1-D array of finite joint values"):
+        plan_joint_move(nan, one, v_max=one, a_max=one)
+    with pytest.raises(ConfigurationError, match="v_max must be positive and finite"):
+        plan_joint_move(np.zeros(1), one, v_max=np.array([-1.0]), a_max=one)
+    with pytest.raises(ConfigurationError, match="a_max must be positive and finite"):
+        plan_joint_move(np.zeros(1), one, v_max=one, a_max=np.array([np.inf]))
+    with pytest.raises(ConfigurationError, match="differ in shape"):
+        plan_joint_move(np.zeros(2), one, v_max=one, a_max=one)
+    with pytest.raises(PlanningError, match=r"would take at least 1e\+300 s"):
+        plan_joint_move(np.zeros(1), one, v_max=np.array([1e-300]), a_max=one)
+    with pytest.raises(UnknownNameError, match="one of: time, phase"):
+        plan_joint_move(np.zeros(1), one, v_max=one, a_max=one, sync=np.str_("x"))  # type: ignore[arg-type]
+    # the same move from lists and from arrays; the result does not alias the caller's arrays
+    q0, q1 = np.array([0.0, 0.5, -1.0]), np.array([1.0, -0.5, 2.0])
+    v, a = np.array([1.0, 2.0, 1.5]), np.array([2.0, 3.0, 1.0])
+    fast = plan_joint_move(q0, q1, v_max=v, a_max=a)
+    slow = plan_joint_move(q0.tolist(), q1.tolist(), v_max=v.tolist(), a_max=a.tolist())
+    np.testing.assert_array_equal(fast.profile, slow.profile)
+    assert fast.duration == slow.duration
+    q0[0] = v[0] = 9.0
+    assert fast.q_from[0] == 0.0 and fast.v_max[0] == 1.0
+    assert not fast.profile.flags.writeable and not fast.q_to.flags.writeable
+    # strided (non-contiguous) float64 views are arrays too
+    wide = np.zeros((3, 2))
+    wide[:, 1] = [1.0, -0.5, 2.0]
+    assert plan_joint_move(wide[:, 0], wide[:, 1], v_max=v, a_max=a).duration == pytest.approx(
+        plan_joint_move(np.zeros(3), q1, v_max=v, a_max=a).duration
+    )
+
+
 def test_a_batch_of_configurations_is_rejected_with_or_without_a_model() -> None:
     # with a model, the batch used to reach the joint-limit check: "truth value ... is ambiguous"
     model = build_model(PAPER_6DOF)
@@ -201,6 +248,15 @@ def test_a_batch_of_configurations_is_rejected_with_or_without_a_model() -> None
         plan_joint_move(np.zeros(6), "abc", model=model)
     with pytest.raises(ConfigurationError, match="q_from must be real numbers"):
         plan_joint_move([[0.0], [0.0, 1.0]], [0.0, 1.0], v_max=1.0, a_max=1.0)
+
+
+def test_a_move_too_small_to_time_is_refused() -> None:
+    # 5e-324 rad at 2 rad/s^2: D / a underflows to 0, so would the duration; sample(0) == q_from
+    # and sample(T) == q_to cannot both hold for a zero-length move between different points
+    for sync in ("time", "phase"):
+        with pytest.raises(PlanningError, match="rounds to 0 s"):
+            plan_joint_move([0.0, 0.0], [0.0, 5e-324], v_max=1.0, a_max=2.0, sync=sync)  # type: ignore[arg-type]
+    assert plan_joint_move([0.0, 0.0], [0.0, 1e-300], v_max=1.0, a_max=2.0).duration > 0.0
 
 
 def test_limits_too_small_for_the_move_are_a_planning_error() -> None:

@@ -4,29 +4,16 @@ Both write the sampled trajectory with ``--out`` as a plan file that ``modman si
 reads: ``.npz`` (arrays ``t``, ``q``, ``qd``, ``qdd``, ``joints``) or ``.json`` (``{"t", "q", "qd",
 "joints"}``), sampled at ``--rate`` (1 kHz).
 
-Waypoint files (``.yaml``/``.yml``/``.json``) for ``modman plan cartesian``::
-
-    schema: modman-waypoints/1        # optional
-    start: [0.0, 0.5, 0.0, 1.2, 0.0, 0.8, 0.0]   # optional start configuration (rad); else --from
-    end_effector: ee0                 # optional
-    orientation: slerp                # constant (default: no rpy/quat) or slerp (one per waypoint)
-    relative: true                    # xyz are offsets from the start position (default false)
-    speed: 0.1                        # optional, m/s (overridden by --speed)
-    acceleration: 0.5                 # optional, m/s^2
-    waypoints:                        # positions in the world frame (m)
-      - {xyz: [0.1, 0.0, 0.0], rpy: [0.0, 0.0, 0.0]}     # roll, pitch, yaw (rad) ...
-      - {xyz: [0.1, 0.1, 0.0], rpy: [0.0, 0.0, 0.3]}
-      - {xyz: [0.0, 0.1, 0.0], quat: [1.0, 0.0, 0.0, 0.0]}  # ... or a quaternion (w, x, y, z)
-
-With ``relative: true`` an orientation rotates the start orientation about the world axes
-(``R = R_rpy @ R_start``).
+Waypoint files (``.yaml``/``.yml``/``.json``) for ``modman plan cartesian`` are read by
+:func:`modman.planning.load_waypoints` (the format, ``modman-waypoints/1``, is described there);
+the commands parse arguments, call the planners and print.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
-from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -47,21 +34,12 @@ from modman.cli._common import (
 )
 from modman.errors import ConfigurationError, ModmanError
 from modman.model import Model
+from modman.planning.cartesian import CartesianOptions
 
-__all__ = ["load_waypoints", "plan_group"]
+__all__ = ["plan_group"]
 
 Array = NDArray[np.float64]
-WAYPOINT_SCHEMA = "modman-waypoints/1"
-_WAYPOINT_KEYS = {
-    "schema",
-    "start",
-    "end_effector",
-    "orientation",
-    "relative",
-    "speed",
-    "acceleration",
-    "waypoints",
-}
+_DEFAULTS = CartesianOptions()  # the planner's defaults, shown in the help texts
 
 
 @click.group("plan")
@@ -247,105 +225,6 @@ def plan_joint_cmd(
             console.print(f"wrote {label} {path}")
 
 
-def _number(value: Any, where: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise ConfigurationError(f"{where} must be a finite number, got {value!r}")
-    return float(value)
-
-
-def _vector(value: Any, size: int, where: str) -> Array:
-    if not isinstance(value, list | tuple) or len(value) != size:
-        raise ConfigurationError(f"{where} must be a list of {size} numbers, got {value!r}")
-    return np.array([_number(v, where) for v in value])
-
-
-def load_waypoints(path: str, model: Model) -> dict[str, Any]:
-    """Read a waypoint file (format in the module docstring) into :func:`plan_cartesian` arguments.
-
-    Returns:
-        ``{"start": (n,) or None, "ee", "orientation", "relative", "xyz": (k, 3),
-        "rotations": (k, 3, 3) or None, "speed", "acceleration"}`` (the last two may be None).
-    """
-    from modman import so3
-    from modman.catalog.loader import read_yaml
-
-    p = Path(path)
-    where = f"--waypoints {str(p)!r}"
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigurationError(f"{where} does not exist") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigurationError(f"{where} is not readable ({exc})") from None
-    if p.suffix.lower() == ".json":
-        try:
-            data = json.loads(text)
-        except ValueError as exc:
-            raise ConfigurationError(f"{where} is not valid JSON ({exc})") from None
-    else:
-        try:
-            data = read_yaml(text, where)
-        except ModmanError as exc:
-            raise ConfigurationError(str(exc)) from None
-    if not isinstance(data, Mapping) or "waypoints" not in data:
-        raise ConfigurationError(f"{where} must be a mapping with a 'waypoints' list")
-    unknown = sorted(set(data) - _WAYPOINT_KEYS)
-    if unknown:
-        raise ConfigurationError(
-            f"{where}: unknown key {unknown[0]!r}, one of: {', '.join(sorted(_WAYPOINT_KEYS))}"
-        )
-    if data.get("schema", WAYPOINT_SCHEMA) != WAYPOINT_SCHEMA:
-        raise ConfigurationError(f"{where}: schema must be {WAYPOINT_SCHEMA!r}, got {data['schema']!r}")
-    orientation = data.get("orientation", "constant")
-    if orientation not in ("constant", "slerp"):
-        raise ConfigurationError(f"{where}: 'orientation' must be constant or slerp, got {orientation!r}")
-    relative = data.get("relative", False)
-    if not isinstance(relative, bool):
-        raise ConfigurationError(f"{where}: 'relative' must be true or false")
-    points = data["waypoints"]
-    if not isinstance(points, list) or not points:
-        raise ConfigurationError(f"{where}: 'waypoints' must be a non-empty list")
-    xyz, rotations = [], []
-    for k, entry in enumerate(points):
-        at = f"{where}, waypoint {k + 1}"
-        if not isinstance(entry, Mapping) or "xyz" not in entry:
-            raise ConfigurationError(f"{at}: must be a mapping with 'xyz'")
-        extra = sorted(set(entry) - {"xyz", "rpy", "quat"})
-        if extra:
-            raise ConfigurationError(f"{at}: unknown key {extra[0]!r}, one of: quat, rpy, xyz")
-        xyz.append(_vector(entry["xyz"], 3, f"{at}, 'xyz'"))
-        if "rpy" in entry and "quat" in entry:
-            raise ConfigurationError(f"{at}: give 'rpy' or 'quat', not both")
-        if "rpy" in entry:
-            rotations.append(so3.from_rpy(_vector(entry["rpy"], 3, f"{at}, 'rpy'")))
-        elif "quat" in entry:
-            quat = _vector(entry["quat"], 4, f"{at}, 'quat'")
-            if abs(np.linalg.norm(quat) - 1.0) > 1e-6:
-                raise ConfigurationError(f"{at}: 'quat' (w, x, y, z) must have unit length")
-            rotations.append(so3.from_quaternion(quat))
-        elif orientation == "slerp":
-            raise ConfigurationError(f"{at}: orientation slerp needs 'rpy' or 'quat' on every waypoint")
-    if orientation == "constant" and rotations:
-        raise ConfigurationError(
-            f"{where}: orientation constant takes no 'rpy'/'quat' (use orientation: slerp)"
-        )
-    start = None
-    if data.get("start") is not None:
-        start = _vector(data["start"], model.dof, f"{where}, 'start'")
-    speeds = {}
-    for key in ("speed", "acceleration"):
-        speeds[key] = None if data.get(key) is None else _number(data[key], f"{where}, {key!r}")
-    return {
-        "start": start,
-        "ee": data.get("end_effector", 0),
-        "orientation": orientation,
-        "relative": relative,
-        "xyz": np.array(xyz),
-        "rotations": np.array(rotations) if rotations else None,
-        **speeds,
-    }
-
-
 @plan_group.command("cartesian")
 @codes_argument
 @click.option(
@@ -357,12 +236,24 @@ def load_waypoints(path: str, model: Model) -> dict[str, Any]:
 )
 @click.option("--from", "q_from", default=None, metavar="Q", help="Start configuration (else the file's).")
 @click.option("--deg", is_flag=True, help="Revolute values of --from in degrees.")
-@click.option("--speed", type=float, default=None, help="Tool speed limit (m/s, default 0.1).")
 @click.option(
-    "--acceleration", type=float, default=None, help="Tool acceleration limit (m/s^2, default 0.5)."
+    "--speed",
+    type=float,
+    default=None,
+    help=f"Tool speed limit (m/s, default the file's, else {_DEFAULTS.speed:g}).",
 )
 @click.option(
-    "--step", type=float, default=1e-3, show_default=True, help="IK sample spacing along the path (m)."
+    "--acceleration",
+    type=float,
+    default=None,
+    help=f"Tool acceleration limit (m/s^2, default the file's, else {_DEFAULTS.acceleration:g}).",
+)
+@click.option(
+    "--step",
+    type=float,
+    default=_DEFAULTS.step,
+    show_default=True,
+    help="IK sample spacing along the path (m).",
 )
 @out_options
 @catalog_option
@@ -391,43 +282,31 @@ def plan_cartesian_cmd(
     \b
       start: [0.0, 0.5, 0.0, 1.2, 0.0, 0.8, 0.0]   # optional, rad (else --from)
       end_effector: ee0                 # optional
-      orientation: constant             # or slerp: then rpy or quat on every waypoint
+      orientation: constant             # or slerp: then rpy or quat_wxyz on every waypoint
       relative: true                    # xyz offsets from the start position
       speed: 0.1                        # optional, m/s
       waypoints:
         - {xyz: [0.1, 0.0, 0.0]}
-        - {xyz: [0.1, 0.1, 0.0]}        # slerp: rpy: [0, 0, 0.3] (rad) or quat: [w, x, y, z]
+        - {xyz: [0.1, 0.1, 0.0]}        # slerp: rpy: [0, 0, 0.3] (rad) or quat_wxyz: [w, x, y, z]
     """
-    from modman.kinematics import forward_kinematics
-    from modman.planning.cartesian import plan_cartesian
+    from modman.planning.waypoints import load_waypoints
 
     model = get_model(codes, catalog_path)
-    spec = load_waypoints(waypoints_path, model)
+    spec = load_waypoints(waypoints_path)
+    file_start = None if spec.start is None else spec.start_for(model)  # checked even if --from is given
     if q_from is not None:
         start = parse_q(q_from, model, deg=deg, option="--from")
-    elif spec["start"] is not None:
-        start = spec["start"]
+    elif file_start is not None:
+        start = file_start
     else:
         raise ConfigurationError("give the start configuration with --from, or 'start' in the waypoint file")
-    e = model.ee_index(spec["ee"])
-    xyz, rotations = spec["xyz"], spec["rotations"]
-    if spec["relative"]:
-        T0 = forward_kinematics(model, start, backend="numpy")[e]
-        xyz = xyz + T0[:3, 3]
-        if rotations is not None:
-            rotations = rotations @ T0[:3, :3]
-    plan = plan_cartesian(
-        model,
-        start,
-        xyz,
-        orientations=rotations,
-        orientation=spec["orientation"],
-        ee=e,
-        speed=speed if speed is not None else (spec["speed"] or 0.1),
-        acceleration=acceleration if acceleration is not None else (spec["acceleration"] or 0.5),
-        step=step,
-        check_collisions=not no_collision_check,
-    )
+    options = dataclasses.replace(spec.options(), step=step, check_collisions=not no_collision_check)
+    if speed is not None:  # the command line's limits replace the file's
+        options = dataclasses.replace(options, speed=speed)
+    if acceleration is not None:
+        options = dataclasses.replace(options, acceleration=acceleration)
+    plan = spec.plan(model, start, options=options)
+    e = plan.ee
     t, q, qd, qdd = plan.sampled(_rate(rate))
     if out_path is not None:
         write_plan(out_path, t, q, qd, qdd, model.joint_names)
@@ -437,7 +316,7 @@ def plan_cartesian_cmd(
         "codes": model.codes,
         "joints": list(model.joint_names),
         "end_effector": model.end_effectors[e],
-        "orientation": spec["orientation"],
+        "orientation": spec.orientation,
         "duration": plan.duration,
         "length_m": plan.position_length,
         "ik_samples": len(plan.s),
@@ -461,7 +340,7 @@ def plan_cartesian_cmd(
     console = rich_console()
     console.print(
         f"[bold]{model.codes}[/] {model.end_effectors[e]}: {plan.position_length:.4f} m in "
-        f"{plan.duration:.3f} s ({len(plan.s)} IK samples, orientation {spec['orientation']})"
+        f"{plan.duration:.3f} s ({len(plan.s)} IK samples, orientation {spec.orientation})"
     )
     console.print(
         f"path deviation max {plan.max_deviation_mm:.2e} mm, mean {plan.mean_deviation_mm:.2e} mm; "

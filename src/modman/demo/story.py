@@ -246,10 +246,11 @@ class Story:
 
 def _line(model: Model, q: Array, offset: Array, speed: float) -> tuple[CartesianPlan, CartesianPlan]:
     """A straight line from the tool position of ``q`` by ``offset`` and back, orientation constant."""
-    from modman.planning import plan_cartesian
+    from modman.planning import CartesianOptions, plan_cartesian
 
     start = forward_kinematics(model, q)[0, :3, 3]
-    out = plan_cartesian(model, q, [start + offset], speed=speed)
+    options = CartesianOptions(speed=speed)
+    out = plan_cartesian(model, q, [start + offset], options=options)
     end = np.asarray(out.trajectory.sample(np.array([out.duration]))[0][0])
-    back = plan_cartesian(model, end, [start], speed=speed)
+    back = plan_cartesian(model, end, [start], options=options)
     return out, back

@@ -14,8 +14,8 @@ from typing import Any, TypeAlias
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from modman.validate import positive_number, real_array, shown
 from modman.errors import ConfigurationError
+from modman.validate import positive_number, real_array, shown
 
 __all__ = [
     "MAX_DURATION",

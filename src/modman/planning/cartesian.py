@@ -4,12 +4,14 @@ The path starts at the end-effector pose of ``q_start`` and passes through the w
 
 - **position**: an interpolating B-spline (cubic from 4 points on; ``scipy.interpolate``) over the
   chord length of the poses, so collinear waypoints give a straight line;
-- **orientation**: ``"constant"`` keeps the start orientation (the paper's Fig. 12 experiment),
-  ``"slerp"`` interpolates between the waypoints' orientations along the same parameter;
+- **orientation**: without waypoint orientations the start orientation is kept (``"constant"``,
+  the paper's Fig. 12 experiment); with them it is interpolated between the waypoints'
+  orientations along the same parameter (``"slerp"``);
 - **IK**: the path is sampled every ``step`` (1 mm, or 1 mm-equivalent of rotation) and each sample
   solved by Newton steps ``dq = J^+ e`` seeded with the previous solution, ``J^+`` the
-  Moore-Penrose pseudo-inverse of the task Jacobian (from :func:`modman.jacobian`): the
-  minimum-norm solution of the 6x7 case for a redundant arm;
+  Moore-Penrose pseudo-inverse of the task Jacobian (the space Jacobian of the compiled
+  kinematics, at the tool point): the minimum-norm solution of the 6x7 case for a redundant arm.
+  All samples are solved in one compiled call (:mod:`modman.planning._ik_path`);
 - **checks**, stopping with a :class:`~modman.planning.errors.PlanningError` that says where along
   the path (never a jump): the task Jacobian's smallest singular value falling below
   ``min_singular`` (approaching a singularity), a joint leaving its limits, a joint step larger than
@@ -21,34 +23,41 @@ The path starts at the end-effector pose of ``q_start`` and passes through the w
   reported). The joint trajectory is a cubic Hermite through the samples.
 
 The plan reports the path deviation (mm) and orientation error (rad) of the executed joint
-trajectory, evaluated by forward kinematics at 1 kHz against the reference pose.
+trajectory, evaluated by forward kinematics at 1 kHz against the reference pose when first read.
+
+The options (tool limits, sampling, checks) are one validated value, :class:`CartesianOptions`,
+whose defaults are the planner's defaults everywhere (the CLI and the waypoint files read them).
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any, Literal, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from modman import so3
-from modman.errors import ConfigurationError, UnknownNameError, one_of
+from modman.errors import ConfigurationError
 from modman.kinematics import forward_kinematics
 from modman.model import Model
-from modman.planning._checks import MAX_DURATION, RealNumber, limit_array, positive_number, real_array
+from modman.planning._checks import MAX_DURATION, RealNumber, limit_array, real_array, time_grid
 from modman.planning.errors import CollisionError, PlanningError
 from modman.planning.hermite import HermiteTrajectory
 from modman.planning.trapezoid import check_within_limits, joint_limits
+from modman.validate import array, boolean, choice, is_integer, number, shown, unit_quaternion
 
 __all__ = [
     "MAX_PATH_LENGTH",
     "MAX_PATH_SAMPLES",
     "ROTATION_LENGTH",
+    "CartesianOptions",
     "CartesianPath",
     "CartesianPlan",
     "OrientationMode",
+    "Task",
     "plan_cartesian",
 ]
 
@@ -66,6 +75,84 @@ MAX_PATH_SAMPLES = 1_000_000
 _VELOCITY_MARGIN = 0.95  # of the joint speed limits: the Hermite interpolation may overshoot a little
 _IK_TOL = 1e-10  # m and rad
 _IK_ITERATIONS = 25
+
+
+@dataclass(frozen=True, eq=False)  # eq: v_max and a_max may be arrays
+class CartesianOptions:
+    """The options of :func:`plan_cartesian`, validated when built; the defaults are the planner's.
+
+    ``CartesianOptions(speed=0.2, check_collisions=False)``; change one with
+    :func:`dataclasses.replace`. Numbers may be Python or numpy reals, not bools or text.
+
+    Attributes:
+        ee: End effector (name or index).
+        task: ``"pose"`` (position and orientation, needs 6 DOF) or ``"position"`` only.
+        speed: Tool speed limit (m/s).
+        acceleration: Tool acceleration limit along the path (m/s^2).
+        angular_speed: Tool angular speed limit (rad/s).
+        step: Path sampling for the IK (m of the path parameter).
+        v_max: Joint speed limits, a number or one per joint; default (``None``) the rated speeds.
+        a_max: Joint acceleration limits, a number or one per joint; default: the rated speed /
+            ramp time of :func:`~modman.planning.joint_limits`, whatever ``v_max`` is.
+        min_singular: Stop before the task Jacobian's smallest singular value (orientation rows
+            scaled by :data:`ROTATION_LENGTH`, m/rad) falls below this.
+        max_joint_step: Stop where a joint would move more than this (rad) between samples.
+        check_collisions: Reject a path that makes the robot collide with itself.
+        rate_hz: Rate at which the executed trajectory's accuracy is evaluated (Hz).
+
+    Raises:
+        ConfigurationError: A value of the wrong kind, or not positive where it must be.
+        UnknownNameError: An unknown ``task``.
+    """
+
+    ee: str | int = 0
+    task: Task = "pose"
+    speed: float = 0.1
+    acceleration: float = 0.5
+    angular_speed: float = 1.0
+    step: float = 1e-3
+    v_max: float | Array | None = None
+    a_max: float | Array | None = None
+    min_singular: float = 0.005
+    max_joint_step: float = 0.05
+    check_collisions: bool = True
+    rate_hz: float = 1000.0
+
+    def __post_init__(self) -> None:
+        def put(name: str, value: object) -> None:
+            object.__setattr__(self, name, value)
+
+        if not (isinstance(self.ee, str) or (is_integer(self.ee) and self.ee >= 0)):
+            raise ConfigurationError(
+                f"ee must be an end-effector name or a non-negative index, got {shown(self.ee)}"
+            )
+        put("ee", self.ee if isinstance(self.ee, str) else int(self.ee))
+        choice(self.task, "task", ("pose", "position"))
+        for name in _POSITIVE:
+            put(name, number(getattr(self, name), name, low=0.0, low_open=True))
+        put("check_collisions", boolean(self.check_collisions, "check_collisions"))
+        for name in ("v_max", "a_max"):
+            put(name, _joint_limit(getattr(self, name), name))
+
+
+_POSITIVE = ("speed", "acceleration", "angular_speed", "step", "min_singular", "max_joint_step", "rate_hz")
+
+
+def _joint_limit(value: object, name: str) -> float | Array | None:
+    """``None``, a positive number, or a read-only 1-D array of them (its length is checked
+    against the model when planning)."""
+    if value is None:
+        return None
+    arr = array(cast(ArrayLike, value), name, finite=False)
+    if arr.ndim > 1:
+        raise ConfigurationError(f"{name} must be a positive number or one per joint, got shape {arr.shape}")
+    if not (np.isfinite(arr).all() and (arr > 0.0).all()):
+        raise ConfigurationError(f"{name} must be positive and finite, got {arr.tolist()}")
+    if arr.ndim == 0:
+        return float(arr)
+    out = arr.copy()
+    out.setflags(write=False)
+    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -144,11 +231,14 @@ class CartesianPath:
         table_s, table_u = self._u_of_s
         return np.interp(np.asarray(s, dtype=np.float64), table_s, table_u)  # type: ignore[no-any-return]
 
-    def poses(self, s: ArrayLike) -> tuple[Array, Array]:
-        """``(p (..., 3), R (..., 3, 3))`` at path parameters ``s``."""
+    def poses(self, s: ArrayLike, *, constant_as_one: bool = False) -> tuple[Array, Array]:
+        """``(p (..., 3), R (..., 3, 3))`` at path parameters ``s``; with ``constant_as_one`` and
+        a constant orientation, ``R`` is that one ``(1, 3, 3)`` (not a copy per sample)."""
         u = self.u(s)
         p = self._spline(u)
         if self._slerp is None:
+            if constant_as_one:
+                return p, self.rotations[:1]
             R = np.broadcast_to(self.rotations[0], (*np.shape(u), 3, 3)).copy()
         else:
             R = self._slerp(np.clip(u, 0.0, self.knots[-1])).as_matrix().reshape(*np.shape(u), 3, 3)
@@ -163,6 +253,10 @@ class CartesianPath:
 class CartesianPlan:
     """A timed Cartesian path with its joint trajectory and its accuracy.
 
+    The accuracy report (deviation, orientation error, joint speed ratio and accelerations, all
+    at ``rate_hz``) is computed on first access and kept: it is a check of the plan, not part of
+    it, and costs as much as the IK along the path (forward kinematics at every 1 kHz sample).
+
     Attributes:
         model: The robot.
         ee: End-effector index.
@@ -172,13 +266,9 @@ class CartesianPlan:
         s_dot: ``(K,)`` path speed at the samples (m/s).
         q: ``(K, n)`` IK solutions at the samples.
         min_singular: Smallest singular value of the task Jacobian along the path (m/rad).
-        max_deviation_mm: Largest distance between the executed and the reference position (mm),
-            at 1 kHz.
-        mean_deviation_mm: Mean of that distance (mm).
-        max_orientation_error: Largest angle between executed and reference orientation (rad).
-        max_joint_speed_ratio: Largest ``|qd| / v_max`` over the joints at 1 kHz.
-        max_joint_accel: ``(n,)`` largest ``|qdd|`` per joint at 1 kHz.
         position_length: Length travelled by the tool (m).
+        v_max: ``(n,)`` joint speed limits the path was timed with.
+        rate_hz: Rate of the accuracy report (Hz).
     """
 
     model: Model
@@ -189,12 +279,9 @@ class CartesianPlan:
     s_dot: Array
     q: Array
     min_singular: float
-    max_deviation_mm: float
-    mean_deviation_mm: float
-    max_orientation_error: float
-    max_joint_speed_ratio: float
-    max_joint_accel: Array
     position_length: float
+    v_max: Array
+    rate_hz: float
 
     @property
     def duration(self) -> float:
@@ -209,23 +296,72 @@ class CartesianPlan:
         """Joint samples ``(t, q, qd, qdd)`` at ``rate_hz``."""
         return self.trajectory.sampled(rate_hz)
 
+    @property
+    def max_deviation_mm(self) -> float:
+        """Largest distance between the executed and the reference position (mm), at ``rate_hz``."""
+        return self._report[0]
 
-def _rotations(R0: Array, count: int, orientations: ArrayLike | None, mode: str) -> Array:
-    if mode == "constant":
-        if orientations is not None:
-            raise ConfigurationError(
-                "orientation='constant' keeps the start orientation: give no waypoint orientations, "
-                "or use orientation='slerp'"
-            )
-        return np.broadcast_to(R0, (count + 1, 3, 3)).copy()
+    @property
+    def mean_deviation_mm(self) -> float:
+        """Mean distance between the executed and the reference position (mm), at ``rate_hz``."""
+        return self._report[1]
+
+    @property
+    def max_orientation_error(self) -> float:
+        """Largest angle between executed and reference orientation (rad), at ``rate_hz``."""
+        return self._report[2]
+
+    @property
+    def max_joint_speed_ratio(self) -> float:
+        """Largest ``|qd| / v_max`` over the joints, at ``rate_hz``."""
+        return self._report[3]
+
+    @property
+    def max_joint_accel(self) -> Array:
+        """``(n,)`` largest ``|qdd|`` per joint, at ``rate_hz``."""
+        return self._report[4]
+
+    @functools.cached_property
+    def _report(self) -> tuple[float, float, float, float, Array]:
+        # FK of the interpolated joints against the reference pose at the interpolated path
+        # parameter, at the control rate
+        from scipy.interpolate import CubicHermiteSpline
+
+        from modman.planning._ik_path import accuracy
+
+        traj, tree = self.trajectory, self.model.tree
+        tt = time_grid(traj.duration, self.rate_hz)
+        knots = traj.t
+        seg = np.clip(np.searchsorted(knots, tt, side="right") - 1, 0, len(knots) - 2)
+        s_of_t = CubicHermiteSpline(knots, self.s, self.s_dot)(np.clip(tt, 0.0, traj.duration))
+        p_at, R_at = self.path.poses(s_of_t, constant_as_one=True)
+        max_accel = np.empty(self.model.dof)
+        n_ee = len(self.model.end_effectors)
+        max_dev, mean_dev, max_angle, ratio = accuracy(
+            knots,
+            traj.q,
+            traj.qd,
+            tt,
+            seg,
+            self.v_max,
+            tree.idx,
+            tree.Cs,
+            n_ee,
+            self.ee,
+            p_at,
+            R_at,
+            max_accel,
+        )
+        max_accel.setflags(write=False)
+        return float(max_dev * 1000.0), float(mean_dev * 1000.0), float(max_angle), float(ratio), max_accel
+
+
+def _rotations(R0: Array, count: int, orientations: ArrayLike | None) -> Array:
     if orientations is None:
-        raise ConfigurationError("orientation='slerp' needs an orientation for every waypoint")
+        return np.broadcast_to(R0, (count + 1, 3, 3)).copy()
     arr = real_array(orientations, "orientations")
     if arr.shape == (count, 4):
-        norms = np.linalg.norm(arr, axis=1)
-        if not np.all(np.abs(norms - 1.0) < 1e-6):
-            raise ConfigurationError("waypoint quaternions (w, x, y, z) must have unit length")
-        arr = so3.from_quaternion(arr)
+        arr = so3.from_quaternion(unit_quaternion(arr, "orientations"))
     if arr.shape != (count, 3, 3) or not np.all(np.isfinite(arr)):
         raise ConfigurationError(
             f"orientations must be ({count}, 3, 3) rotation matrices or ({count}, 4) quaternions, "
@@ -241,21 +377,9 @@ def plan_cartesian(
     model: Model,
     q_start: ArrayLike,
     waypoints: ArrayLike,
-    *,
     orientations: ArrayLike | None = None,
-    orientation: OrientationMode = "constant",
-    ee: str | int = 0,
-    task: Task = "pose",
-    speed: RealNumber = 0.1,
-    acceleration: RealNumber = 0.5,
-    angular_speed: RealNumber = 1.0,
-    step: RealNumber = 1e-3,
-    v_max: ArrayLike | None = None,
-    a_max: ArrayLike | None = None,
-    min_singular: RealNumber = 0.005,
-    max_joint_step: RealNumber = 0.05,
-    check_collisions: bool = True,
-    rate_hz: RealNumber = 1000.0,
+    *,
+    options: CartesianOptions | None = None,
 ) -> CartesianPlan:
     """Plan a Cartesian path from the pose of ``q_start`` through ``waypoints``.
 
@@ -263,23 +387,11 @@ def plan_cartesian(
         model: The robot.
         q_start: ``(n,)`` configuration where the path starts.
         waypoints: ``(k, 3)`` positions in the world frame (m) after the start.
-        orientations: With ``orientation="slerp"``: ``(k, 3, 3)`` rotations or ``(k, 4)``
-            quaternions ``(w, x, y, z)`` of the waypoints.
-        orientation: ``"constant"`` (the start orientation throughout) or ``"slerp"``.
-        ee: End effector (name or index).
-        task: ``"pose"`` (position and orientation, needs 6 DOF) or ``"position"`` only.
-        speed: Tool speed limit (m/s).
-        acceleration: Tool acceleration limit along the path (m/s^2).
-        angular_speed: Tool angular speed limit (rad/s).
-        step: Path sampling for the IK (m of the path parameter).
-        v_max: Joint speed limits, default the rated speeds.
-        a_max: Joint acceleration limits; default: the rated speed / ramp time of
-            :func:`~modman.planning.joint_limits`, whatever ``v_max`` is.
-        min_singular: Stop before the task Jacobian's smallest singular value (orientation rows
-            scaled by :data:`ROTATION_LENGTH`, m/rad) falls below this.
-        max_joint_step: Stop where a joint would move more than this (rad) between samples.
-        check_collisions: Reject a path that makes the robot collide with itself.
-        rate_hz: Rate at which the executed trajectory's accuracy is evaluated.
+        orientations: The waypoints' orientations, ``(k, 3, 3)`` rotations or ``(k, 4)`` unit
+            quaternions ``(w, x, y, z)``, slerped between; without them (``None``) the start
+            orientation is kept along the whole path.
+        options: The limits, sampling and checks (:class:`CartesianOptions`; its defaults when
+            ``None``).
 
     Returns:
         The :class:`CartesianPlan`.
@@ -292,19 +404,11 @@ def plan_cartesian(
             :data:`~modman.planning.MAX_DURATION`.
         CollisionError: The path makes the robot collide with itself.
     """
-    if not isinstance(orientation, str) or orientation not in ("constant", "slerp"):
-        raise UnknownNameError(f"unknown orientation mode {orientation!r}, {one_of(('constant', 'slerp'))}")
-    if not isinstance(task, str) or task not in ("pose", "position"):
-        raise UnknownNameError(f"unknown task {task!r}, {one_of(('pose', 'position'))}")
-    speed = positive_number(speed, "speed")
-    acceleration = positive_number(acceleration, "acceleration")
-    angular_speed = positive_number(angular_speed, "angular_speed")
-    step = positive_number(step, "step")
-    min_singular = positive_number(min_singular, "min_singular")
-    max_joint_step = positive_number(max_joint_step, "max_joint_step")
-    rate_hz = positive_number(rate_hz, "rate_hz")
-    e = model.ee_index(ee)
-    if task == "pose" and model.dof < 6:
+    opts = _DEFAULTS if options is None else options
+    if not isinstance(opts, CartesianOptions):
+        raise ConfigurationError(f"options must be CartesianOptions, got {shown(options)}")
+    e = model.ee_index(opts.ee)
+    if opts.task == "pose" and model.dof < 6:
         raise ConfigurationError(
             f"a {model.dof}-DOF arm cannot follow a pose path: use task='position' (position only)"
         )
@@ -318,28 +422,29 @@ def plan_cartesian(
             f"waypoints must be a (k, 3) array of finite positions, got shape {pts.shape}"
         )
     # the catalog's limits only when needed: a joint without one is fine if the caller gives both
+    v_max, a_max = opts.v_max, opts.a_max
     v_default, a_default = joint_limits(model) if v_max is None or a_max is None else (v_max, a_max)
     v_lim = limit_array(v_default if v_max is None else v_max, model.dof, "v_max")
     a_lim = limit_array(a_default if a_max is None else a_max, model.dof, "a_max")
 
-    T0 = forward_kinematics(model, q0, backend="numpy")[e]
-    rotations = _rotations(T0[:3, :3], len(pts), orientations, orientation)
+    T0 = forward_kinematics(model, q0)[e]
+    rotations = _rotations(T0[:3, :3], len(pts), orientations)
     points = np.concatenate([T0[None, :3, 3], pts])
-    path = CartesianPath.through(points, rotations, orientation)
+    path = CartesianPath.through(points, rotations, "constant" if orientations is None else "slerp")
 
-    intervals = path.length / step  # compared first: a tiny step would allocate terabytes
+    intervals = path.length / opts.step  # compared first: a tiny step would allocate terabytes
     if not intervals <= MAX_PATH_SAMPLES - 1:
         raise ConfigurationError(
-            f"step={step:g} m would sample the {path.length:.4g} m path at {intervals:.3g} points, "
-            f"more than {MAX_PATH_SAMPLES}: increase step"
+            f"step={opts.step:g} m would sample the {path.length:.4g} m path at {intervals:.3g} "
+            f"points, more than {MAX_PATH_SAMPLES}: increase step"
         )
     K = max(2, math.ceil(intervals) + 1)
     s = np.linspace(0.0, path.length, K)
     p_ref, R_ref = path.poses(s)
-    q, sigma = _ik_along(model, e, q0, s, p_ref, R_ref, path, task, min_singular, max_joint_step)
+    q, sigma = _ik_along(model, e, q0, s, p_ref, R_ref, path, opts)
 
     position_length = float(np.sum(np.linalg.norm(np.diff(p_ref, axis=0), axis=1)))
-    if check_collisions:
+    if opts.check_collisions:
         from modman.planning.collision import collision_model
 
         hit = np.flatnonzero(collision_model(model).in_collision(q))
@@ -348,7 +453,7 @@ def plan_cartesian(
             a, b, _ = collision_model(model).colliding(q[k])[0]
             raise CollisionError(f"{_where(path, s[k], position_length, s)}: {a} and {b} collide")
 
-    s_dot, t = _timing(q, s, p_ref, R_ref, v_lim, a_lim, speed, acceleration, angular_speed)
+    s_dot, t = _timing(q, s, p_ref, R_ref, v_lim, a_lim, opts, orientations is None)
     if not t[-1] <= MAX_DURATION:  # also inf or NaN, from speeds that underflow to 0
         raise PlanningError(
             f"the path would take {t[-1]:.3g} s, more than {MAX_DURATION:g} s: speed, acceleration, "
@@ -359,18 +464,8 @@ def plan_cartesian(
     qd[0] = qd[-1] = 0.0
     traj = HermiteTrajectory(t=t, q=q, qd=qd, joint_names=model.joint_names)
 
-    # accuracy of what is executed: FK of the interpolated joints against the reference pose at the
-    # interpolated path parameter, at the control rate
-    from scipy.interpolate import CubicHermiteSpline
-
-    tt = traj.times(rate_hz)
-    s_of_t = CubicHermiteSpline(t, s, s_dot)(np.clip(tt, 0.0, t[-1]))
-    qs, qds, qdds = traj.sample(tt)
-    T_exec = forward_kinematics(model, qs)[:, e]
-    p_at, R_at = path.poses(s_of_t)
-    dev = np.linalg.norm(T_exec[:, :3, 3] - p_at, axis=1)
-    rel = np.einsum("kji,kjl->kil", R_at, T_exec[:, :3, :3])
-    ang = np.linalg.norm(so3.log(rel), axis=1)
+    time_grid(traj.duration, opts.rate_hz)  # the report's grid: refused now, not when read
+    v_lim.setflags(write=False)
     return CartesianPlan(
         model=model,
         ee=e,
@@ -380,13 +475,13 @@ def plan_cartesian(
         s_dot=s_dot,
         q=q,
         min_singular=float(sigma.min()),
-        max_deviation_mm=float(dev.max() * 1000.0),
-        mean_deviation_mm=float(dev.mean() * 1000.0),
-        max_orientation_error=float(ang.max()),
-        max_joint_speed_ratio=float(np.max(np.abs(qds) / v_lim)),
-        max_joint_accel=np.abs(qdds).max(axis=0),
         position_length=position_length,
+        v_max=v_lim,
+        rate_hz=opts.rate_hz,
     )
+
+
+_DEFAULTS = CartesianOptions()
 
 
 def _where(path: CartesianPath, s_k: float, position_length: float, s: Array) -> str:
@@ -405,9 +500,7 @@ def _ik_along(
     p_ref: Array,
     R_ref: Array,
     path: CartesianPath,
-    task: Task,
-    min_singular: float,
-    max_joint_step: float,
+    opts: CartesianOptions,
 ) -> tuple[Array, Array]:
     """Newton IK at every path sample, seeded with the previous one: ``(q (K, n), sigma_min (K,))``.
 
@@ -430,12 +523,12 @@ def _ik_along(
         np.ascontiguousarray(R_ref),
         model.lower,
         model.upper,
-        task == "position",
+        opts.task == "position",
         ROTATION_LENGTH,
         _IK_TOL,
         _IK_ITERATIONS,
-        min_singular,
-        max_joint_step,
+        opts.min_singular,
+        opts.max_joint_step,
         q,
         sigma,
     )
@@ -446,7 +539,7 @@ def _ik_along(
     if status == 1:
         reason = (
             f"the arm comes too close to a singularity (smallest singular value of the task Jacobian "
-            f"{value:.4g} m/rad < {min_singular:g})"
+            f"{value:.4g} m/rad < {opts.min_singular:g})"
         )
     elif status == 2:
         reason = f"inverse kinematics did not converge (residual {value:.3g})"
@@ -459,7 +552,7 @@ def _ik_along(
     else:
         reason = (
             f"joint {model.joints[j].name} would jump by {value:.4f} rad between samples "
-            f"(> {max_joint_step:g}): near a singularity"
+            f"(> {opts.max_joint_step:g}): near a singularity"
         )
     raise PlanningError(f"{where}: {reason}")
 
@@ -471,29 +564,27 @@ def _timing(
     R_ref: Array,
     v_lim: Array,
     a_lim: Array,
-    speed: float,
-    acceleration: float,
-    angular_speed: float,
+    opts: CartesianOptions,
+    constant: bool,
 ) -> tuple[Array, Array]:
     """Path speed ``s_dot (K,)`` and times ``t (K,)``: rest to rest within the limits."""
+    from modman.planning._ik_path import speed_profile
+
     dq = np.abs(np.gradient(q, s, axis=0, edge_order=2))  # (K, n) |dq/ds|
     dp = np.linalg.norm(np.gradient(p_ref, s, axis=0, edge_order=2), axis=1)
-    rel = np.einsum("kji,kjl->kil", R_ref[:-1], R_ref[1:])
-    dth_seg = np.linalg.norm(so3.log(rel), axis=1) / np.diff(s)
-    dth = np.concatenate([dth_seg[:1], np.maximum(dth_seg[1:], dth_seg[:-1]), dth_seg[-1:]])
+    if constant:  # no rotation along the path
+        dth = np.zeros(len(s))
+    else:
+        rel = np.einsum("kji,kjl->kil", R_ref[:-1], R_ref[1:])
+        dth_seg = np.linalg.norm(so3.log(rel), axis=1) / np.diff(s)
+        dth = np.concatenate([dth_seg[:1], np.maximum(dth_seg[1:], dth_seg[:-1]), dth_seg[-1:]])
     tiny = 1e-12
-    cap = np.full(len(s), np.inf)
-    cap = np.minimum(cap, speed / np.maximum(dp, tiny))
-    cap = np.minimum(cap, angular_speed / np.maximum(dth, tiny))
+    cap = np.minimum(opts.speed / np.maximum(dp, tiny), opts.angular_speed / np.maximum(dth, tiny))
     cap = np.minimum(cap, np.min(_VELOCITY_MARGIN * v_lim / np.maximum(dq, tiny), axis=1))
-    acc = np.minimum(acceleration / np.maximum(dp, tiny), np.min(a_lim / np.maximum(dq, tiny), axis=1))
+    acc = np.minimum(opts.acceleration / np.maximum(dp, tiny), np.min(a_lim / np.maximum(dq, tiny), axis=1))
     ds = np.diff(s)
-    v = cap.copy()
-    v[0] = v[-1] = 0.0
-    for k in range(1, len(s)):  # forward: accelerate from rest
-        v[k] = min(v[k], math.sqrt(v[k - 1] ** 2 + 2.0 * min(acc[k - 1], acc[k]) * ds[k - 1]))
-    for k in range(len(s) - 2, -1, -1):  # backward: brake to rest
-        v[k] = min(v[k], math.sqrt(v[k + 1] ** 2 + 2.0 * min(acc[k], acc[k + 1]) * ds[k]))
+    v = np.empty(len(s))
+    speed_profile(cap, acc, ds, v)
     with np.errstate(divide="ignore", over="ignore"):  # inf: the caller rejects such a duration
         dt = 2.0 * ds / (v[1:] + v[:-1])
     return v, np.concatenate([[0.0], np.cumsum(dt)])

@@ -6,8 +6,7 @@ The interface is :class:`~modman.planning.trapezoid.JointTrajectory`'s: ``durati
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -35,11 +34,8 @@ class HermiteTrajectory:
     q: Array
     qd: Array
     joint_names: tuple[str, ...] | None = None
-    _spline: Any = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        from scipy.interpolate import CubicHermiteSpline
-
         t = real_array(self.t, "knot times t")
         q = real_array(self.q, "knot positions q")
         qd = real_array(self.qd, "knot velocities qd")
@@ -55,7 +51,6 @@ class HermiteTrajectory:
         for name, arr in (("t", t), ("q", q), ("qd", qd)):
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
-        object.__setattr__(self, "_spline", CubicHermiteSpline(t, q, qd, axis=0))
 
     @property
     def duration(self) -> float:
@@ -85,17 +80,15 @@ class HermiteTrajectory:
         Raises:
             ConfigurationError: ``t`` is not finite real numbers, or has more than one axis.
         """
+        from modman.planning._hermite_kernel import sample
+
         tt = sample_times(t)
         ts = np.atleast_1d(tt)
-        tc = np.clip(ts, 0.0, self.duration)
-        q = self._spline(tc)
-        qd = self._spline(tc, 1)
-        qdd = self._spline(tc, 2)
-        col = ts[:, None]
-        q = np.where(col <= 0.0, self.q[0], np.where(col >= self.duration, self.q[-1], q))
-        beyond = (col < 0.0) | (col > self.duration)
-        qd = np.where(beyond, 0.0, qd)
-        qdd = np.where(beyond, 0.0, qdd)
+        knots = self.t
+        seg = np.clip(np.searchsorted(knots, ts, side="right") - 1, 0, len(knots) - 2)
+        shape = (len(ts), self.q.shape[1])
+        q, qd, qdd = np.empty(shape), np.empty(shape), np.empty(shape)
+        sample(knots, self.q, self.qd, ts, seg, q, qd, qdd)
         if tt.ndim == 0:
             return q[0], qd[0], qdd[0]
         return q, qd, qdd

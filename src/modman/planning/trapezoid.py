@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -39,6 +39,7 @@ from modman.planning._checks import (
     time_grid,
 )
 from modman.planning.errors import PlanningError
+from modman.validate import array, number
 
 __all__ = ["DEFAULT_RAMP_TIME", "JointTrajectory", "Sync", "joint_limits", "plan_joint_move"]
 
@@ -56,33 +57,84 @@ saturated it on most of them."""
 class JointTrajectory:
     """A synchronised trapezoidal move. Build it with :func:`plan_joint_move`.
 
+    The move is one read-only table, ``profile (7, n)``, whose rows are read as the attributes
+    below: the compiled sampler takes it as it is, and planning builds nothing else.
+
     Attributes:
+        profile: ``(7, n)`` read-only rows ``q_from, q_to, t_acc, v_peak, a, v_max, a_max``.
+        duration: Duration ``T`` of the move (s), the same for every joint.
+        joint_names: Joint names when planned for a model, else ``None``.
         q_from: ``(n,)`` start configuration.
         q_to: ``(n,)`` goal configuration.
-        duration: Duration ``T`` of the move (s), the same for every joint.
         t_acc: ``(n,)`` acceleration (and deceleration) time of each joint (s); ``T / 2`` for a
             triangular profile, 0 for a joint that does not move.
         v_peak: ``(n,)`` signed cruise (peak) velocity of each joint.
         a: ``(n,)`` signed acceleration of each joint during its first phase.
         v_max: ``(n,)`` speed limits the move respects.
         a_max: ``(n,)`` acceleration limits the move respects.
-        joint_names: Joint names when planned for a model, else ``None``.
     """
 
-    q_from: Array
-    q_to: Array
+    profile: Array
     duration: float
-    t_acc: Array
-    v_peak: Array
-    a: Array
-    v_max: Array
-    a_max: Array
     joint_names: tuple[str, ...] | None = None
+
+    def __post_init__(self) -> None:
+        # a move built by hand (the planner skips __init__, see _of): the sampler trusts the table
+        profile = array(self.profile, "profile", (7, None)).copy()
+        profile.setflags(write=False)
+        object.__setattr__(self, "profile", profile)
+        object.__setattr__(self, "duration", number(self.duration, "duration", low=0.0))
+
+    @classmethod
+    def _of(cls, profile: Array, duration: float, joint_names: tuple[str, ...] | None) -> JointTrajectory:
+        """The planner's constructor: fills ``__dict__`` directly, skipping the frozen
+        ``__init__``'s ``object.__setattr__`` calls, a quarter of the cost of planning a move."""
+        self = object.__new__(cls)
+        fields = self.__dict__
+        fields["profile"] = profile
+        fields["duration"] = duration
+        fields["joint_names"] = joint_names
+        return self
+
+    @property
+    def q_from(self) -> Array:
+        """``(n,)`` start configuration."""
+        return self.profile[0]
+
+    @property
+    def q_to(self) -> Array:
+        """``(n,)`` goal configuration."""
+        return self.profile[1]
+
+    @property
+    def t_acc(self) -> Array:
+        """``(n,)`` acceleration (and deceleration) time of each joint (s)."""
+        return self.profile[2]
+
+    @property
+    def v_peak(self) -> Array:
+        """``(n,)`` signed cruise (peak) velocity of each joint."""
+        return self.profile[3]
+
+    @property
+    def a(self) -> Array:
+        """``(n,)`` signed acceleration of each joint during its first phase."""
+        return self.profile[4]
+
+    @property
+    def v_max(self) -> Array:
+        """``(n,)`` speed limits the move respects."""
+        return self.profile[5]
+
+    @property
+    def a_max(self) -> Array:
+        """``(n,)`` acceleration limits the move respects."""
+        return self.profile[6]
 
     @property
     def dof(self) -> int:
         """Number of joints ``n``."""
-        return len(self.q_from)
+        return int(self.profile.shape[1])
 
     @property
     def is_straight(self) -> bool:
@@ -106,24 +158,14 @@ class JointTrajectory:
         Raises:
             ConfigurationError: ``t`` is not finite real numbers, or has more than one axis.
         """
+        from modman.planning._trapezoid_kernel import sample
+
         tt = sample_times(t)
-        ts = np.atleast_1d(tt)[:, None]
-        T = self.duration
-        ta, v, a = self.t_acc, self.v_peak, self.a
-        q0, q1 = self.q_from, self.q_to
-        tc = np.clip(ts, 0.0, T)
-        rest = T - tc
-        accel = tc < ta
-        decel = ~accel & (rest < ta)
-        q = np.where(
-            accel, q0 + 0.5 * a * tc**2, np.where(decel, q1 - 0.5 * a * rest**2, q0 + v * (tc - 0.5 * ta))
-        )
-        qd = np.where(accel, a * tc, np.where(decel, a * rest, v))
-        qdd = np.where(accel, a, np.where(decel, -a, 0.0))
-        before, after = ts < 0.0, ts >= T
-        q = np.where(before, q0, np.where(after, q1, q))
-        qd = np.where(before | after, 0.0, qd)
-        qdd = np.where(before | after, 0.0, qdd)
+        ts = np.atleast_1d(tt)
+        rows = self.profile
+        n = rows.shape[1]
+        q, qd, qdd = np.empty((len(ts), n)), np.empty((len(ts), n)), np.empty((len(ts), n))
+        sample(ts, rows, self.duration, q, qd, qdd)
         if tt.ndim == 0:
             return q[0], qd[0], qdd[0]
         return q, qd, qdd
@@ -224,6 +266,18 @@ def plan_joint_move(
             small that the move would take more than :data:`~modman.planning.MAX_DURATION`.
         CollisionError: The path collides (with a model and ``check_collisions``).
     """
+    if model is None and type(sync) is str and (sync == "time" or sync == "phase"):
+        # the kernel checks its inputs itself (float64 1-D arrays by its signature, equal lengths,
+        # finite positions, finite positive limits, the duration bound): only a refusal takes the
+        # checks below, which explain it
+        try:
+            rows = np.empty((7, len(q_from)))  # type: ignore[arg-type]
+            T = (_kernels or _load_kernels()).plan(q_from, q_to, v_max, a_max, sync == "phase", rows)
+        except TypeError:  # not float64 arrays (lists, scalars, ints, None): no signature matches
+            T = -1.0
+        if T >= 0.0:
+            rows.setflags(write=False)
+            return JointTrajectory._of(rows, T, None)
     if not isinstance(sync, str) or sync not in ("time", "phase"):
         raise UnknownNameError(f"unknown synchronisation {sync!r}, {one_of(('time', 'phase'))}")
     q0 = _configuration(q_from, "q_from", model)
@@ -240,28 +294,19 @@ def plan_joint_move(
         v_default, _ = joint_limits(model)
     v = limit_array(v_default if v_max is None else v_max, n, "v_max")
     a = limit_array(v / DEFAULT_RAMP_TIME if a_max is None else a_max, n, "a_max")
-    _check_duration(q0, q1, v, a)
 
-    from modman.planning._trapezoid_kernel import profiles
-
-    t_acc, v_peak, acc = np.zeros(n), np.zeros(n), np.zeros(n)
-    T = float(profiles(q0, q1, v, a, sync == "phase", t_acc, v_peak, acc))
-    if T < 0.0:  # the kernel's sentinel: a phase time rounded to 0, the profile would divide by it
+    kernels = _kernels or _load_kernels()
+    rows = np.empty((7, n))
+    T = kernels.plan(q0, q1, v, a, sync == "phase", rows)
+    if T == kernels.TOO_LONG:
+        _too_long(q0, q1, v, a)
+    if T < 0.0:  # ROUNDED_PHASE (BAD_INPUT cannot follow the checks above)
         raise PlanningError(
             "v_max and a_max are too far apart in scale for this move: its acceleration phase "
             "rounds to 0 s in floating point"
         )
-    traj = JointTrajectory(
-        q_from=_frozen(q0),
-        q_to=_frozen(q1),
-        duration=T,
-        t_acc=_frozen(t_acc, copy=False),
-        v_peak=_frozen(v_peak, copy=False),
-        a=_frozen(acc, copy=False),
-        v_max=_frozen(v, copy=False),
-        a_max=_frozen(a, copy=False),
-        joint_names=model.joint_names if model is not None else None,
-    )
+    rows.setflags(write=False)
+    traj = JointTrajectory._of(rows, T, model.joint_names if model is not None else None)
     if model is not None and check_collisions:
         from modman.planning.collision import DEFAULT_RESOLUTION, check_configurations
 
@@ -271,26 +316,26 @@ def plan_joint_move(
     return traj
 
 
-def _check_duration(q0: Array, q1: Array, v: Array, a: Array) -> None:
-    """Reject limits that make the move longer than :data:`MAX_DURATION` (or overflow).
-
-    The bound used, ``max_i max(D_i / v_i, 2 sqrt(D_i / a_i))``, never exceeds the duration: no
-    joint can travel ``D_i`` faster at its speed limit, or from rest to rest at its acceleration
-    limit. It is checked before the kernel, whose ``T**2`` and ``D / a`` would overflow.
-    """
-    # plain floats over n joints: cheaper than numpy's errstate, and an overflow to inf is what
-    # the check below catches
-    lower = 0.0
-    for d, vi, ai in zip(np.abs(q1 - q0).tolist(), v.tolist(), a.tolist(), strict=True):
-        lower = max(lower, d / vi, 2.0 * math.sqrt(d / ai))
-    if not lower <= MAX_DURATION:
-        raise PlanningError(
-            f"the move would take at least {lower:.3g} s, more than {MAX_DURATION:g} s: "
-            "v_max or a_max is too small"
-        )
+_F64 = np.dtype(np.float64)
+_kernels: Any = None
 
 
-def _frozen(a: Array, copy: bool = True) -> Array:
-    out = np.array(a, dtype=np.float64) if copy else a
-    out.setflags(write=False)
-    return out
+def _load_kernels() -> Any:
+    """The compiled kernels, imported on first use: importing numba costs the CLI's start-up."""
+    global _kernels
+    from modman.planning import _trapezoid_kernel
+
+    _kernels = _trapezoid_kernel
+    return _kernels
+
+
+def _too_long(q0: Array, q1: Array, v: Array, a: Array) -> None:
+    """Raise the :class:`PlanningError` for a move longer than :data:`MAX_DURATION`, with the
+    kernel's lower bound on its duration (see :func:`_trapezoid_kernel.plan`)."""
+    with np.errstate(over="ignore", divide="ignore"):
+        d = np.abs(q1 - q0)
+        lower = float(np.max(np.maximum(d / v, 2.0 * np.sqrt(d / a)), initial=0.0))
+    raise PlanningError(
+        f"the move would take at least {lower:.3g} s, more than {MAX_DURATION:g} s: "
+        "v_max or a_max is too small"
+    )
