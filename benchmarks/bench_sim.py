@@ -40,15 +40,20 @@ def _loop_us(config: SimConfig, seconds: float, repeats: int) -> float:
 
 
 def _master_us(codes: str, seconds: float, repeats: int) -> float:
-    """Median wall microseconds per master cycle of a move plus holding (first run: a warm-up)."""
+    """Median wall microseconds per master cycle of a move plus holding (first run: a warm-up).
+
+    The move is planned before the clock starts (``plan_joint_move`` takes milliseconds, which
+    are not the cycle's); what is timed is :meth:`Master.follow` and :meth:`Master.hold`.
+    """
     from modman.bus import Master, SimulatedBus
 
     out = []
     for k in range(repeats + 1):
         bus = SimulatedBus.from_codes(codes, seed=0)
         master = Master(bus)
+        traj = plan_joint_move(master.q, Q_GOAL[: master.model.dof], model=master.model)
         t0 = time.perf_counter()
-        master.move_to(Q_GOAL[: master.model.dof], settle=0.0)
+        master.follow(traj, settle=0.0)
         master.hold(max(0.0, seconds - master.time()))
         wall = time.perf_counter() - t0
         if k:
@@ -62,16 +67,18 @@ def _fused_part(hw: SimulatedHardware, ctrl: JointController, calls: int, reps: 
     from modman.sim._kernels import fused_period
 
     n = hw.model.dof
-    p, pid = hw.physics, ctrl.pid
-    idx = np.ascontiguousarray([p._qadr, p._vadr, p._rvadr, p._act], dtype=np.int64)
-    par = fused._parameters(hw, ctrl)
+    d = hw.physics.mj_data
+    idx = np.ascontiguousarray(hw.physics.index)
+    hw_par = fused.hardware_rows(hw)
+    p = ctrl.params
+    s = ctrl.loop_state
+    x = s.x.copy()
     cmd, noise, log = np.zeros((1, n)), np.zeros((1, n)), np.zeros((5, 1, n))
-    state = (ctrl._target, ctrl._prev_target, ctrl._ref, ctrl._ref_v, pid._q_prev, pid._v, pid._I, pid._u)
-    d, tau = p.mj_data, np.zeros(n)
+    pwm, tau = np.zeros(n), np.zeros(n)
 
     def call() -> None:
-        fused_period(0, True, True, False, False, d.qpos, d.qvel, d.ctrl, idx, noise, 0, True, par, cmd, 1e-3,
-                     *state, hw._pwm, tau, log)  # fmt: skip
+        fused_period(0, 0.0, d.qpos, d.qvel, d.ctrl, idx, noise, 0, True, hw_par, p.rows, p.dt,
+                     p.watchdog_timeout, x, 1, 0.0, True, cmd, pwm, tau, log)  # fmt: skip
 
     us = statistics.median(per_call_us(call, calls=calls, repeats=reps + 2))
     return row("part: fused encoder + controller + actuator (one compiled call)", 1, us, "", None)

@@ -16,6 +16,7 @@ from modman.control import JointController
 from modman.errors import ConfigurationError
 from modman.model import Model
 from modman.planning import plan_joint_move
+from modman.stream import Snapshot
 from tests.bus.test_topology import same_model
 from tests.conftest import DATA
 
@@ -49,7 +50,9 @@ def test_master_models_the_bus_and_streams_snapshots() -> None:
     bus = SimulatedBus.from_codes(PAPER_6DOF, seed=0)
     master = Master(bus)
     same_model(master.model, build_model(PAPER_6DOF))
-    version, codes, t, q, q_ref = master.snapshot()
+    snap = master.snapshot()
+    assert isinstance(snap, Snapshot) and snap.topology == 0 and snap.codes == PAPER_6DOF
+    version, codes, t, q, q_ref = snap  # a named tuple: it unpacks as the 5-tuple it was
     assert (version, codes, t) == (0, PAPER_6DOF, 0.0) and q.shape == (6,) and q_ref is None
     motion = master.move_to(Q_GOAL)
     assert motion.completed and motion.final_error < 2e-3
@@ -342,3 +345,21 @@ def test_bad_master_arguments() -> None:
         Master(bus, controller="pid")  # type: ignore[arg-type]
     with pytest.raises(ConfigurationError, match="returned NoneType, not a JointController"):
         Master(bus, controller=lambda model, dt: None)  # type: ignore[arg-type,return-value]
+    for bad in (0, True, 2.5, "3"):
+        with pytest.raises(ConfigurationError, match="lost_after must be an integer >= 1"):
+            Master(bus, lost_after=bad)  # type: ignore[arg-type]
+
+
+def test_numpy_numbers_are_numbers_for_the_master() -> None:
+    """numpy's integers and floats count as numbers (the rule of modman.validate), bools do not."""
+    master = Master(SimulatedBus.from_codes(PAPER_6DOF, seed=np.int64(0)), lost_after=np.int64(3))
+    assert master.lost_after == 3 and type(master.lost_after) is int
+    master.hold(np.float64(0.005))
+    assert master.time() == pytest.approx(0.005)
+    motion = master.move_to(Q_GOAL, settle=np.float32(0.05))
+    assert motion.completed
+    for bad in (True, "0.1"):
+        with pytest.raises(ConfigurationError, match="settle must be a non-negative number"):
+            master.move_to(Q_GOAL, settle=bad)  # type: ignore[arg-type]
+        with pytest.raises(ConfigurationError, match="duration must be a non-negative number"):
+            master.hold(bad)  # type: ignore[arg-type]

@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import math
 
+import hypothesis.extra.numpy as hnp
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from modman import PAPER_7DOF, build_model
 from modman.control import ActuatorModel, Encoder, JointController, JointPID
@@ -242,33 +245,13 @@ def controller(**kw: object) -> JointController:
 
 
 def state_of(ctrl: JointController) -> tuple[object, ...]:
-    pid = ctrl.pid
-    return (
-        ctrl.state,
-        ctrl._t_last,
-        ctrl._last_command,
-        ctrl._started,
-        pid._started,
-        *(
-            a.copy()
-            for a in (
-                ctrl._target,
-                ctrl._prev_target,
-                ctrl._ref,
-                ctrl._ref_v,
-                pid._q_prev,
-                pid._v,
-                pid._I,
-                pid._u,
-            )
-        ),
-    )
+    s = ctrl.loop_state
+    return (ctrl.state, s.mode, s.t_last, s.last_command, s.started, s.fault, s.x.copy())
 
 
 def same_state(a: tuple[object, ...], b: tuple[object, ...]) -> None:
-    assert a[:5] == b[:5]
-    for x, y in zip(a[5:], b[5:], strict=True):
-        np.testing.assert_array_equal(x, y)  # type: ignore[arg-type]
+    assert a[:6] == b[:6]
+    np.testing.assert_array_equal(a[6], b[6])  # type: ignore[arg-type]
 
 
 @pytest.mark.parametrize(
@@ -356,3 +339,89 @@ def test_the_pid_and_the_model_must_be_what_they_say() -> None:
         JointController("x", lower=0, upper=1, v_max=1, a_max=1)  # type: ignore[arg-type]
     with pytest.raises(ConfigurationError, match="Model"):
         JointController.for_model("abc")  # type: ignore[arg-type]
+
+
+def test_the_state_is_one_value_a_twin_continues_from() -> None:
+    """Through commands, a watchdog hold, an e-stop and a release: a controller restored from
+    another's :attr:`loop_state` gives the same duties and modes from then on."""
+    ctrl = JointController.for_model(MODEL, watchdog_timeout=0.02)
+    traj = plan_joint_move(Q_HOME, Q_GOAL, model=MODEL)
+    rng = np.random.default_rng(5)
+
+    def inputs(k: int) -> tuple[float, np.ndarray, np.ndarray | None]:
+        t = k * DT
+        y = traj.sample(t)[0] + rng.normal(0.0, 1e-4, 7)
+        return t, y, (None if 150 <= k < 250 else traj.sample(t)[0])
+
+    for k in range(120):
+        ctrl.step(*inputs(k))
+    saved = ctrl.loop_state
+    assert not saved.x.flags.writeable and saved.started and ctrl.state == "tracking"
+    twin = JointController.for_model(MODEL, watchdog_timeout=0.02)
+    twin.restore(saved)
+    modes = set()
+    for k in range(120, 400):
+        if k == 300:
+            ctrl.estop(), twin.estop()
+        if k == 350:
+            ctrl.release(), twin.release()
+        args = inputs(k)
+        np.testing.assert_array_equal(ctrl.step(*args), twin.step(*args))
+        assert ctrl.state == twin.state
+        modes.add(ctrl.state)
+    assert modes == {"tracking", "hold", "estop"}
+    np.testing.assert_array_equal(ctrl.loop_state.x, twin.loop_state.x)
+    assert not np.array_equal(saved.x, ctrl.loop_state.x)  # the value taken is not aliased
+
+
+def test_restore_refuses_what_is_not_a_state_of_this_controller() -> None:
+    ctrl = JointController.for_model(MODEL)
+    good = ctrl.loop_state
+    for bad, match in (
+        ((good.x, 0, 0.0, 0.0, True, None), "LoopState"),
+        (good._replace(x=np.zeros((8, 6))), r"x must have shape \(8, 7\)"),
+        (good._replace(x=np.full((8, 7), np.nan)), "finite"),
+        (good._replace(mode=5), "mode must be an integer in"),
+        (good._replace(mode=True), "mode must be an integer"),
+        (good._replace(t_last="0"), "t_last"),
+        (good._replace(started=1), "started must be true or false"),
+        (good._replace(fault=3), "fault must be a string"),
+    ):
+        with pytest.raises(ConfigurationError, match=match):
+            ctrl.restore(bad)  # type: ignore[arg-type]
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    x=hnp.arrays(np.float64, (8, 7), elements=st.floats(-3.0, 3.0)),
+    y=hnp.arrays(np.float64, (7,), elements=st.floats(-3.0, 3.0)),
+    cmd=hnp.arrays(np.float64, (7,), elements=st.floats(-3.0, 3.0)),
+    mode=st.integers(0, 4),
+    started=st.booleans(),
+    has_cmd=st.booleans(),
+    dt_since=st.floats(0.0, 0.2),
+)
+def test_the_period_kernel_is_pure_and_may_run_in_place(
+    x: np.ndarray, y: np.ndarray, cmd: np.ndarray, mode: int, started: bool, has_cmd: bool, dt_since: float
+) -> None:
+    """``state' = step(params, state, inputs)``: the input state is not touched when the output is
+    another array, and writing the output over the input (the fused loop) gives the same state."""
+    from modman.control import _kernels
+
+    ctrl = JointController.for_model(MODEL)
+    p = ctrl.params
+    par = p.rows.copy()
+    x_in = x.copy()
+    out = np.full((8, 7), np.nan)
+    t = 1.0
+    args = (par, p.dt, p.watchdog_timeout)
+    a = _kernels.controller_period(
+        *args, x_in, mode, t - dt_since, started, t, y, cmd, has_cmd, np.zeros(7), out
+    )
+    np.testing.assert_array_equal(x_in, x)  # pure
+    b = _kernels.controller_period(
+        *args, x_in, mode, t - dt_since, started, t, y, cmd, has_cmd, np.zeros(7), x_in
+    )
+    assert a == b
+    np.testing.assert_array_equal(out, x_in)
+    assert np.all(np.abs(out[7]) <= 1.0)  # the duty row is saturated

@@ -178,9 +178,9 @@ def test_bad_catalog_gains(tmp_path: object) -> None:
     )
     path = Path(str(tmp_path)) / "cat.yaml"
     path.write_text(text)
-    model = build_model("91010-91112", catalog=load_catalog(path))
-    with pytest.raises(CatalogError, match=r"module '911' \(planar_2r\), 'pid': missing key 'kd'"):
-        PIDGains.for_model(model)
+    # a bad entry fails when the catalog loads, not when a controller is made
+    with pytest.raises(CatalogError, match=r"cat.yaml, module '911', pid: missing key 'kd'"):
+        load_catalog(path)
 
 
 @pytest.mark.parametrize("kp", ["a", [[1.0, 2.0], [1.0]], {"a": 1.0}, "1.5", None, 1j])
@@ -212,13 +212,13 @@ def test_a_rejected_reset_leaves_the_state_as_it_was() -> None:
     pid.reset([0.0])
     for _ in range(10):
         pid.step([0.1], [0.0])
-    before = (pid._q_prev.copy(), pid.velocity, pid.integral, pid.output)
-    for bad in ([1.0, 2.0], [math.nan], "x"):
+    before = pid.state
+    for bad in ([1.0, 2.0], [math.nan], "x", [True]):
         with pytest.raises(ConfigurationError, match="integral"):
             pid.reset([1.0], integral=bad)
-        after = (pid._q_prev, pid.velocity, pid.integral, pid.output)
-        for a, b in zip(before, after, strict=True):
-            np.testing.assert_array_equal(a, b)
+        after = pid.state
+        assert after.started == before.started
+        np.testing.assert_array_equal(after.x, before.x)
 
 
 def test_design_gains_refuses_what_would_make_negative_or_nan_gains() -> None:
@@ -235,3 +235,37 @@ def test_design_gains_refuses_what_would_make_negative_or_nan_gains() -> None:
             design_gains(act, **kw)  # type: ignore[arg-type]
     with pytest.raises(ConfigurationError, match="ActuatorParams"):
         design_gains("x")  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("bad", ["0.1", ["0.1"], [True], np.array([True]), [1j], None])
+def test_text_and_bools_are_no_joint_values(bad: object) -> None:
+    pid = JointPID(gains(), dt=DT)
+    with pytest.raises(ConfigurationError, match="q_meas"):
+        pid.step([0.0], bad)  # type: ignore[arg-type]
+    assert not pid.state.started  # nothing changed
+
+
+def test_numpy_numbers_are_joint_values() -> None:
+    a, b = JointPID(gains(ki=5.0), dt=np.float32(DT)), JointPID(gains(ki=5.0), dt=float(np.float32(DT)))
+    for k in range(20):
+        np.testing.assert_array_equal(a.step(np.array([3]), [np.int64(k % 2)]), b.step([3.0], [float(k % 2)]))
+
+
+def test_the_state_is_one_value_a_twin_continues_from() -> None:
+    """A PID restored from another's state gives the same duties from then on; the value is frozen."""
+    pid = JointPID(gains(kp=1.5, ki=4.0, kd=0.05), dt=DT)
+    rng = np.random.default_rng(1)
+    for _ in range(30):
+        pid.step(rng.uniform(-1, 1, 1), rng.uniform(-1, 1, 1))
+    saved = pid.state
+    assert saved.started and saved.x.shape == (4, 1) and not saved.x.flags.writeable
+    twin = JointPID(pid.gains, dt=DT)
+    twin.restore(saved)
+    for _ in range(30):
+        r, y = rng.uniform(-1, 1, 1), rng.uniform(-1, 1, 1)
+        np.testing.assert_array_equal(pid.step(r, y), twin.step(r, y))
+    assert not np.array_equal(saved.x, pid.state.x)
+    with pytest.raises(ConfigurationError, match="PIDState"):
+        twin.restore((saved.x, True))  # type: ignore[arg-type]
+    with pytest.raises(ConfigurationError, match=r"PID state x must have shape \(4, 1\)"):
+        twin.restore(type(saved)(np.zeros((4, 2)), True))

@@ -80,7 +80,10 @@ def test_fused_equals_generic_across_runs_holds_and_noise_blocks(monkeypatch: py
     for name in ("reference", "reference_velocity"):
         np.testing.assert_array_equal(getattr(c_f, name), getattr(c_g, name))
     np.testing.assert_array_equal(c_f.pid.integral, c_g.pid.integral)
-    np.testing.assert_array_equal(c_f.pid.velocity, c_g.pid.velocity)
+    np.testing.assert_array_equal(c_f.velocity, c_g.velocity)
+    a_s, b_s = c_f.loop_state, c_g.loop_state
+    np.testing.assert_array_equal(a_s.x, b_s.x)
+    assert a_s[1:] == b_s[1:]
     # the encoder generators are in the same place: the next readings agree too
     np.testing.assert_array_equal(hw_f.read_encoders(), hw_g.read_encoders())
 
@@ -138,28 +141,32 @@ def test_a_diverged_simulation_is_an_error_in_the_fused_loop() -> None:
         run(hw, JointController.for_model(model), duration=0.01)
 
 
-def test_compiled_boundary_calls_equal_the_control_models() -> None:
-    """read_encoders / write_pwm / wait through the kernels equal Encoder.read and ActuatorModel.torque."""
+def test_the_compiled_single_calls_equal_the_models_numpy_path() -> None:
+    """One reading / one torque of all joints (the kernels) equals the batched numpy expressions:
+    the readings bit for bit (the same draws), the torques to rounding."""
     model = build_model(PAPER_7DOF)
-    fast = SimulatedHardware(model, seed=9, config=SimConfig(encoder_noise=5e-5))
-    slow = SimulatedHardware(model, seed=9, config=SimConfig(encoder_noise=5e-5))
-    assert fast._io is not None
-    slow._io = None  # the models' own Python calls
+    hw = SimulatedHardware(model, seed=9, config=SimConfig(encoder_noise=5e-5))
+    enc, act = hw.encoder, hw.actuator
+    twin = type(enc)(resolution=enc.resolution, noise_std=enc.noise_std, rng=np.random.default_rng(4))
+    enc = type(enc)(resolution=enc.resolution, noise_std=enc.noise_std, rng=np.random.default_rng(4))
     rng = np.random.default_rng(0)
     for _ in range(300):
-        np.testing.assert_array_equal(fast.read_encoders(), slow.read_encoders())
-        u = rng.uniform(-1.3, 1.3, model.dof)  # beyond the range: the driver clips
-        fast.write_pwm(u)
-        slow.write_pwm(list(u))
-        fast.wait()
-        slow.wait()
-        np.testing.assert_array_equal(fast.tau, slow.tau)
-        np.testing.assert_array_equal(fast.pwm, slow.pwm)
-    np.testing.assert_array_equal(fast.q_true, slow.q_true)
-    for bad in (np.full(model.dof, np.nan), np.zeros(model.dof + 1)):
+        q = rng.uniform(-3.0, 3.0, model.dof)
+        np.testing.assert_array_equal(enc.read(q), twin.read(q[None])[0])  # (n,): the kernel
+        u, qd = rng.uniform(-1.3, 1.3, model.dof), rng.uniform(-2.0, 2.0, model.dof)
+        for friction in (False, True):
+            # the numpy expression groups the constants differently: equal to rounding
+            np.testing.assert_allclose(
+                act.torque(u, qd, friction=friction),
+                act.torque(u[None], qd[None], friction=friction)[0],
+                rtol=1e-14,
+                atol=1e-12,
+            )
+    pwm = hw.pwm
+    for bad in (np.full(model.dof, np.nan), np.zeros(model.dof + 1), [True] * model.dof, "abc"):
         with pytest.raises(ConfigurationError, match="PWM duty"):
-            fast.write_pwm(bad)
-    np.testing.assert_array_equal(fast.pwm, slow.pwm)  # a rejected write changes nothing
+            hw.write_pwm(bad)
+    np.testing.assert_array_equal(hw.pwm, pwm)  # a rejected write changes nothing
 
 
 def test_the_fused_loop_refuses_a_bad_command_before_the_first_period() -> None:
@@ -168,7 +175,28 @@ def test_the_fused_loop_refuses_a_bad_command_before_the_first_period() -> None:
     ctrl = JointController.for_model(model)
     q = np.zeros((50, 6))
     q[20, 3] = np.nan
-    for bad, match in ((q, "finite"), (np.zeros((50, 5)), r"\(T, 6\)"), (np.zeros(6), r"\(T, 6\)")):
+    for bad, match in ((q, "finite"), (np.zeros((50, 5)), r"\(N, 6\)"), (np.zeros(6), r"\(N, 6\)")):
         with pytest.raises(ConfigurationError, match=match):
             fused_module.run_fused(hw, ctrl, bad)
     assert hw.time() == 0.0 and ctrl.state == "idle"
+
+
+def test_record_periods_refuses_what_a_loop_cannot_have_done() -> None:
+    model = build_model(PAPER_6DOF)
+    hw = SimulatedHardware(model, seed=0)
+    ok = np.zeros(6)
+    for kw, match in (
+        ({"periods": -1}, "periods"),
+        ({"periods": 2.0}, "periods"),
+        ({"periods": True}, "periods"),
+        ({"periods": 1, "pwm": np.zeros(5)}, r"pwm must have shape \(6,\)"),
+        ({"periods": 1, "tau": np.full(6, np.nan)}, "tau must be finite"),
+    ):
+        args = {"pwm": ok, "tau": ok} | kw
+        with pytest.raises(ConfigurationError, match=match):
+            hw.record_periods(**args)  # type: ignore[arg-type]
+    assert hw.ticks == 0
+    hw.record_periods(np.int64(3), pwm=np.full(6, 2.0), tau=np.arange(6.0))
+    assert hw.ticks == 3 and hw.time() == pytest.approx(3e-3)
+    np.testing.assert_array_equal(hw.pwm, np.ones(6))  # the driver clips
+    np.testing.assert_array_equal(hw.tau, np.arange(6.0))

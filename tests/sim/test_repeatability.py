@@ -60,7 +60,10 @@ def test_twenty_trials_reproducible_with_a_seed() -> None:
     p_b = forward_kinematics(build_model(LEFT_ARM), result.q_b)[0, :3, 3]
     np.testing.assert_allclose(result.gauge.point, p_b)
     assert np.linalg.norm(result.gauge.axis) == pytest.approx(1.0)
-    again = run_repeatability(trials=3, seed=7, **kw)  # type: ignore[arg-type]
+    # numpy's integers and floats are numbers: the same experiment
+    again = run_repeatability(
+        trials=np.int64(3), seed=np.int32(7), q_b=NEAR_A, dwell=np.float64(0.05), rest=0.02
+    )
     np.testing.assert_array_equal(again.readings_mm, result.readings_mm[:3])
     other = run_repeatability(trials=3, seed=8, **kw)  # type: ignore[arg-type]
     assert not np.array_equal(other.readings_mm, again.readings_mm)
@@ -80,6 +83,13 @@ def test_bad_arguments() -> None:
         run_repeatability(trials=1)
     with pytest.raises(ConfigurationError, match="dwell"):
         run_repeatability(trials=2, dwell=0.0)
+    for bad in (True, 2.0, "3"):
+        with pytest.raises(ConfigurationError, match="trials must be an integer"):
+            run_repeatability(trials=bad)  # type: ignore[arg-type]
+    with pytest.raises(ConfigurationError, match="seed must be a non-negative integer"):
+        run_repeatability(trials=2, seed=True)
+    with pytest.raises(ConfigurationError, match="rest must be a positive number"):
+        run_repeatability(trials=2, rest="1")  # type: ignore[arg-type]
     with pytest.raises(ConfigurationError, match="expected 6 joint values"):
         run_repeatability(trials=2, q_b=[0.1, 0.2])
 

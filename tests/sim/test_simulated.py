@@ -166,10 +166,10 @@ def test_reset_rejects_positions_outside_the_limits() -> None:
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [
-        ({"seed": "x"}, "seed must be an integer >= 0 or None, got 'x'"),
-        ({"seed": -1}, "seed must be an integer >= 0"),
-        ({"seed": 1.5}, "seed must be an integer"),
-        ({"seed": True}, "seed must be an integer"),
+        ({"seed": "x"}, "seed must be a non-negative integer, got 'x'"),
+        ({"seed": -1}, "seed must be a non-negative integer"),
+        ({"seed": 1.5}, "seed must be a non-negative integer"),
+        ({"seed": True}, "seed must be a non-negative integer"),
         ({"config": {"period": 1e-3}}, "config must be a SimConfig, got dict"),
         ({"actuator": "x"}, "actuator must be of type ActuatorModel, got str"),
         ({"encoder": 3}, "encoder must be of type Encoder, got int"),
@@ -208,7 +208,7 @@ def test_config_takes_numpy_numbers_but_not_bools() -> None:
     assert cfg.timestep == pytest.approx(5e-4)
     with pytest.raises(ConfigurationError, match="period must be a positive number"):
         SimConfig(period=True)
-    with pytest.raises(ConfigurationError, match="substeps must be a positive integer"):
+    with pytest.raises(ConfigurationError, match="substeps must be an integer >= 1"):
         SimConfig(substeps=2.0)  # type: ignore[arg-type]
 
 

@@ -11,7 +11,7 @@ Quick start (simulated)::
     j = bus.plug("111", parent="S1", parent_port=1)             # the 1-DOF module ...
     bus.attach("S2", parent=j, parent_port=1, offset=90)        # ... and the arm back on it
     master.hold(0.2)                                            # the master remodels: 7 DOF
-    master.snapshot()                                           # (version, codes, t, q, q_ref)
+    master.snapshot()                           # a stream.Snapshot (topology, codes, t, q, q_ref)
 """
 
 from modman.bus.errors import BusError

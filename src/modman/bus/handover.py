@@ -54,7 +54,7 @@ class Handover:
     @classmethod
     def take(cls, controller: JointController, model: Model, keys: tuple[Key, ...], q: Array) -> Handover:
         """The old controller's integrals and the old model's loads at its last reading ``q``."""
-        integral = controller.pid.integral
+        integral = controller.integral
         load = _holding_duty(model, q)
         return cls(
             integral={k: float(integral[i]) for i, k in enumerate(keys)},

@@ -40,7 +40,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from modman.validate import is_finite_real
+from modman import validate
 from modman.bus.errors import BusError
 from modman.bus.handover import Handover
 from modman.bus.interface import Bus
@@ -50,6 +50,7 @@ from modman.control import JointController
 from modman.errors import ConfigurationError, ModmanError
 from modman.model import Model
 from modman.sim.runner import Trajectory
+from modman.stream.source import Snapshot
 
 __all__ = ["MAX_FOLLOW_CYCLES", "MAX_HOLD_CYCLES", "BusEvent", "EventKind", "Master", "Motion"]
 
@@ -154,8 +155,7 @@ class Master:
                 f"wait), got {type(bus).__name__}"
             )
         catalog = as_catalog(catalog)
-        if isinstance(lost_after, bool) or not isinstance(lost_after, int) or lost_after < 1:
-            raise ConfigurationError(f"lost_after must be a positive number of cycles, got {lost_after!r}")
+        lost_after = validate.integer(lost_after, "lost_after", low=1)
         if controller is not None and not callable(controller):
             raise ConfigurationError(
                 "controller must be a function (model, dt) -> JointController, "
@@ -173,7 +173,7 @@ class Master:
         self._factory = controller or _default_controller
         self._handover_on = bool(handover)
         self._handover: Handover | None = None
-        self._snapshot: tuple[int, str, float, Array, Array | None]
+        self._snapshot: Snapshot
         from modman.bus import _kernels  # numba, compiled (or loaded) when a master is made
 
         self._k = _kernels
@@ -185,7 +185,9 @@ class Master:
         self._moving = False
         self._generation = bus.generation
         self._misses = np.zeros(0, dtype=np.int64)
+        self._all_answered: NDArray[np.bool_] | None = None
         self._pwm_image = np.zeros(0)
+        self._identity = False  # the model's joints are the whole process image, in its order
         self._enable = np.zeros(0, dtype=bool)
         topology = collect(bus.scan(), self.catalog)
         self._install(topology, self._new_controller(topology))
@@ -236,14 +238,15 @@ class Master:
         """Bus time (s)."""
         return self.bus.time()
 
-    def snapshot(self) -> tuple[int, str, float, Array, Array | None]:
-        """``(topology_version, codes, t_s, q, q_ref)``: the latest state, for the live stream.
+    def snapshot(self) -> Snapshot:
+        """The latest state for the live stream: a :class:`~modman.stream.Snapshot`
+        ``(topology, codes, t, q, q_ref)`` (a named tuple: it unpacks as one).
 
         ``q`` are the joint readings of the cycle, ``q_ref`` the reference the controller tracked in
         it (the commanded position of a planned motion, bit for bit; the held position otherwise;
         the braking ramp after a fault); ``None`` before the first cycle and while the topology is
-        rejected (nothing is controlled). Thread-safe and cheap: the tuple is replaced whole once
-        per cycle.
+        rejected (nothing is controlled). Thread-safe and cheap: the snapshot is replaced whole
+        once per cycle.
         """
         return self._snapshot
 
@@ -267,15 +270,25 @@ class Master:
             size, slaves = self._rejected
             if size >= 0:  # else the layout is unknown: no commands, so the slaves' watchdogs brake
                 self.bus.write(np.zeros(size), np.zeros(slaves, dtype=bool))
-            self._snapshot = (self._version, self._topology.codes, t, self._q.copy(), None)
+            self._snapshot = Snapshot(self._version, self._topology.codes, t, self._q.copy(), None)
             self.bus.wait()
             return self._q.copy()
-        q = inputs.encoders[self._topology.image_index]
+        # the model's joints are the whole image in its order (no end effector without joints
+        # in between): a copy, else the joints' slots
+        q = inputs.encoders.copy() if self._identity else inputs.encoders[self._topology.image_index]
         self._q = q  # at once: a command the controller rejects must not leave the old model's readings
-        lost = self._k.count_misses(inputs.answered, self._misses, self.lost_after)
+        answered = inputs.answered
+        if answered is self._all_answered:
+            lost: bool = False  # the same read-only flags as last cycle, every slave answered: no misses
+        else:
+            lost = bool(self._k.count_misses(answered, self._misses, self.lost_after))
+            # a bus that hands out the same read-only flags until they change (SimulatedBus) needs
+            # counting only when they do
+            clean = not answered.flags.writeable and not self._misses.any()
+            self._all_answered = answered if clean else None
         if self._fault is None and lost:
-            lost = [self._topology.serials[k] for k in np.flatnonzero(self._misses >= self.lost_after)]
-            self._fail("lost", f"slave{'s' if len(lost) > 1 else ''} {', '.join(lost)} stopped answering")
+            gone = [self._topology.serials[k] for k in np.flatnonzero(self._misses >= self.lost_after)]
+            self._fail("lost", f"slave{'s' if len(gone) > 1 else ''} {', '.join(gone)} stopped answering")
         if self._handover is not None:
             self._handover.start(self._controller, self.model, self._topology.joint_keys(), q)
             self._handover = None
@@ -285,10 +298,15 @@ class Master:
         cmd = None if self._fault is not None or command is None else command
         u = self._controller.step(t, q, cmd)
         self._stepped = True
-        pwm = self._pwm_image
-        pwm[self._topology.image_index] = u
+        if self._identity:
+            pwm = u  # a fresh array of the controller's
+        else:
+            pwm = self._pwm_image
+            pwm[self._topology.image_index] = u
         self.bus.write(pwm, self._enable)
-        self._snapshot = (self._version, self._topology.codes, t, q.copy(), self._controller.reference)
+        self._snapshot = Snapshot(
+            self._version, self._topology.codes, t, q.copy(), self._controller.reference
+        )
         self.bus.wait()
         return q
 
@@ -427,8 +445,7 @@ class Master:
     # --- internals -----------------------------------------------------------------------------
 
     def _steps(self, duration: object, what: str, limit: int) -> int:
-        if not (is_finite_real(duration) and duration >= 0):
-            raise ConfigurationError(f"{what} must be a non-negative number of seconds, got {duration!r}")
+        duration = validate.number(duration, what, low=0.0)
         cycles = duration / self.bus.period
         if not cycles <= limit:
             raise ConfigurationError(
@@ -446,10 +463,7 @@ class Master:
                 "trajectory must have a duration (s) and a sample(t) -> (q, qd, qdd) method, "
                 f"got {type(trajectory).__name__}"
             )
-        if not (is_finite_real(duration) and duration >= 0):
-            raise ConfigurationError(
-                f"trajectory duration must be a non-negative number of seconds, got {duration!r}"
-            )
+        duration = validate.number(duration, "trajectory duration", low=0.0)
         settle = _check_settle(settle)
         steps = self._steps(float(duration) + settle, "trajectory duration + settle", MAX_FOLLOW_CYCLES)
         t_rel = np.arange(steps) * self.bus.period
@@ -506,7 +520,9 @@ class Master:
         self._stepped = False
         self._handover = None
         self._misses = np.zeros(len(topology.reports), dtype=np.int64)
+        self._all_answered = None
         self._pwm_image = np.zeros(topology.image_size)
+        self._identity = bool(np.array_equal(topology.image_index, np.arange(topology.image_size)))
         self._enable = np.ones(len(topology.reports), dtype=bool)
         if self._fault is not None:
             self._controller.estop()  # a latched fault keeps the new controller holding too
@@ -516,7 +532,7 @@ class Master:
         return q
 
     def _publish(self) -> None:
-        self._snapshot = (self._version, self._topology.codes, self.bus.time(), self._q.copy(), None)
+        self._snapshot = Snapshot(self._version, self._topology.codes, self.bus.time(), self._q.copy(), None)
 
     def _event(self, kind: EventKind, message: str) -> None:
         event = BusEvent(self.bus.time(), kind, message, self._topology.codes, self._version)
@@ -589,9 +605,7 @@ class Master:
 
 
 def _check_settle(settle: object) -> float:
-    if not (is_finite_real(settle) and settle >= 0):
-        raise ConfigurationError(f"settle must be a non-negative number of seconds, got {settle!r}")
-    return float(settle)
+    return validate.number(settle, "settle", low=0.0)
 
 
 def _check_cancel(cancel: object) -> None:

@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from modman import validate
 from modman.assembly import Assembly, Instance, assemble
 from modman.bus.errors import BusError
 from modman.bus.interface import BusInputs
@@ -87,10 +88,8 @@ class SimulatedBus:
         base_serial: str = "S0",
     ) -> None:
         catalog = as_catalog(catalog)
-        if seed is not None and (
-            isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0
-        ):
-            raise ConfigurationError(f"seed must be a non-negative integer or None, got {seed!r}")
+        if seed is not None:
+            seed = validate.integer(seed, "seed", low=0)
         _check_serial(base_serial, "base_serial")
         self.catalog = catalog
         spec = self.catalog[base]
@@ -113,6 +112,8 @@ class SimulatedBus:
         self._written = False
         self._keys: tuple[Key, ...] = ()
         self._answered = np.zeros(0, dtype=bool)
+        self._answered_out = self._answered
+        self._io_identity = False
         self._io_joints = self._io_slots = self._io_slave_pos = np.zeros(0, dtype=np.int64)
         self.hardware: SimulatedHardware
         from modman.bus import _kernels  # numba, compiled (or loaded) when a bus is made
@@ -399,8 +400,11 @@ class SimulatedBus:
     def read(self) -> BusInputs:
         """Encoder values and answer flags of the current cycle (layout of the last scan)."""
         measured = self.hardware.read_encoders()
-        self._image_enc[self._io_slots] = measured[self._io_joints]
-        return BusInputs(self._image_enc.copy(), self._answered.copy())
+        if self._io_identity:
+            self._image_enc = measured  # a fresh array: the last values of every slot
+        else:
+            self._image_enc[self._io_slots] = measured[self._io_joints]
+        return BusInputs(self._image_enc.copy(), self._answered_out)
 
     def write(self, pwm: ArrayLike, enable: ArrayLike) -> None:
         """PWM per image value and enable per slave (layout of the last scan) for this cycle."""
@@ -462,8 +466,7 @@ class SimulatedBus:
             )
         spec = par.spec
         where = f"module {parent} ({spec.id} {spec.name})"
-        if isinstance(parent_port, bool) or not isinstance(parent_port, int):
-            raise BusError(f"{where}: port must be an integer, got {parent_port!r}")
+        parent_port = validate.integer(parent_port, f"{where}: port", error=BusError)
         if not 0 <= parent_port < len(spec.ports):
             raise BusError(f"{where} has no port {parent_port}, {one_of(range(len(spec.ports)))}")
         if spec.is_terminal:
@@ -609,6 +612,12 @@ class SimulatedBus:
         self._io_joints = np.array(joints, dtype=np.int64)
         self._io_slots = np.array(slots, dtype=np.int64)
         self._io_slave_pos = np.array(slave_pos, dtype=np.int64)
+        # every physics joint answers in its own image slot (the usual case): a reading is the image
+        n = len(keys)
+        self._io_identity = len(joints) == n == len(self._image_enc) and joints == slots == list(range(n))
+        # handed out with every read: read-only, replaced (not written) when it changes
+        self._answered_out = self._answered.copy()
+        self._answered_out.setflags(write=False)
 
     def joint_angles(self) -> Mapping[Key, float]:
         """True joint angle of every module joint, connected or loose, per (serial, module joint)."""

@@ -9,6 +9,7 @@ through it: module ID, branch digit ``s`` of ``(pa, ch)`` and offset digit ``d``
 
 from __future__ import annotations
 
+from modman import validate
 from modman.bus.errors import BusError
 from modman.catalog import ModuleSpec
 from modman.errors import CodeError, one_of
@@ -55,13 +56,13 @@ class Slave:
         where = f"slave {self.serial} ({self.spec.id} {self.spec.name})"
         if self.spec.kind == "base":
             raise BusError(f"{where}: a base module is never connected to a parent")
-        if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port < len(self.spec.ports):
+        if not validate.is_integer(port) or not 0 <= port < len(self.spec.ports):
             raise BusError(f"{where}: has no port {port!r}, {one_of(range(len(self.spec.ports)))}")
         if offset_deg not in OFFSET_DEGREES:
             raise BusError(
                 f"{where}: the connector mates at {one_of(OFFSET_DEGREES)} degrees, not {offset_deg!r}"
             )
-        self.port = port
+        self.port = int(port)
         self.offset = OFFSET_DEGREES.index(offset_deg) + 1
 
     def disconnect(self) -> None:

@@ -5,17 +5,20 @@ simulation) and produces PWM duties (turned into torque by :class:`ActuatorModel
 """
 
 from modman.control.actuator import ActuatorModel, ActuatorParams
-from modman.control.controller import ControllerState, JointController
+from modman.control.controller import ControllerParams, ControllerState, JointController, LoopState
 from modman.control.encoder import Encoder
-from modman.control.pid import JointPID, PIDGains, design_gains
+from modman.control.pid import JointPID, PIDGains, PIDState, design_gains
 
 __all__ = [
     "ActuatorModel",
     "ActuatorParams",
+    "ControllerParams",
     "ControllerState",
     "Encoder",
     "JointController",
     "JointPID",
+    "LoopState",
     "PIDGains",
+    "PIDState",
     "design_gains",
 ]

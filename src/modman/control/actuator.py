@@ -30,17 +30,20 @@ the link with N^2 k_t^2 / R = 85 Nm s/rad under voltage (PWM) control.
 
 from __future__ import annotations
 
+import functools
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, fields
+from types import ModuleType
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from modman.validate import is_finite_real, shown
+from modman.catalog import ActuatorSpec, joint_rating
 from modman.errors import CatalogError, ConfigurationError
 from modman.model import Model
+from modman.validate import is_finite_real, shown
 
 __all__ = ["ROTOR_INERTIA", "ActuatorModel", "ActuatorParams"]
 
@@ -168,43 +171,36 @@ class ActuatorParams:
         return cls(**values)
 
 
-def _from_catalog(entry: Mapping[str, Any], where: str) -> ActuatorParams:
-    """ActuatorParams of a catalog ``actuator`` entry (Table 2 keys, optional overrides)."""
+def _from_catalog(act: ActuatorSpec, where: str) -> ActuatorParams:
+    """ActuatorParams of a module's typed actuator data (Table 2, optional motor constants)."""
     try:
-        rpm = float(entry["rated_speed_rpm"])
-        overrides = {
-            k: float(entry[k])
-            for k in (
-                "torque_constant",
-                "resistance",
-                "rotor_inertia",
-                "coulomb_friction",
-                "viscous_friction",
-            )
-            if k in entry
-        }
         return ActuatorParams.from_table(
-            rated_torque=float(entry["rated_torque"]),
-            peak_torque=float(entry.get("peak_torque", entry["rated_torque"])),
-            rated_speed=rpm * 2.0 * math.pi / 60.0,
-            gear_ratio=float(entry.get("gear_ratio", 100.0)),
-            supply_voltage=float(entry.get("supply_voltage", 48.0)),
-            size=str(entry.get("size", "generic")),
-            **overrides,
+            rated_torque=act.rated_torque,
+            peak_torque=act.peak_torque,
+            rated_speed=act.rated_speed,
+            gear_ratio=act.gear_ratio,
+            supply_voltage=act.supply_voltage,
+            size=act.size,
+            **act.motor_constants,
         )
-    except KeyError as exc:
-        raise CatalogError(f"{where}: 'actuator' needs key {exc.args[0]!r}") from None
-    except (TypeError, ValueError) as exc:
-        raise CatalogError(f"{where}: 'actuator' has a bad value ({exc})") from None
-    except ConfigurationError as exc:
+    except ConfigurationError as exc:  # an override the motor model refuses
         raise CatalogError(f"{where}: {exc}") from None
 
 
-def joint_actuators(model: Model) -> tuple[ActuatorParams, ...]:
-    """The actuator of every model joint, from its module's ``actuator`` catalog entry.
+@functools.cache
+def compiled() -> ModuleType:
+    """:mod:`modman.control._kernels`, imported on first use (numba costs the import time)."""
+    from modman.control import _kernels
 
-    A module without one (e.g. the test catalog's) gets a generic actuator with the joint's
-    ``effort`` as rated torque, twice that as peak torque and its ``velocity`` as rated speed.
+    return _kernels
+
+
+def joint_actuators(model: Model) -> tuple[ActuatorParams, ...]:
+    """The actuator of every model joint, from its module's actuator data.
+
+    A module without one (e.g. the test catalog's) gets a generic actuator rated by
+    :func:`modman.catalog.joint_rating`: the joint's ``effort`` as rated torque,
+    :data:`~modman.catalog.FALLBACK_PEAK_RATIO` times it as peak and its ``velocity`` as rated speed.
 
     Raises:
         CatalogError: A joint has neither actuator data nor effort and velocity limits.
@@ -212,16 +208,16 @@ def joint_actuators(model: Model) -> tuple[ActuatorParams, ...]:
     out = []
     for j in model.joints:
         spec = model.assembly.module(j.instance)
-        entry = spec.extra.get("actuator")
+        rating = joint_rating(spec, j.module_joint)
         where = f"module {spec.id!r} ({spec.name})"
-        if isinstance(entry, Mapping):
-            out.append(_from_catalog(entry, where))
-        elif j.limits.effort is not None and j.limits.velocity is not None:
+        if rating.actuator is not None:
+            out.append(_from_catalog(rating.actuator, where))
+        elif math.isfinite(rating.rated_torque) and rating.rated_speed is not None:
             out.append(
                 ActuatorParams.from_table(
-                    rated_torque=j.limits.effort,
-                    peak_torque=2.0 * j.limits.effort,
-                    rated_speed=j.limits.velocity,
+                    rated_torque=rating.rated_torque,
+                    peak_torque=rating.peak_torque,
+                    rated_speed=rating.rated_speed,
                 )
             )
         else:
@@ -268,12 +264,24 @@ class ActuatorModel:
             self._a("resistance"),
             self._a("peak_torque") / (N * k_t),
         )
-        object.__setattr__(self, "_fast", tuple(np.ascontiguousarray(a) for a in fast))
+        # the kernel's argument, writable (read-only arrays are a numba type of their own)
+        rows = (*fast, self._a("coulomb_friction"), self._a("viscous_friction"))
+        object.__setattr__(self, "_kernel_rows", np.array(rows, dtype=np.float64))
 
     @classmethod
     def for_model(cls, model: Model) -> ActuatorModel:
         """The actuators of a model's joints (see :func:`joint_actuators`)."""
         return cls(joint_actuators(model))
+
+    @property
+    def kernel_constants(self) -> Array:
+        """``(7, n)`` read-only: ``N k_t``, ``k_t N``, ``V_supply``, ``R``, ``i_peak``, Coulomb
+        and viscous friction, the constants of the compiled single-configuration torque
+        (:func:`modman.control._kernels.actuator_torque`), for loops that call it themselves
+        (:mod:`modman.sim.fused`)."""
+        out: Array = self._kernel_rows.copy()  # type: ignore[attr-defined]
+        out.setflags(write=False)
+        return out
 
     def _a(self, name: str) -> Array:
         out: Array = getattr(self, "_" + name)
@@ -386,24 +394,9 @@ class ActuatorModel:
             and pwm.dtype == np.float64
             and qd.dtype == np.float64
         ):
-            from modman.control import _kernels
-
             out = np.empty(n)
-            gain, k_e, supply, resistance, i_max = self._fast  # type: ignore[attr-defined]
-            _kernels.actuator_torque(
-                pwm,
-                qd,
-                gain,
-                k_e,
-                supply,
-                resistance,
-                i_max,
-                self.coulomb_friction,
-                self.viscous_friction,
-                FRICTION_SMOOTHING,
-                friction,
-                out,
-            )
+            rows = self._kernel_rows  # type: ignore[attr-defined]
+            compiled().actuator_torque(pwm, qd, rows, FRICTION_SMOOTHING, friction, out)
             return out
         tau = self.gear_ratio * self._a("torque_constant") * self.current(pwm, qd)
         return tau - self.friction(qd) if friction else tau

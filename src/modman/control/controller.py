@@ -25,34 +25,83 @@ compensation of the reference speed, both through the inverse actuator model.
 from __future__ import annotations
 
 import math
-import numbers
 from collections.abc import Callable, Iterable, Sequence
-from typing import Literal
+from dataclasses import dataclass
+from typing import Literal, NamedTuple, TypeGuard
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from modman.validate import is_finite_real, real_array, shown
+from modman import validate
+from modman.control import _layout as lay
 from modman.control.actuator import ActuatorModel
-from modman.control.pid import JointPID, PIDGains, joint_vector
+from modman.control.pid import JointPID, PIDGains, PIDState, joint_vector
 from modman.errors import ConfigurationError
 from modman.model import Model
 
-__all__ = ["ControllerState", "Feedforward", "JointController"]
+__all__ = ["ControllerParams", "ControllerState", "Feedforward", "JointController", "LoopState"]
 
 Array = NDArray[np.float64]
 ControllerState = Literal["idle", "tracking", "hold", "estop", "fault"]
+"""The controller's mode (:attr:`JointController.state`); its whole memory is a :class:`LoopState`."""
 Feedforward = Callable[[Array, Array], Array]
 """``(q_ref (n,), qd_ref (n,)) -> duty (n,)`` added to the PID output before saturation."""
-_Saved = tuple[float, bool, float, ControllerState, Array, Array, Array, bool, Array, Array, Array, Array]
-"""The state :meth:`JointController.step` may change before it calls the feed-forward."""
+
+
+class LoopState(NamedTuple):
+    """Everything a :class:`JointController` remembers between periods, as one value.
+
+    Each period computes a new one from the old (:func:`modman.control._kernels.controller_period`,
+    ``state' = step(params, state, inputs)``) and the controller replaces its value whole, so a
+    period that raises leaves the controller as it was. A NamedTuple: one is built every period,
+    and a tuple is the cheapest immutable record (a frozen dataclass costs four times as much).
+
+    Attributes:
+        x: ``(8, n)`` rows: target, previous target, reference, reference velocity, previous
+            measurement, filtered speed, integral term, output duty (read-only once handed out).
+        mode: The mode, an index into :data:`modman.control._kernels.MODES` (``idle``,
+            ``tracking``, ``hold``, ``estop``, ``fault``).
+        t_last: Time of the last period (s), ``-inf`` before the first.
+        last_command: Time of the last command (s): the watchdog's clock.
+        started: False until the first period or :meth:`JointController.reset`.
+        fault: Why the controller faulted, or ``None``.
+    """
+
+    x: Array
+    mode: int
+    t_last: float
+    last_command: float
+    started: bool
+    fault: str | None
+
+
+@dataclass(frozen=True, eq=False)
+class ControllerParams:
+    """The constants of a controller's period, packed for its kernel.
+
+    Attributes:
+        rows: ``(12, n)`` read-only: lower and upper limits, the limits widened by the fault
+            margin, the overspeed limit, ``v_max``, ``a_max``, ``kp``, ``ki``, ``kd``,
+            ``i_limit`` and the derivative filter's ``beta`` (rows ``LOWER`` ... ``BETA`` of
+            :mod:`modman.control._kernels`).
+        dt: Control period (s).
+        watchdog_timeout: Seconds without a command before the reference brakes and holds.
+    """
+
+    rows: Array
+    dt: float
+    watchdog_timeout: float
 
 
 class JointController:
     """PID position control of all joints with limits, watchdog and e-stop.
 
+    Its memory is one :class:`LoopState` value (:attr:`loop_state`), its constants one
+    :class:`ControllerParams` (:attr:`params`); a period is one compiled call of the pure
+    kernel on them.
+
     Args:
-        pid: The PID controllers (their ``dt`` is the control period).
+        pid: The PID controllers (their gains; their ``dt`` is the control period).
         lower: ``(n,)`` lower joint limits.
         upper: ``(n,)`` upper joint limits.
         v_max: ``(n,)`` reference speed limits.
@@ -93,58 +142,64 @@ class JointController:
             # a str is iterable too, but "abcdef" is not six joint names
             if isinstance(joint_names, str) or not isinstance(joint_names, Iterable):
                 raise ConfigurationError(
-                    f"joint_names must be a sequence of strings, got {shown(joint_names)}"
+                    f"joint_names must be a sequence of strings, got {validate.shown(joint_names)}"
                 )
             self.joint_names = tuple(joint_names)
             if not all(isinstance(name, str) for name in self.joint_names):
-                raise ConfigurationError(f"joint_names must be strings, got {shown(self.joint_names)}")
+                raise ConfigurationError(
+                    f"joint_names must be strings, got {validate.shown(self.joint_names)}"
+                )
         if len(self.joint_names) != n:
             raise ConfigurationError(f"joint_names has {len(self.joint_names)} names for {n} joints")
         if feedforward is not None and not callable(feedforward):
             raise ConfigurationError(
-                f"feedforward must be a callable f(q_ref, qd_ref), got {shown(feedforward)}"
+                f"feedforward must be a callable f(q_ref, qd_ref), got {validate.shown(feedforward)}"
             )
-        self.pid = pid
+        self._pid = pid
         self.dt = pid.dt
 
-        def vec(x: ArrayLike, name: str, positive: bool = False) -> Array:
-            arr = real_array(x, name)
+        def vec(x: ArrayLike, name: str) -> Array:
+            arr = validate.array(x, name)
             if arr.shape not in ((), (1,), (n,)):
                 raise ConfigurationError(f"{name} must be a number or {n} numbers, got shape {arr.shape}")
-            arr = np.broadcast_to(arr.reshape(-1) if arr.ndim else arr, (n,)).copy()
-            if not np.all(np.isfinite(arr)) or (positive and np.any(arr <= 0)):
-                raise ConfigurationError(f"{name} must be {'positive ' if positive else ''}finite numbers")
+            out = np.broadcast_to(arr.reshape(-1) if arr.ndim else arr, (n,)).copy()
+            out.setflags(write=False)
+            return out
+
+        def positive(x: ArrayLike, name: str) -> Array:
+            arr = vec(x, name)
+            if np.any(arr <= 0):
+                raise ConfigurationError(f"{name} must be positive numbers, got {validate.shown(arr)}")
             return arr
 
         self.lower, self.upper = vec(lower, "lower"), vec(upper, "upper")
         if np.any(self.lower > self.upper):
             raise ConfigurationError("lower joint limits must not exceed the upper ones")
-        self.v_max = vec(v_max, "v_max", positive=True)
-        self.a_max = vec(a_max, "a_max", positive=True)
-        for name, value in (
-            ("watchdog_timeout", watchdog_timeout),
-            ("overspeed", overspeed),
-            ("limit_margin", limit_margin),
-        ):
-            if not (is_finite_real(value) and value > 0):
-                raise ConfigurationError(f"{name} must be a positive number, got {shown(value)}")
-        self.watchdog_timeout = float(watchdog_timeout)
-        self.overspeed = float(overspeed)
-        self.limit_margin = float(limit_margin)
+        self.v_max = positive(v_max, "v_max")
+        self.a_max = positive(a_max, "a_max")
+        self.watchdog_timeout = validate.positive_number(watchdog_timeout, "watchdog_timeout")
+        self.overspeed = validate.positive_number(overspeed, "overspeed")
+        self.limit_margin = validate.positive_number(limit_margin, "limit_margin")
         self.feedforward = feedforward
-        self._lower_margin = self.lower - self.limit_margin
-        self._upper_margin = self.upper + self.limit_margin
-        self._overspeed_limit = self.overspeed * self.v_max
-        self._state: ControllerState = "idle"
-        self._fault: str | None = None
-        self._estop_requested = False
-        self._started = False
-        self._target = np.zeros(n)
-        self._prev_target = np.zeros(n)
-        self._ref = np.zeros(n)
-        self._ref_v = np.zeros(n)
-        self._last_command = -math.inf
-        self._t_last = -math.inf
+        g = pid.gains
+        rows = np.zeros((lay.PARAM_ROWS, n))
+        rows[lay.LOWER], rows[lay.UPPER] = self.lower, self.upper
+        rows[lay.LOWER_MARGIN] = self.lower - self.limit_margin
+        rows[lay.UPPER_MARGIN] = self.upper + self.limit_margin
+        rows[lay.OVERSPEED] = self.overspeed * self.v_max
+        rows[lay.V_MAX], rows[lay.A_MAX] = self.v_max, self.a_max
+        rows[lay.KP], rows[lay.KI], rows[lay.KD], rows[lay.I_LIMIT] = g.kp, g.ki, g.kd, g.i_limit
+        rows[lay.BETA] = pid.beta
+        rows.setflags(write=False)
+        self.params = ControllerParams(rows=rows, dt=self.dt, watchdog_timeout=self.watchdog_timeout)
+        """The constants of the period, packed for the kernel."""
+        # a writable copy for the kernel: read-only arrays are a numba type of their own
+        self._par = rows.copy()
+        from modman.control import _kernels  # numba, imported when a controller is made
+
+        self._k = _kernels
+        self._no_ff = np.zeros(n)
+        self._s = LoopState(np.zeros((lay.STATE_ROWS, n)), lay.IDLE, -math.inf, -math.inf, False, None)
 
     @classmethod
     def for_model(
@@ -183,12 +238,8 @@ class JointController:
 
         if not isinstance(model, Model):
             raise ConfigurationError(f"model must be a Model, got {type(model).__name__}")
-        if not (is_finite_real(accel_factor) and accel_factor > 0):
-            raise ConfigurationError(f"accel_factor must be a positive number, got {shown(accel_factor)}")
-        if not (is_finite_real(payload_kg) and payload_kg >= 0):
-            raise ConfigurationError(
-                f"payload_kg must be a non-negative number of kg, got {shown(payload_kg)}"
-            )
+        accel_factor = validate.positive_number(accel_factor, "accel_factor")
+        payload = validate.number(payload_kg, "payload_kg", low=0.0)
         v_max, a_default = joint_limits(model)
         pid = JointPID(gains if gains is not None else PIDGains.for_model(model), dt=dt)
         if pid.dof != model.dof:
@@ -203,7 +254,6 @@ class JointController:
             c_v = (
                 act.pwm_for_torque(np.zeros(model.dof), np.ones(model.dof)) if velocity_feedforward else None
             )
-            payload = float(payload_kg)
 
             def feedforward(q_ref: Array, qd_ref: Array) -> Array:
                 duty = (
@@ -227,41 +277,88 @@ class JointController:
     @property
     def dof(self) -> int:
         """Number of joints."""
-        return self.pid.dof
+        return self._pid.dof
+
+    @property
+    def pid(self) -> JointPID:
+        """The PID part: the gains and period, and (a copy of) the controller's PID state.
+
+        A new :class:`JointPID` on every access: stepping or resetting it does not change the
+        controller (use :meth:`reset`).
+        """
+        pid = JointPID(self._pid.gains, self._pid.dt)
+        pid.restore(PIDState(self._s.x[lay.Q_PREV :], self._s.started))  # restore copies
+        return pid
+
+    @property
+    def loop_state(self) -> LoopState:
+        """The controller's whole memory, one value (a read-only copy; see :meth:`restore`)."""
+        x = self._s.x.copy()
+        x.setflags(write=False)
+        return self._s._replace(x=x)
+
+    def restore(self, state: LoopState) -> None:
+        """Continue from a state taken earlier (:attr:`loop_state`), e.g. after a fused loop ran it.
+
+        Raises:
+            ConfigurationError: ``state`` is not a :class:`LoopState` of this controller's size:
+                ``(8, n)`` finite values, a mode in range, times that are numbers.
+        """
+        if not isinstance(state, LoopState):
+            raise ConfigurationError(f"state must be a LoopState, got {type(state).__name__}")
+        x = validate.array(state.x, "controller state x", (lay.STATE_ROWS, self.dof)).copy()
+        mode = validate.integer(state.mode, "controller state mode", low=0, high=len(lay.MODES) - 1)
+        t_last = _time(state.t_last, "controller state t_last")
+        last = _time(state.last_command, "controller state last_command")
+        fault = state.fault
+        if fault is not None and not isinstance(fault, str):
+            raise ConfigurationError(f"controller state fault must be a string or None, got {fault!r}")
+        started = validate.boolean(state.started, "controller state started")
+        self._s = LoopState(x, mode, t_last, last, started, fault)
 
     @property
     def state(self) -> ControllerState:
         """``idle`` (holding, no command yet), ``tracking``, ``hold`` (watchdog), ``estop``, ``fault``."""
-        return self._state
+        mode: ControllerState = lay.MODES[self._s.mode]  # type: ignore[assignment]
+        return mode
 
     @property
     def fault(self) -> str | None:
         """Why the controller faulted (joint and limit), or ``None``."""
-        return self._fault
+        return self._s.fault
 
     @property
     def reference(self) -> Array:
         """``(n,)`` the limited reference the PID tracks."""
-        return self._ref.copy()
+        return self._s.x[lay.REF].copy()
 
     @property
     def reference_velocity(self) -> Array:
         """``(n,)`` speed of the limited reference."""
-        return self._ref_v.copy()
+        return self._s.x[lay.REF_V].copy()
+
+    @property
+    def integral(self) -> Array:
+        """``(n,)`` the PID's integral terms (duty)."""
+        return self._s.x[lay.INTEGRAL].copy()
+
+    @property
+    def velocity(self) -> Array:
+        """``(n,)`` the PID's low-pass filtered measured speed (rad/s)."""
+        return self._s.x[lay.VEL].copy()
 
     def estop(self) -> None:
         """Emergency stop: brake the reference to a stop and hold; commands are ignored."""
-        self._estop_requested = True
-        if self._state != "fault":
-            self._state = "estop"
+        if self._s.mode != lay.FAULT:
+            self._s = self._s._replace(mode=lay.ESTOP)
 
     def release(self) -> None:
         """Clear an e-stop or a fault: hold where the reference is and accept commands again."""
-        self._estop_requested = False
-        self._fault = None
-        if self._state in ("estop", "fault"):
-            self._state = "idle"
-        self._target = self._ref.copy()
+        s = self._s
+        x = s.x.copy()
+        x[lay.TARGET] = x[lay.REF]
+        mode = lay.IDLE if s.mode in (lay.ESTOP, lay.FAULT) else s.mode
+        self._s = s._replace(x=x, mode=mode, fault=None)
 
     def reset(self, q_meas: ArrayLike, *, integral: ArrayLike | None = None) -> None:
         """Start holding at ``q_meas`` from rest, optionally with given PID integrals.
@@ -273,19 +370,16 @@ class JointController:
         Args:
             q_meas: ``(n,)`` measured angles.
             integral: ``(n,)`` integral terms (duty), zero by default.
+
+        Raises:
+            ConfigurationError: ``q_meas`` or ``integral`` is not ``(n,)`` finite (nothing changes).
         """
-        y = joint_vector(q_meas, self.dof, "q_meas")
-        self.pid.reset(y, integral=integral)
-        self._ref = np.clip(y, self.lower, self.upper)
-        self._ref_v = np.zeros(self.dof)
-        self._target = self._ref.copy()
-        self._prev_target = self._ref.copy()
-        self._started = True
-        self._last_command = -math.inf
-        self._t_last = -math.inf
-        self._estop_requested = False
-        self._fault = None
-        self._state = "idle"
+        pid_x = self._pid.rest(q_meas, integral=integral)
+        x = np.zeros((lay.STATE_ROWS, self.dof))
+        x[lay.Q_PREV :] = pid_x
+        ref = np.clip(pid_x[0], self.lower, self.upper)
+        x[lay.TARGET] = x[lay.PREV_TARGET] = x[lay.REF] = ref
+        self._s = LoopState(x, lay.IDLE, -math.inf, -math.inf, True, None)
 
     # --- the control period ----------------------------------------------------------------
 
@@ -301,134 +395,84 @@ class JointController:
             ConfigurationError: ``t`` is not a finite number, or earlier than the last step's
                 (the watchdog needs a clock that does not run backwards); ``q_meas`` or ``q_ref``
                 is not ``(n,)`` finite; the feed-forward returns anything but ``(n,)`` finite
-                numbers (the controller's state is then left as it was before the call).
+                numbers. The controller's state is then left as it was before the call.
         """
+        s = self._s
         # a NaN time would switch the watchdog off for good (every comparison with it is false)
-        if type(t) is not float and (isinstance(t, bool) or not isinstance(t, numbers.Real)):
-            raise ConfigurationError(f"t must be a number of seconds, got {t!r}")
-        if not math.isfinite(t):
-            raise ConfigurationError(f"t must be finite, got {t!r}")
-        if t < self._t_last:
+        if type(t) is not float or not math.isfinite(t):
+            t = validate.number(t, "t")
+        if t < s.t_last:
             raise ConfigurationError(
-                f"t ran backwards: {t!r} s after {self._t_last!r} s (reset() restarts the clock)"
+                f"t ran backwards: {t!r} s after {s.t_last!r} s (reset() restarts the clock)"
             )
-        y = joint_vector(q_meas, self.dof, "q_meas")
-        # checked before anything changes, so a rejected command leaves the state as it was
-        cmd = None if q_ref is None else joint_vector(q_ref, self.dof, "q_ref")
-        # only with a feed-forward can the call fail after the state has changed (below): keep it
-        saved = self._save() if self.feedforward is not None else None
-        self._t_last = t
-        if not self._started:
-            self.pid.reset(y)
-            self._ref = np.clip(y, self.lower, self.upper)
-            self._target = self._ref.copy()
-            self._prev_target = self._ref.copy()
-            self._started = True
-            self._last_command = t
-        if cmd is not None and self._state in ("idle", "tracking", "hold"):
-            self._target = np.clip(cmd, self.lower, self.upper)
-            self._state = "tracking"
-            self._last_command = t
-        if self._state == "tracking" and t - self._last_command > self.watchdog_timeout:
-            self._state = "hold"
-        pid = self.pid
-        if not pid._started:
-            pid.reset(y)
+        n = self._no_ff.shape[0]
+        # the shapes here, the finiteness in the kernel (it then computes nothing)
+        y = q_meas if _plain(q_meas, n) else validate.array(q_meas, "q_meas", (n,))
+        has_cmd = q_ref is not None
+        cmd = y if q_ref is None else q_ref if _plain(q_ref, n) else validate.array(q_ref, "q_ref", (n,))
+        out = np.empty((lay.STATE_ROWS, n))
+        par = self._par
         if self.feedforward is None:
-            ff = pid._no_ff
+            status, mode, last = self._k.controller_period(
+                par, self.dt, self.watchdog_timeout, s.x, s.mode, s.last_command, s.started,
+                t, y, cmd, has_cmd, self._no_ff, out,
+            )  # fmt: skip
         else:
-            try:
-                if self._state == "tracking":
-                    # at this period's command, which a feasible stream's reference lands on exactly
-                    v_cmd = np.clip((self._target - self._prev_target) / self.dt, -self.v_max, self.v_max)
-                    raw = self.feedforward(self._target.copy(), v_cmd)
-                else:
-                    raw = self.feedforward(self._ref.copy(), np.zeros(self.dof))
-                # the compiled period reads n values from it unchecked: a short array would be read
-                # out of bounds, a NaN would become the PWM duty
-                ff = joint_vector(raw, self.dof, "feedforward duty")
-            except BaseException:
-                assert saved is not None
-                self._restore(saved)
-                raise
-        g = pid.gains
-        fault, j = pid._kernels.controller_period(
-            self._state == "tracking",
-            self._state != "fault",
-            y,
-            self._target,
-            self._prev_target,
-            self._ref,
-            self._ref_v,
-            self.lower,
-            self.upper,
-            self._lower_margin,
-            self._upper_margin,
-            self._overspeed_limit,
-            self.v_max,
-            self.a_max,
-            self.dt,
-            ff,
-            pid._q_prev,
-            pid._v,
-            pid._I,
-            pid._u,
-            g.kp,
-            g.ki,
-            g.kd,
-            g.i_limit,
-            pid._beta,
-        )
-        if fault:
-            self._set_fault(fault, j, y)
-        return pid._u.copy()
+            status, mode, last = self._k.admit(
+                par, self.watchdog_timeout, s.x, s.mode, s.last_command, s.started, t, y, cmd, has_cmd, out
+            )
+            if status == 0:
+                ff = self._feedforward(out, mode)
+                fault, j = self._k.track(par, self.dt, mode, out, y, ff, out)
+                if fault:
+                    status, mode = fault * 1024 + j, lay.FAULT
+        if status < 0:
+            name = "q_meas" if status == lay.BAD_MEASUREMENT else "q_ref"
+            raise ConfigurationError(f"{name} must be finite (no NaN or inf)")
+        fault_text = s.fault if status == 0 else self.fault_message(status, y, out[lay.VEL])
+        self._s = LoopState(out, mode, t, last, True, fault_text)
+        return out[lay.DUTY].copy()
 
-    def _save(self) -> _Saved:
-        """What :meth:`step` may change before the feed-forward is called (see :meth:`_restore`)."""
-        pid = self.pid
-        return (
-            self._t_last,
-            self._started,
-            self._last_command,
-            self._state,
-            self._target,  # replaced, never written in place, before the feed-forward call
-            self._prev_target,
-            self._ref,
-            pid._started,
-            pid._q_prev,
-            pid._v.copy(),  # pid.reset writes these three in place
-            pid._I.copy(),
-            pid._u.copy(),
-        )
+    def _feedforward(self, x: Array, mode: int) -> Array:
+        """The feed-forward duty at this period's command (tracking) or the held reference."""
+        assert self.feedforward is not None
+        if mode == lay.TRACKING:
+            # at this period's command, which a feasible stream's reference lands on exactly
+            v_cmd = np.clip((x[lay.TARGET] - x[lay.PREV_TARGET]) / self.dt, -self.v_max, self.v_max)
+            raw = self.feedforward(x[lay.TARGET].copy(), v_cmd)
+        else:
+            raw = self.feedforward(x[lay.REF].copy(), np.zeros(self.dof))
+        # the compiled period reads n values from it unchecked: a short array would be read out
+        # of bounds, a NaN would become the PWM duty
+        return joint_vector(raw, self.dof, "feedforward duty")
 
-    def _restore(self, saved: _Saved) -> None:
-        pid = self.pid
-        (
-            self._t_last,
-            self._started,
-            self._last_command,
-            self._state,
-            self._target,
-            self._prev_target,
-            self._ref,
-            pid._started,
-            pid._q_prev,
-            v,
-            integral,
-            u,
-        ) = saved
-        pid._v[:], pid._I[:], pid._u[:] = v, integral, u
+    def fault_message(self, status: int, y: Array, velocity: Array) -> str:
+        """The fault text of a kernel status ``fault * 1024 + joint`` (1: position, 2: speed).
 
-    def _set_fault(self, fault: int, k: int, y: Array) -> None:
+        Args:
+            status: The kernel's status of the faulting period.
+            y: ``(n,)`` the measurement of that period.
+            velocity: ``(n,)`` the filtered speed after it.
+        """
+        fault, k = divmod(status, 1024)
         if fault == 1:
-            reason = (
+            return (
                 f"{self.joint_names[k]} at {y[k]:.6g} is beyond its limits "
                 f"[{self.lower[k]:.6g}, {self.upper[k]:.6g}]"
             )
-        else:
-            reason = (
-                f"{self.joint_names[k]} moves at {self.pid._v[k]:.4g}, over {self.overspeed:g} x "
-                f"its speed limit {self.v_max[k]:.4g}"
-            )
-        self._fault = reason
-        self._state = "fault"
+        return (
+            f"{self.joint_names[k]} moves at {velocity[k]:.4g}, over {self.overspeed:g} x "
+            f"its speed limit {self.v_max[k]:.4g}"
+        )
+
+
+def _time(value: object, name: str) -> float:
+    """A time of the state: a finite number, or ``-inf`` for never."""
+    if isinstance(value, float) and value == -math.inf:
+        return value
+    return validate.number(value, name)
+
+
+def _plain(x: object, n: int) -> TypeGuard[Array]:
+    """An ``(n,)`` float64 array: the per-period case, passed on without conversion."""
+    return type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (n,)

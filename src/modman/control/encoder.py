@@ -10,16 +10,16 @@ figure the controller sees after the coupling, and the conservative one), and 19
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from modman.validate import real_array, shown
+from modman.control.actuator import compiled
 from modman.errors import ConfigurationError, UnknownNameError, one_of
 from modman.model import Model
+from modman.validate import real_array, shown
 
 __all__ = ["DEFAULT_RESOLUTION_DEG", "PRISMATIC_RESOLUTION", "Encoder"]
 
@@ -68,6 +68,9 @@ class Encoder:
         object.__setattr__(self, "resolution", res)
         object.__setattr__(self, "noise_std", noise)
         object.__setattr__(self, "_noisy", bool(np.any(noise > 0)))
+        # writable twins for the kernel (read-only arrays are a numba type of their own)
+        object.__setattr__(self, "_kernel_rows", np.array([res, noise]))
+        object.__setattr__(self, "_noise", np.empty(len(res)))  # the draws of one reading
 
     @classmethod
     def for_model(
@@ -95,14 +98,14 @@ class Encoder:
             raise UnknownNameError(f"unknown encoder resolution {resolution!r}, {one_of(('stated', 'bits'))}")
         steps = []
         for j in model.joints:
-            entry = model.assembly.module(j.instance).extra.get("actuator")
-            act = entry if isinstance(entry, Mapping) else {}
+            # a module without actuator data reads like Table 2's encoders (19 bits, 0.002 deg)
+            act = model.assembly.module(j.instance).actuator
             if j.type == "prismatic":
                 steps.append(PRISMATIC_RESOLUTION)
             elif resolution == "bits":
-                steps.append(2.0 * math.pi / 2 ** int(act.get("encoder_bits", 19)))
+                steps.append(2.0 * math.pi / 2 ** (act.encoder_bits if act is not None else 19))
             else:
-                steps.append(math.radians(float(act.get("resolution_deg", DEFAULT_RESOLUTION_DEG))))
+                steps.append(math.radians(act.resolution_deg if act is not None else DEFAULT_RESOLUTION_DEG))
         return cls(
             resolution=np.array(steps),
             # a scalar or (n,), broadcast and checked by __post_init__
@@ -140,6 +143,15 @@ class Encoder:
         Raises:
             ConfigurationError: ``q_true`` is not real numbers of shape ``(..., n)``.
         """
+        n = len(self.resolution)
+        if type(q_true) is np.ndarray and q_true.dtype == np.float64 and q_true.shape == (n,):
+            # one reading of all joints (the 1 kHz loop's call): the compiled kernel, the same
+            # arithmetic as below and the same draws from the generator
+            noisy: bool = self._noisy  # type: ignore[attr-defined]
+            noise = self.rng.standard_normal(out=self._noise) if noisy else q_true  # type: ignore[attr-defined]
+            out = np.empty(n)
+            compiled().quantise(q_true, noise, noisy, self._kernel_rows, out)  # type: ignore[attr-defined]
+            return out
         q = self._input(q_true)
         if self._noisy:  # type: ignore[attr-defined]
             q = q + self.rng.standard_normal(q.shape) * self.noise_std

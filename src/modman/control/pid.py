@@ -20,18 +20,19 @@ catalog's ``pid`` entry of each joint module (:meth:`PIDGains.for_model`).
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass, fields
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from modman.validate import is_finite_real, real_array, shown
+from modman import validate
 from modman.control.actuator import ActuatorModel, ActuatorParams
-from modman.errors import CatalogError, ConfigurationError
+from modman.errors import ConfigurationError
 from modman.model import Model
+from modman.validate import is_finite_real, real_array, shown
 
-__all__ = ["JointPID", "PIDGains", "design_gains", "joint_vector"]
+__all__ = ["JointPID", "PIDGains", "PIDState", "design_gains", "joint_vector"]
 
 Array = NDArray[np.float64]
 _KEYS = ("kp", "ki", "kd", "i_limit", "d_cutoff_hz")
@@ -90,38 +91,20 @@ class PIDGains:
     def for_model(cls, model: Model) -> PIDGains:
         """Gains of a model's joints: each module's catalog ``pid`` entry (per module size).
 
-        A joint module without one gets :func:`design_gains` for its actuator.
-
-        Raises:
-            CatalogError: A malformed ``pid`` entry.
+        A joint module without one gets :func:`design_gains` for its actuator. The entries were
+        checked when the catalog loaded (:class:`modman.catalog.PIDSpec`).
         """
         rows: list[dict[str, float]] = []
         actuators: tuple[ActuatorParams, ...] | None = None
         for k, j in enumerate(model.joints):
-            spec = model.assembly.module(j.instance)
-            entry = spec.extra.get("pid")
-            if entry is None:
+            pid = model.assembly.module(j.instance).pid
+            if pid is None:
                 if actuators is None:
                     actuators = ActuatorModel.for_model(model).params
                 rows.append(design_gains(actuators[k]))
                 continue
-            where = f"module {spec.id!r} ({spec.name}), 'pid'"
-            if not isinstance(entry, Mapping):
-                raise CatalogError(f"{where}: must be a mapping with keys {', '.join(_KEYS)}")
-            unknown = set(entry) - set(_KEYS)
-            if unknown:
-                raise CatalogError(f"{where}: unknown key {sorted(unknown)[0]!r}, one of: {', '.join(_KEYS)}")
-            missing = [key for key in _KEYS if key not in entry]
-            if missing:
-                raise CatalogError(f"{where}: missing key {missing[0]!r}")
-            try:
-                rows.append({key: float(entry[key]) for key in _KEYS})
-            except (TypeError, ValueError):
-                raise CatalogError(f"{where}: values must be numbers") from None
-        try:
-            return cls(**{key: np.array([r[key] for r in rows]) for key in _KEYS})
-        except ConfigurationError as exc:
-            raise CatalogError(f"{model.codes}: {exc}") from None
+            rows.append({key: getattr(pid, key) for key in _KEYS})
+        return cls(**{key: np.array([r[key] for r in rows]) for key in _KEYS})
 
 
 def design_gains(
@@ -158,23 +141,34 @@ def design_gains(
 
 
 def joint_vector(x: ArrayLike, n: int, name: str) -> Array:
-    """``x`` as a finite float ``(n,)`` array, or a :class:`ConfigurationError` naming it."""
-    if type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (n,):
-        arr = x  # the control loop's common case: no conversion
-    else:
-        try:
-            arr = np.asarray(x, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise ConfigurationError(f"{name} must be numeric") from None
-        if arr.shape != (n,):
-            raise ConfigurationError(f"{name} must have shape ({n},), got {arr.shape}")
-    if not np.isfinite(arr).all():
-        raise ConfigurationError(f"{name} must be finite (no NaN or inf)")
-    return arr
+    """``x`` as a finite float ``(n,)`` array, or a :class:`ConfigurationError` naming it.
+
+    The rules of :func:`modman.validate.array`: numpy's integer and float types are numbers,
+    bools and text are not.
+    """
+    if type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (n,) and np.isfinite(x).all():
+        return x  # the control loop's common case: no conversion
+    return validate.array(x, name, (n,))
+
+
+class PIDState(NamedTuple):
+    """The state of :class:`JointPID` as one value.
+
+    Attributes:
+        x: ``(4, n)``: previous measurement, filtered speed (rad/s), integral term (duty) and the
+            last output duty, one row each.
+        started: False until the first period (or :meth:`JointPID.reset`).
+    """
+
+    x: Array
+    started: bool
 
 
 class JointPID:
     """Discrete PID controllers for ``n`` joints, stepped at ``dt``.
+
+    The controllers' memory is one :class:`PIDState` value (:attr:`state`), replaced whole by each
+    period: a period that raises leaves it as it was.
 
     Args:
         gains: Per-joint :class:`PIDGains`.
@@ -188,19 +182,17 @@ class JointPID:
     def __init__(self, gains: PIDGains, dt: float = 1e-3) -> None:
         if not isinstance(gains, PIDGains):
             raise ConfigurationError(f"gains must be PIDGains, got {type(gains).__name__}")
-        if not (is_finite_real(dt) and dt > 0):
-            raise ConfigurationError(f"dt must be a positive number of seconds, got {shown(dt)}")
         self.gains = gains
-        self.dt = float(dt)
+        self.dt = validate.positive_number(dt, "dt")
         tau = 1.0 / (2.0 * math.pi * gains.d_cutoff_hz)
-        self._beta = self.dt / (self.dt + tau)
-        n = gains.dof
-        self._q_prev = np.zeros(n)
-        self._v = np.zeros(n)
-        self._I = np.zeros(n)
-        self._u = np.zeros(n)
-        self._no_ff = np.zeros(n)
-        self._started = False
+        beta = self.dt / (self.dt + tau)
+        beta.setflags(write=False)
+        self.beta: Array = beta
+        """``(n,)`` weight of the derivative's low-pass, ``dt / (dt + 1 / (2 pi f_c))``."""
+        # the arrays held are never handed out (the kernels would see read-only arrays as a
+        # type of their own): :attr:`state` gives a frozen copy
+        self._state = PIDState(np.zeros((4, gains.dof)), False)
+        self._no_ff = np.zeros(gains.dof)
         from modman.control import _kernels  # numba, imported when a controller is made
 
         self._kernels = _kernels
@@ -211,19 +203,37 @@ class JointPID:
         return self.gains.dof
 
     @property
+    def state(self) -> PIDState:
+        """The controllers' whole state, one value (a read-only copy; see :meth:`restore`)."""
+        x = self._state.x.copy()
+        x.setflags(write=False)
+        return PIDState(x, self._state.started)
+
+    def restore(self, state: PIDState) -> None:
+        """Continue from a state taken earlier (:attr:`state`).
+
+        Raises:
+            ConfigurationError: ``state`` is not a :class:`PIDState` of ``(4, n)`` finite values.
+        """
+        if not isinstance(state, PIDState):
+            raise ConfigurationError(f"state must be a PIDState, got {type(state).__name__}")
+        x = validate.array(state.x, "PID state x", (4, self.dof))
+        self._state = PIDState(x.copy(), validate.boolean(state.started, "PID state started"))
+
+    @property
     def integral(self) -> Array:
         """``(n,)`` current integral term (duty)."""
-        return self._I.copy()
+        return self._state.x[2].copy()
 
     @property
     def velocity(self) -> Array:
         """``(n,)`` low-pass filtered measured speed (rad/s), the derivative term's input."""
-        return self._v.copy()
+        return self._state.x[1].copy()
 
     @property
     def output(self) -> Array:
         """``(n,)`` last output duty."""
-        return self._u.copy()
+        return self._state.x[3].copy()
 
     def reset(self, q_meas: ArrayLike, *, integral: ArrayLike | None = None) -> None:
         """Start from rest at the measured position, with a zero speed estimate.
@@ -237,21 +247,21 @@ class JointPID:
             ConfigurationError: ``q_meas`` or ``integral`` is not ``(n,)`` finite; the state is
                 left as it was.
         """
-        # both checked before anything changes, so a rejected call leaves the state as it was
-        y = self._vector(q_meas, "q_meas").copy()
-        i0 = None if integral is None else self._vector(integral, "integral")
-        self._q_prev = y
-        self._v[:] = 0.0
-        if i0 is None:
-            self._I[:] = 0.0
-        else:
-            limit = self.gains.i_limit
-            self._I[:] = np.clip(i0, -limit, limit)
-        self._u[:] = 0.0
-        self._started = True
+        self._state = PIDState(self.rest(q_meas, integral=integral), True)
 
-    def _vector(self, x: ArrayLike, name: str) -> Array:
-        return joint_vector(x, self.dof, name)
+    def rest(self, q_meas: ArrayLike, *, integral: ArrayLike | None = None) -> Array:
+        """The ``(4, n)`` state array of :meth:`reset` (at rest at ``q_meas``), without using it.
+
+        Raises:
+            ConfigurationError: As :meth:`reset`.
+        """
+        y = joint_vector(q_meas, self.dof, "q_meas")
+        x = np.zeros((4, self.dof))
+        x[0] = y
+        if integral is not None:
+            limit = self.gains.i_limit
+            x[2] = np.clip(joint_vector(integral, self.dof, "integral"), -limit, limit)
+        return x
 
     def step(self, q_ref: ArrayLike, q_meas: ArrayLike, *, u_ff: ArrayLike | None = None) -> Array:
         """One control period: the PWM duty ``(n,)`` in ``[-1, 1]``.
@@ -261,30 +271,19 @@ class JointPID:
             q_meas: ``(n,)`` measured (encoder) link angles.
             u_ff: Optional ``(n,)`` feed-forward duty added before saturation (gravity
                 compensation, back-EMF compensation of the reference speed).
-        """
-        r = self._vector(q_ref, "q_ref")
-        y = self._vector(q_meas, "q_meas")
-        ff = self._no_ff if u_ff is None else self._vector(u_ff, "u_ff")
-        return self.step_checked(r, y, ff)
 
-    def step_checked(self, r: Array, y: Array, ff: Array) -> Array:
-        """:meth:`step` for finite float ``(n,)`` arrays the caller has already validated."""
-        if not self._started:
-            self.reset(y)
+        Raises:
+            ConfigurationError: An input that is not ``(n,)`` finite numbers; the state is left
+                as it was.
+        """
+        n = self.dof
+        r = joint_vector(q_ref, n, "q_ref")
+        y = joint_vector(q_meas, n, "q_meas")
+        ff = self._no_ff if u_ff is None else joint_vector(u_ff, n, "u_ff")
+        state = self._state
+        x = state.x if state.started else self.rest(y)
         g = self.gains
-        self._kernels.pid_period(
-            r,
-            y,
-            ff,
-            self._q_prev,
-            self._v,
-            self._I,
-            self._u,
-            g.kp,
-            g.ki,
-            g.kd,
-            g.i_limit,
-            self._beta,
-            self.dt,
-        )
-        return self._u.copy()
+        out = np.empty((4, n))
+        self._kernels.pid_period(r, y, ff, x, g.kp, g.ki, g.kd, g.i_limit, self.beta, self.dt, out)
+        self._state = PIDState(out, True)
+        return out[3].copy()

@@ -24,11 +24,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from modman.validate import shown
 from modman.errors import ConfigurationError
 from modman.export.mjcf import GRAVITY, to_mjcf
 from modman.model import Model
 from modman.sim.drivetrain import Drivetrain
+from modman.validate import shown
 
 __all__ = ["JointState", "Physics"]
 
@@ -162,6 +162,11 @@ class Physics:
             [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, n) for n in model.joint_names], dtype=np.int64
         )
         self._act_identity = bool(np.array_equal(self._act, np.arange(model.dof)))
+        # views of mj_data's state (MjData builds a new view on every attribute access)
+        self._qpos, self._qvel, self._ctrl = self.mj_data.qpos, self.mj_data.qvel, self.mj_data.ctrl
+        index = np.array([self._qadr, self._vadr, self._rvadr, self._act], dtype=np.int64)
+        index.setflags(write=False)
+        self._index = index
         self._sites = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, e) for e in model.end_effectors]
         self._eq = np.array(
             [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_EQUALITY, f"{n}_brake") for n in model.joint_names],
@@ -182,21 +187,30 @@ class Physics:
         return float(self.mj_model.opt.timestep)
 
     @property
+    def index(self) -> IntArray:
+        """``(4, n)`` read-only, model joint order: each link's ``qpos`` address, its ``qvel``
+        address, its rotor's ``qvel`` address (the link's own when rigid), and its actuator.
+
+        For loops that work on :attr:`mj_data` directly (:mod:`modman.sim.fused`).
+        """
+        return self._index
+
+    @property
     def q(self) -> Array:
         """``(n,)`` true link-side joint positions."""
-        out: Array = self.mj_data.qpos[self._qadr]
+        out: Array = self._qpos[self._qadr]
         return out
 
     @property
     def qd(self) -> Array:
         """``(n,)`` true link-side joint velocities."""
-        out: Array = self.mj_data.qvel[self._vadr]
+        out: Array = self._qvel[self._vadr]
         return out
 
     @property
     def rotor_qd(self) -> Array:
         """``(n,)`` rotor velocities (link-side units): what the motor's back-EMF sees."""
-        out: Array = self.mj_data.qvel[self._rvadr]
+        out: Array = self._qvel[self._rvadr]
         return out
 
     def state(self) -> JointState:
@@ -253,7 +267,7 @@ class Physics:
 
     def step(self, tau: ArrayLike, nstep: int = 1) -> None:
         """Apply motor torques ``tau (n,)`` (link side, model order) for ``nstep`` physics steps."""
-        ctrl = self.mj_data.ctrl
+        ctrl = self._ctrl
         if self._act_identity:
             ctrl[:] = tau
         else:

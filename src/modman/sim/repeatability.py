@@ -24,20 +24,20 @@ sample one is 0.0173 mm); ISO 9283 applied to Table 3 gives RP = 0.044 mm. The U
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from modman.validate import real_array, shown
+from modman import validate
 from modman.catalog import Catalog
 from modman.errors import ConfigurationError
 from modman.kinematics import forward_kinematics
 from modman.model import Model, build_model
 from modman.sim.runner import run
 from modman.sim.simulated import SimConfig, SimulatedHardware
+from modman.validate import real_array, shown
 
 __all__ = [
     "LEFT_ARM",
@@ -231,13 +231,11 @@ def run_repeatability(
     from modman.control import JointController
     from modman.planning.trapezoid import plan_joint_move
 
-    if isinstance(trials, bool) or not isinstance(trials, int) or trials < 2:
-        raise ConfigurationError(f"trials must be an integer of at least 2, got {trials!r}")
-    if isinstance(seed, bool) or not isinstance(seed, int):
-        raise ConfigurationError(f"seed must be an integer, got {seed!r}")
-    for name, value in (("dwell", dwell), ("rest", rest), ("read_window", read_window)):
-        if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-            raise ConfigurationError(f"{name} must be a positive number of seconds, got {value!r}")
+    trials = validate.integer(trials, "trials", low=2)
+    seed = validate.integer(seed, "seed", low=0)  # numpy's generators refuse negative seeds
+    dwell = validate.number(dwell, "dwell", low=0.0, low_open=True)
+    rest = validate.number(rest, "rest", low=0.0, low_open=True)
+    read_window = validate.number(read_window, "read_window", low=0.0, low_open=True)
     if read_window > dwell:
         raise ConfigurationError("read_window must not be longer than dwell")
     model = build_model(codes, catalog=catalog)

@@ -19,10 +19,10 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from modman.validate import is_finite_real, real_array, shown
 from modman.errors import ConfigurationError
 from modman.planning import MAX_SAMPLES
 from modman.sim.hardware import Hardware, Instrumented
+from modman.validate import is_finite_real, real_array, shown
 
 __all__ = ["MAX_PERIODS", "Controller", "JointSummary", "RunLog", "Trajectory", "run"]
 

@@ -23,7 +23,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from modman.validate import is_finite_real, shown
+from modman import validate
 from modman.assembly import Assembly
 from modman.control.actuator import ActuatorModel
 from modman.control.encoder import Encoder
@@ -32,6 +32,7 @@ from modman.export.mjcf import GRAVITY
 from modman.model import Model, as_model
 from modman.sim.drivetrain import Drivetrain
 from modman.sim.physics import JointState, Physics
+from modman.validate import shown
 
 __all__ = ["DEFAULT_ENCODER_NOISE", "LIMIT_SLACK", "SimConfig", "SimulatedHardware"]
 
@@ -72,11 +73,8 @@ class SimConfig:
     gravity: Sequence[float] = GRAVITY
 
     def __post_init__(self) -> None:
-        if not (is_finite_real(self.period) and self.period > 0):  # numpy's numbers too
-            raise ConfigurationError(f"period must be a positive number of seconds, got {self.period!r}")
-        substeps_ok = isinstance(self.substeps, int | np.integer) and not isinstance(self.substeps, bool)
-        if not substeps_ok or self.substeps < 1:
-            raise ConfigurationError(f"substeps must be a positive integer, got {self.substeps!r}")
+        validate.number(self.period, "period", low=0.0, low_open=True)
+        validate.integer(self.substeps, "substeps", low=1)
 
     @property
     def timestep(self) -> float:
@@ -119,10 +117,8 @@ class SimulatedHardware:
         model = as_model(model)
         if config is not None and not isinstance(config, SimConfig):
             raise ConfigurationError(f"config must be a SimConfig, got {type(config).__name__}")
-        if seed is not None and (
-            isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0
-        ):
-            raise ConfigurationError(f"seed must be an integer >= 0 or None, got {seed!r}")
+        if seed is not None:
+            seed = validate.integer(seed, "seed", low=0)
         for name, value, kind in (
             ("actuator", actuator, ActuatorModel),
             ("drivetrain", drivetrain, Drivetrain),
@@ -166,7 +162,9 @@ class SimulatedHardware:
         self._ticks = 0
         self._pwm = np.zeros(model.dof)
         self._tau = np.zeros(model.dof)
-        self._io = _FastIO(self) if _FastIO.applies(self) else None
+        from modman.sim import _kernels  # numba, compiled (or loaded) when a simulator is made
+
+        self._clip_into = _kernels.clip_into
         self.reset(model.zero() if q0 is None else q0)
 
     # --- the Hardware boundary -----------------------------------------------------------------
@@ -185,12 +183,19 @@ class SimulatedHardware:
         """Simulated time (s): control periods elapsed times the period."""
         return self._ticks * self._period
 
+    @property
+    def ticks(self) -> int:
+        """Control periods elapsed."""
+        return self._ticks
+
+    @property
+    def substeps(self) -> int:
+        """Physics steps per control period."""
+        return self._substeps
+
     def read_encoders(self) -> Array:
         """``(n,)`` encoder readings of the true link angles (noise, then quantisation)."""
-        fast = self._io
-        if fast is None:
-            return self.encoder.read(self.physics.q)
-        return fast.read()
+        return self.encoder.read(self.physics.q)
 
     def write_pwm(self, duty: ArrayLike) -> None:
         """Set the PWM duty ``(n,)`` (clipped to ``[-1, 1]`` like the driver) until the next write.
@@ -202,27 +207,38 @@ class SimulatedHardware:
             u = duty  # the per-period path: no conversion, the shape and finiteness checks below
         else:
             try:
-                u = np.asarray(duty, dtype=np.float64)
-            except (TypeError, ValueError):
+                u = validate.real_array(duty, "PWM duty")  # no text, no bools
+            except ConfigurationError:
                 raise ConfigurationError(
                     f"PWM duty must be {self.model.dof} finite values, got {shown(duty)}"
                 ) from None
-        fast = self._io
-        ok = u.shape == self._pwm.shape and (fast.clip(u) if fast is not None else bool(np.isfinite(u).all()))
-        if not ok:
+        if u.shape != self._pwm.shape or not self._clip_into(u, self._pwm):
             raise ConfigurationError(f"PWM duty must be {self.model.dof} finite values, got shape {u.shape}")
-        if fast is None:
-            np.clip(u, -1.0, 1.0, out=self._pwm)
 
     def wait(self) -> None:
         """Advance the physics by one control period with the held PWM duty."""
-        fast = self._io
-        if fast is None:
-            self._tau = self.actuator.torque(self._pwm, self.physics.rotor_qd, friction=False)
-            self.physics.step(self._tau, self._substeps)
-        else:
-            fast.step()
+        self._tau = self.actuator.torque(self._pwm, self.physics.rotor_qd, friction=False)
+        self.physics.step(self._tau, self._substeps)
         self._ticks += 1
+
+    def record_periods(self, periods: int, *, pwm: ArrayLike, tau: ArrayLike) -> None:
+        """Account for ``periods`` control periods a loop ran on :attr:`physics` itself.
+
+        A fused loop (:mod:`modman.sim.fused`) computes the torques and steps ``mj_data`` without
+        :meth:`write_pwm` and :meth:`wait`; this advances the clock and holds its last duty and
+        torque, so the hardware is left as the boundary calls would have left it.
+
+        Raises:
+            ConfigurationError: ``periods`` is not a non-negative integer, ``pwm`` or ``tau`` not
+                ``n`` finite numbers.
+        """
+        n = self.model.dof
+        count = validate.integer(periods, "periods", low=0)
+        u = validate.array(pwm, "pwm", (n,))
+        torque = validate.array(tau, "tau", (n,))
+        self._ticks += count
+        np.clip(u, -1.0, 1.0, out=self._pwm)
+        self._tau = torque.copy()
 
     # --- beyond the boundary (simulation only) -------------------------------------------------
 
@@ -295,61 +311,3 @@ class SimulatedHardware:
     def ee_poses(self) -> Array:
         """``(n_ee, 4, 4)`` true end-effector poses (MuJoCo sites)."""
         return self.physics.ee_poses()
-
-
-class _FastIO:
-    """The boundary's per-period calls compiled: no validation beyond the driver's, no allocation.
-
-    Used when the encoder and actuator models are :mod:`modman.control`'s own (not subclasses);
-    the arithmetic is theirs, operation for operation (:mod:`modman.sim._kernels`), and the noise
-    comes from the encoder's generator in the same sequence.
-    """
-
-    def __init__(self, hw: SimulatedHardware) -> None:
-        from modman.sim import _kernels
-
-        p = hw.physics
-        act, enc = hw.actuator, hw.encoder
-        d = p.mj_data
-        self._k = _kernels
-        self._mj_step = p._mujoco.mj_step
-        self._m, self._d = p.mj_model, d
-        self._qpos, self._qvel, self._ctrl = d.qpos, d.qvel, d.ctrl
-        self._qadr, self._rvadr = p._qadr.copy(), p._rvadr.copy()
-        self._act = p._act.copy()
-        self._nsub = hw._substeps
-        self._rng = enc.rng
-        self._noisy = bool(np.any(enc.noise_std > 0))
-        self._noise = np.zeros(hw.model.dof)
-        self._resolution, self._noise_std = enc.resolution, enc.noise_std
-        gain, k_e, supply, resistance, i_max = act._fast  # type: ignore[attr-defined]
-        self._act_par = (gain, k_e, supply, resistance, i_max, act.coulomb_friction, act.viscous_friction)
-        self._hw = hw
-
-    @staticmethod
-    def applies(hw: SimulatedHardware) -> bool:
-        n = hw.physics.model.dof
-        return (
-            type(hw.encoder) is Encoder
-            and type(hw.actuator) is ActuatorModel
-            and hw.encoder.resolution.shape == (n,)
-            and hw.actuator.dof == n
-        )
-
-    def read(self) -> Array:
-        if self._noisy:
-            self._rng.standard_normal(out=self._noise)
-        out = np.empty(len(self._noise))
-        self._k.quantise(
-            self._qpos, self._qadr, self._noise, self._noisy, self._resolution, self._noise_std, out
-        )
-        return out
-
-    def clip(self, u: Array) -> bool:
-        ok: bool = self._k.clip_into(u, self._hw._pwm)
-        return ok
-
-    def step(self) -> None:
-        hw = self._hw
-        self._k.torque_into(hw._pwm, self._qvel, self._rvadr, self._act, *self._act_par, hw._tau, self._ctrl)
-        self._mj_step(self._m, self._d, self._nsub)
