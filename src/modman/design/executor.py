@@ -14,10 +14,12 @@ a task has killed too many; that is counted as one attempt the same way.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
 import logging
 import multiprocessing
 import os
 import re
+import sys
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -138,7 +140,12 @@ class Pool:
             # fork-safe, and warm_up() starts the workers before the caller starts threads
             method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
             ctx = multiprocessing.get_context(method)
-            return cf.ProcessPoolExecutor(max_workers=self.spec.workers, mp_context=ctx)
+            return cf.ProcessPoolExecutor(
+                max_workers=self.spec.workers,
+                mp_context=ctx,
+                initializer=_die_with_parent,
+                initargs=(os.getpid(),),
+            )
         return self._start_dask()
 
     def _start_dask(self) -> cf.Executor:
@@ -206,6 +213,25 @@ class Pool:
 
 def _ready() -> bool:
     return True
+
+
+def _die_with_parent(parent: int) -> None:
+    """In a pool worker: end when the search process ends, however it ends.
+
+    A worker outlives a parent killed by SIGKILL (or one whose SIGTERM skips the pool's shutdown),
+    reparented to PID 1 and holding the parent's stdout open. On Linux the kernel sends the worker
+    SIGTERM when its parent dies (``PR_SET_PDEATHSIG``); a parent that died before this ran is
+    caught by comparing the parent PID.
+    """
+    if sys.platform.startswith("linux"):
+        import ctypes
+        import signal
+
+        PR_SET_PDEATHSIG = 1
+        with contextlib.suppress(OSError, AttributeError):  # no prctl: the check below still runs
+            ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    if os.getppid() != parent:
+        os._exit(1)
 
 
 @contextmanager
