@@ -37,6 +37,7 @@ def _cases(tmp: Path) -> list[tuple[list[str], str]]:
         (["fk", PAPER_6DOF, "--q-file", _claims(tmp / "q6.npy", (0, 6)), "--out", str(tmp / "T.bin")],
          "must end in .npy"),
         (["stream-check", "--connect", "127.0.0.1:9", "--duration", "1"], "cannot connect to 127.0.0.1:9"),
+        (["repeatability", "--trials", "1000000000"], "trials must be an integer in [2, 1000]"),
     ]  # fmt: skip
 
 

@@ -64,6 +64,9 @@ PAPER_READINGS_MM = (
     0.22, 0.23, 0.22, 0.20, 0.20, 0.18, 0.21, 0.19, 0.17, 0.19,
 )  # fmt: skip
 """Table 3: dial gauge displacement (mm), trials 1-20."""
+MAX_TRIALS = 1000
+"""Most trials of one experiment (our bound: each is a simulated motion of a few seconds; the paper
+ran 20)."""
 PAPER_STD_MM = 0.0169
 PAPER_MAX_DIFF_MM = 0.06
 UR5_REPEATABILITY_MM = 0.1
@@ -231,7 +234,7 @@ def run_repeatability(
     from modman.control import JointController
     from modman.planning.trapezoid import plan_joint_move
 
-    trials = validate.integer(trials, "trials", low=2)
+    trials = validate.integer(trials, "trials", low=2, high=MAX_TRIALS)
     seed = validate.integer(seed, "seed", low=0)  # numpy's generators refuse negative seeds
     dwell = validate.number(dwell, "dwell", low=0.0, low_open=True)
     rest = validate.number(rest, "rest", low=0.0, low_open=True)
