@@ -41,7 +41,7 @@ from modman.bus.topology import SlaveReport
 from modman.catalog import Catalog, as_catalog
 from modman.errors import ConfigurationError, ModmanError, UnknownNameError, one_of
 from modman.model import Model, build_model
-from modman.sim.physics import JointState
+from modman.sim.physics import JointState, return_freed_memory
 from modman.sim.simulated import SimConfig, SimulatedHardware
 
 __all__ = ["Mating", "SimulatedBus"]
@@ -597,6 +597,8 @@ class SimulatedBus:
         self._brakes_applied = None
         self._refresh_io()
         self._apply(np.zeros(model.dof), np.ones(model.dof, dtype=bool))  # start braked
+        del old, old_state  # the previous MuJoCo model and data are freed here ...
+        return_freed_memory()  # ... and their pages handed back (see return_freed_memory)
 
     def _refresh_io(self) -> None:
         """Index arrays between physics joints and the process image of the last scan."""

@@ -17,6 +17,7 @@ Everything is in model joint order and link-side units; MuJoCo's own order is ma
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -336,3 +337,35 @@ def _brake_mask(engaged: object, n: int) -> NDArray[np.bool_]:
         got = f"shape {arr.shape} of {arr.dtype}" if arr.dtype != object else f"{shown(engaged)}"
         raise ConfigurationError(f"brakes must be a bool or {n} bools, got {got}")
     return np.broadcast_to(arr, (n,))
+
+
+def return_freed_memory() -> None:
+    """Hand memory freed by the C heap back to the system (glibc's ``malloc_trim``; a no-op
+    elsewhere).
+
+    A hot plug replaces the MuJoCo model and data: the old ones are freed, but glibc keeps the
+    freed pages, and in a long run with many topology changes the heap's resident size crept up by
+    about 0.1 MB per change (measured: +10 MB over 120 changes, flat with this call). Called once per
+    topology change, beside a rebuild that takes tens of milliseconds: microseconds when little was
+    freed, 22 ms once after freeing 160 MB.
+    """
+    global _TRIM
+    if _TRIM is None:
+        _TRIM = _find_trim()
+    if _TRIM is not False:
+        _TRIM(0)
+
+
+_TRIM: Any = None
+
+
+def _find_trim() -> Any:
+    if not sys.platform.startswith("linux"):
+        return False
+    import ctypes
+    import ctypes.util
+
+    try:
+        return ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6").malloc_trim
+    except (OSError, AttributeError):  # not glibc (musl has no malloc_trim)
+        return False
