@@ -20,7 +20,7 @@ of its own (one call right after the pinocchio loop on the same target, modman a
 The batched modman time is one call for all targets, on all cores.
 
 The overhead row is what a single ``solve`` costs beyond its kernel: per target, the time of
-``solve(model, T)`` minus the time of the compiled kernel alone (``modman.ik.compiled.solve_batch``
+``solve(model, T)`` minus the time of the compiled kernel alone (``modman.ik.compiled.solve_range``
 on the same target, its inputs packed and its outputs allocated beforehand; numba's dispatch of
 the call is counted as kernel), timed back to back (in alternating order) in a loop of their own,
 the median of the differences.
@@ -164,7 +164,7 @@ def _kernel_alone(model: modman.Model) -> Callable[[np.ndarray], float]:
         )
         args += template.args[1:]
         t0 = time.perf_counter()
-        compiled.solve_batch(*args, out_q, out_f, out_i)
+        compiled.solve_range(0, 1, *args, out_q, out_f, out_i)
         return (time.perf_counter() - t0) * 1e6
 
     return run

@@ -40,8 +40,9 @@ from __future__ import annotations
 import os
 import re
 import stat
-from collections.abc import Mapping
-from typing import Annotated, Any, ClassVar, TypeVar
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
+from typing import Annotated, Any, BinaryIO, ClassVar, TypeVar
 
 import msgspec
 import numpy as np
@@ -65,6 +66,7 @@ __all__ = [
     "Schema",
     "Vec3",
     "convert",
+    "open_file",
     "plain",
     "read_text",
 ]
@@ -120,6 +122,31 @@ MAX_FILE_BYTES = 16 << 20
 built-in catalog is 12 kB). Checked before reading, so ``--catalog /dev/zero`` is refused at once."""
 
 
+@contextmanager
+def open_file(path: str | os.PathLike[str], what: str, *, error: type[E]) -> Iterator[BinaryIO]:
+    """The regular file ``path`` opened for binary reading (the arguments as in :func:`read_text`;
+    ``what`` such as ``"--q-file: file"``).
+
+    Raises:
+        error: One line naming ``what`` and the path: the file does not exist or is not a regular
+            file (a directory, a device, a FIFO: refused before it is opened), or an OS error while
+            opening it or, inside the ``with`` block, reading it.
+    """
+    name = repr(str(path))
+    try:
+        info = os.stat(path)  # before open(): opening a FIFO would wait for a writer
+        if not stat.S_ISREG(info.st_mode):
+            raise error(f"cannot read {what} {name}: not a regular file")
+        with open(path, "rb") as f:
+            yield f
+    except FileNotFoundError:
+        raise error(f"{what} {name} does not exist") from None
+    except IsADirectoryError:
+        raise error(f"cannot read {what} {name}: it is a directory") from None
+    except OSError as exc:
+        raise error(f"cannot read {what} {name}: {exc.strerror or exc}") from None
+
+
 def read_text(path: str | os.PathLike[str], what: str, *, error: type[E]) -> str:
     """The UTF-8 text of a regular file of at most :data:`MAX_FILE_BYTES`.
 
@@ -133,20 +160,11 @@ def read_text(path: str | os.PathLike[str], what: str, *, error: type[E]) -> str
             ``/dev/zero``, a FIFO), is larger than the bound, or is not UTF-8 text.
     """
     name = repr(str(path))
-    try:
-        info = os.stat(path)  # before open(): opening a FIFO would wait for a writer
-        if not stat.S_ISREG(info.st_mode):
-            raise error(f"cannot read {what} {name}: not a regular file")
-        if info.st_size > MAX_FILE_BYTES:
-            raise error(f"{what} {name} has {info.st_size:,} bytes, more than the {MAX_FILE_BYTES:,} read")
-        with open(path, "rb") as f:
-            data = f.read(MAX_FILE_BYTES + 1)  # the size a file reports may lie (/proc)
-    except FileNotFoundError:
-        raise error(f"{what} {name} does not exist") from None
-    except IsADirectoryError:
-        raise error(f"cannot read {what} {name}: it is a directory") from None
-    except OSError as exc:
-        raise error(f"cannot read {what} {name}: {exc.strerror or exc}") from None
+    with open_file(path, what, error=error) as f:
+        size = os.fstat(f.fileno()).st_size
+        if size > MAX_FILE_BYTES:
+            raise error(f"{what} {name} has {size:,} bytes, more than the {MAX_FILE_BYTES:,} read")
+        data = f.read(MAX_FILE_BYTES + 1)  # the size a file reports may lie (/proc)
     if len(data) > MAX_FILE_BYTES:
         raise error(f"{what} {name} is larger than the {MAX_FILE_BYTES:,} bytes read")
     try:

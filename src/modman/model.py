@@ -21,7 +21,7 @@ import numbers
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Any, Literal, TypeVar
+from typing import TYPE_CHECKING, Any, Literal, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -32,16 +32,10 @@ from modman.catalog import Catalog, JointLimits
 from modman.errors import ConfigurationError, UnknownNameError, one_of
 from modman.validate import array, is_finite_real, real_array, shown
 
-__all__ = [
-    "JointInfo",
-    "JointTree",
-    "LinkBodies",
-    "LinkInfo",
-    "Model",
-    "as_model",
-    "axis_frames",
-    "build_model",
-]
+if TYPE_CHECKING:  # modman.placement imports numba: a model build does not need it
+    from modman.placement import Bodies
+
+__all__ = ["JointInfo", "JointTree", "LinkInfo", "Model", "as_model", "axis_frames", "build_model"]
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -137,30 +131,6 @@ class JointTree:
 
 
 @dataclass(frozen=True, eq=False)
-class LinkBodies:
-    """The link elements of a model as rigid bodies, each in its link frame (the link's module
-    frame at ``q = 0``), from :func:`modman.placement.bodies_of` (the reading the search uses).
-
-    Attributes:
-        mass: ``(n_links,)`` estimated mass of each link element (kg).
-        com: ``(n_links, 3)`` its centre of mass.
-        cap_link: ``(c,)`` the link element of each collision capsule (link order, then the
-            catalog's order).
-        cap_a, cap_b: ``(c, 3)`` capsule end points (a sphere: its centre twice).
-        cap_r: ``(c,)`` radii.
-        cap_sphere: ``(c,)`` True for a sphere.
-    """
-
-    mass: Array
-    com: Array
-    cap_link: IntArray
-    cap_a: Array
-    cap_b: Array
-    cap_r: Array
-    cap_sphere: NDArray[np.bool_]
-
-
-@dataclass(frozen=True, eq=False)
 class Model:
     """Kinematic model of an assembly. Build it with :func:`build_model`.
 
@@ -180,7 +150,8 @@ class Model:
         ee_X: ``(n_ee, 4, 4)`` node frame -> end-effector frame (tool offset included).
         ee_mask: ``(n_ee, n)`` True where joint ``j`` is on end effector ``e``'s chain.
         tree: Reduced joint tree for the compiled kernels.
-        bodies: The link elements' masses and capsules (:class:`LinkBodies`, on first use).
+        bodies: The link elements' masses and capsules (:class:`modman.placement.Bodies`, each
+            in its link frame: the link's module frame at ``q = 0``; on first use).
     """
 
     assembly: Assembly
@@ -218,12 +189,14 @@ class Model:
             return self._derived.setdefault(key, value)  # type: ignore[no-any-return]
 
     @cached_property
-    def bodies(self) -> LinkBodies:
+    def bodies(self) -> Bodies:
         """Masses, centres of mass and collision capsules of the link elements (computed when
         first asked for: a model build does not pay for them)."""
         from modman import placement
 
-        return _link_bodies(self.assembly, self.links, placement.bodies_of(self.assembly.catalog))
+        return _link_bodies(
+            self.assembly, self.links, placement.bodies_of(self.assembly.catalog), placement.Bodies
+        )
 
     @property
     def dof(self) -> int:
@@ -430,6 +403,18 @@ _EYE = _ro(np.eye(4))
 _ZERO6 = _ro(np.zeros(6))
 
 
+def node_ancestors(node_parent: IntArray) -> list[list[int]]:
+    """Per link node ``k``, ``[k, parent of k, ..., root]``: the nodes from it up to the root."""
+    chains: list[list[int]] = []
+    for k in range(len(node_parent)):
+        chain, a = [], k
+        while a >= 0:
+            chain.append(a)
+            a = int(node_parent[a])
+        chains.append(chain)
+    return chains
+
+
 def _float_array(x: ArrayLike, name: str) -> Array:
     arr = real_array(x, name)  # text, bools, complex and ragged nestings refused
     if not np.all(np.isfinite(arr)):
@@ -521,8 +506,11 @@ def _reduce(
     )
 
 
-def _link_bodies(asm: Assembly, links: tuple[LinkInfo, ...], bodies: dict[str, Any]) -> LinkBodies:
-    """Each link element's mass, centre of mass and capsules, from its module's bodies."""
+def _link_bodies(
+    asm: Assembly, links: tuple[LinkInfo, ...], bodies: dict[str, Bodies], make: type[Bodies]
+) -> Bodies:
+    """Each link element's mass, centre of mass and capsules, from its module's bodies (``make``:
+    the :class:`modman.placement.Bodies` class, passed in so this module need not import numba)."""
     N = len(links)
     mass, com = np.empty(N), np.empty((N, 3))
     cap_node, cap_module = [], []
@@ -551,7 +539,7 @@ def _link_bodies(asm: Assembly, links: tuple[LinkInfo, ...], bodies: dict[str, A
     else:
         nodes, cap_a, cap_b, cap_r = np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)
         sphere = np.zeros(0, dtype=np.bool_)
-    return LinkBodies(
+    return make(
         mass=_ro(mass),
         com=_ro(com),
         cap_link=_ro(nodes, np.int64),

@@ -145,13 +145,15 @@ def rated_torques(spec: ModuleSpec, joints: Sequence[int]) -> Array:
 
 @dataclass(frozen=True, eq=False)
 class Bodies:
-    """A module's link elements as rigid bodies, in its module frame (every link frame at ``q = 0``).
+    """Link elements as rigid bodies: a module's, in its module frame (every link frame at
+    ``q = 0``, :func:`bodies_of`), or a model's, each in its link frame (``Model.bodies``).
 
     Attributes:
         mass: ``(L,)`` estimated mass of each link element (:func:`modman.inertia.link_mass_properties`),
-            in ``spec.links`` order.
+            in ``spec.links`` order (a model: link order).
         com: ``(L, 3)`` their centres of mass.
-        cap_link: ``(c,)`` the link element each collision capsule belongs to, in link order.
+        cap_link: ``(c,)`` the link element each collision capsule belongs to, in link order (a
+            model: then the catalog's order).
         cap_a, cap_b: ``(c, 3)`` capsule end points (a catalog cylinder's ends; a sphere's centre
             twice).
         cap_r: ``(c,)`` radii.

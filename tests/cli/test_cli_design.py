@@ -53,7 +53,7 @@ def test_json_document(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> No
     [
         ({"inventory": {"000": 1, "777": 1, "001": 1}}, (), "unknown module ID '777'"),
         ({"inventory": {"000": 1, "211": 0, "001": 1}}, (), "must be positive"),
-        ({"goals": [{"xyz": [0, 0, 1], "quat_wxyz": [2, 0, 0, 0]}]}, (), "unit quaternion"),
+        ({"goals": [{"xyz": [0, 0, 1], "quat_wxyz": [2, 0, 0, 0]}]}, (), "must be unit length within 0.001"),
         ({"goals": [{"xyz": [0, 0, 1], "tol_position": 0.0}]}, (), "impossible tolerance"),
         ({}, ("--scheduler", "tcp://127.0.0.1:9", "--timeout", "1"), "cannot reach the Dask scheduler"),
         ({}, ("--scheduler", "nowhere"), "not of the form tcp://HOST:PORT"),

@@ -39,6 +39,26 @@ def test_a_valid_task_loads_with_defaults() -> None:
     assert task.with_search(max_modules=4).search.max_modules == 4
 
 
+def test_poses_follow_the_one_quaternion_rule() -> None:
+    """Task files read poses like every other file (modman.validate): w first, unit length within
+    1e-3, normalised; a base may give only a rotation."""
+    # a quarter turn about z, its length off by 5e-4: inside the rule, so accepted and normalised
+    h = np.sqrt(0.5) * 1.0005
+    goals = [{"xyz": [0.1, 0.2, 0.3], "quat_wxyz": [h, 0.0, 0.0, h]}]
+    task = task_from_dict(task_data(goals=goals, base={"rpy": [0.0, 0.0, np.pi]}))
+    R = task.goals[0].rotation
+    assert R is not None
+    np.testing.assert_allclose(R, [[0, -1, 0], [1, 0, 0], [0, 0, 1]], atol=1e-12)  # Rz(90 deg)
+    np.testing.assert_allclose(task.goals[0].position, [0.1, 0.2, 0.3])
+    np.testing.assert_allclose(task.T_world_base[:3, :3], np.diag([-1.0, -1.0, 1.0]), atol=1e-12)
+    np.testing.assert_allclose(task.T_world_base[:3, 3], [0, 0, 0])
+    # outside it: refused, naming the goal and the key
+    with pytest.raises(
+        TaskError, match=r"goals\[0\] \('goal0'\), 'quat_wxyz': .*within 0.001, has length 1.002"
+    ):
+        task_from_dict(task_data(goals=[{"xyz": [0, 0, 1], "quat_wxyz": [1.002, 0, 0, 0]}]))
+
+
 @pytest.mark.parametrize(
     ("changes", "message"),
     [
@@ -51,15 +71,15 @@ def test_a_valid_task_loads_with_defaults() -> None:
         ({"inventory": {"000": 1, "211": 1}}, "holds no end effector module"),
         (
             {"goals": [{"xyz": [0, 0, 1], "quat_wxyz": [1, 1, 0, 0]}]},
-            "goals[0] ('goal0'): 'quat_wxyz' must be a unit",
+            "goals[0] ('goal0'), 'quat_wxyz': the quaternion (qw, qx, qy, qz) must be unit length",
         ),
         ({"goals": [{"xyz": [0, 0, 1], "rpy": [0, 0, 0], "tol_position": 0}]}, "impossible tolerance"),
         ({"goals": [{"xyz": [0, 0, 1], "rpy": [0, 0, 0], "tol_position": -1e-3}]}, "impossible tolerance"),
         ({"goals": [{"xyz": [0, 0, 1], "rpy": [0, 0, 0], "tol_orientation": 1e-12}]}, "impossible tolerance"),
         ({"goals": [{"xyz": [0, 0, 1], "rpy": [0, 0, 0], "tol_orientation": 4.0}]}, "at most 3.14159 rad"),
         ({"goals": [{"xyz": [0, 0, 1], "tol_orientation": 0.1}]}, "position-only goal"),
-        ({"goals": [{"xyz": [0, 0]}]}, "'xyz' must be a list of 3 numbers"),
-        ({"goals": [{"xyz": [0, 0, "x"]}]}, "'xyz' must be a number"),
+        ({"goals": [{"xyz": [0, 0]}]}, "'xyz' must have shape (3,), got (2,)"),
+        ({"goals": [{"xyz": [0, 0, "x"]}]}, "'xyz' must be real numbers"),
         ({"goals": []}, "'goals' must be a non-empty list"),
         ({"goals": [{"xyz": [0, 0, 1], "frame": 1}]}, "unknown key 'frame'"),
         ({"keep_out": [{"min": [0, 0, 0], "max": [1, -1, 1]}]}, "'min' must be below 'max'"),

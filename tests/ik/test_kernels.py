@@ -249,8 +249,11 @@ def test_seed_lookup_picks_the_nearest_in_the_cell(data: st.DataObject) -> None:
     T = forward_kinematics(model, table.q, backend="numpy")
     np.testing.assert_allclose(table.poses, T[:, :, :3, :].reshape(len(table.q), -1, 12), atol=1e-12)
     assert np.all(np.diff(table.keys, axis=1) >= 0)
+    # keys from the table's own positions: numpy's FK may differ in the last bit, and a position
+    # exactly on a cell boundary (a joint-less assembly's tool at 0.0, say) then falls in the next cell
+    p_table = table.poses.reshape(len(table.q), -1, 3, 4)[..., 3]
     np.testing.assert_array_equal(
-        table.keys, cell_keys(T[:, :, :3, 3], table.cell).T[np.arange(len(table.keys))[:, None], table.order]
+        table.keys, cell_keys(p_table, table.cell).T[np.arange(len(table.keys))[:, None], table.order]
     )
     masks = {name: data.draw(st.sampled_from(["pose", "position", "axis"])) for name in model.end_effectors}
     T_goal = forward_kinematics(model, rng.uniform(model.lower, model.upper, (20, model.dof)))
@@ -263,7 +266,7 @@ def test_seed_lookup_picks_the_nearest_in_the_cell(data: st.DataObject) -> None:
             task.T_world_target[b].reshape(k, 16), task.ee, task.kinds, task.frames, *table.packed(), q
         )
         # brute force: the entries whose first end effector shares the target's cell
-        same = cell_keys(T[:, e0, :3, 3], table.cell) == cell_keys(
+        same = cell_keys(p_table[:, e0], table.cell) == cell_keys(
             task.T_world_target[b, 0, :3, 3], table.cell
         )
         assert hit == bool(same.any())

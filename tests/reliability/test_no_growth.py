@@ -46,6 +46,8 @@ def test_hot_plugs_and_moves_leave_no_models_and_no_resident_growth() -> None:
     from modman.bus import Master, SimulatedBus
     from modman.model import Model
 
+    gc.collect()
+    existing = {id(o) for o in gc.get_objects() if isinstance(o, Model)}  # other tests' models
     bus = SimulatedBus.from_codes(PAPER_6DOF, seed=0)
     master = Master(bus)
 
@@ -73,7 +75,7 @@ def test_hot_plugs_and_moves_leave_no_models_and_no_resident_growth() -> None:
         cycle(k)
     gc.collect()
     grown = _rss_mb() - before
-    live = sum(isinstance(o, Model) for o in gc.get_objects())
+    live = sum(isinstance(o, Model) and id(o) not in existing for o in gc.get_objects())
     assert live <= 3, live  # the current model (and the hardware's), not one per change
     # measured: 0.3 MB with the freed heap handed back at each change, 1.6 MB without
     assert grown < 1.0, f"resident size grew {grown:.1f} MB over 48 topology changes"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -46,3 +47,22 @@ def test_plan_files(tmp_path: Path) -> None:
     path.write_text(json.dumps({"q": []}))
     with pytest.raises(ConfigurationError, match="needs keys"):
         load_plan(path, model)
+
+
+def test_plan_files_are_read_by_the_bounded_reader(tmp_path: Path) -> None:
+    # a directory, a FIFO (opening it would wait for a writer) and a file over 16 MiB are refused
+    # before anything is parsed, with the --plan file named
+    model = build_model(PAPER_6DOF)
+    with pytest.raises(ConfigurationError, match=r"--plan file .*not a regular file"):
+        load_plan(tmp_path, model)
+    fifo = tmp_path / "plan.json"
+    os.mkfifo(fifo)
+    with pytest.raises(ConfigurationError, match=r"--plan file .*not a regular file"):
+        load_plan(fifo, model)
+    big = tmp_path / "big.json"
+    with open(big, "wb") as f:
+        f.truncate((16 << 20) + 1)
+    with pytest.raises(ConfigurationError, match=r"--plan file .*more than the 16,777,216"):
+        load_plan(big, model)
+    with pytest.raises(ConfigurationError, match=r"--plan file .*does not exist"):
+        load_plan(tmp_path / "missing.json", model)

@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 from modman.assembly import Assembly, assemble
 from modman.catalog import Catalog, load_catalog
 from modman.errors import ConfigurationError, ModmanError
+from modman.fileschema import open_file
 from modman.model import Model, build_model
 
 F = TypeVar("F", bound=Callable[..., Any])
@@ -74,6 +75,68 @@ def plot_option(help: str) -> Callable[[F], F]:
         callback=_check_plot_path,
         help=help,
     )
+
+
+def path_option(*decls: str, help: str, required: bool = False) -> Callable[[F], F]:
+    """A file path option (not a directory); ``None`` when not given."""
+    return click.option(*decls, type=click.Path(dir_okay=False), required=required, default=None, help=help)
+
+
+def choice_option(*decls: str, choices: tuple[str, ...], default: str | None, help: str) -> Callable[[F], F]:
+    """One of ``choices``; the default, when there is one, is shown in the help."""
+    return click.option(
+        *decls, type=click.Choice(choices), default=default, show_default=default is not None, help=help
+    )
+
+
+def port_option(*decls: str, default: int | None, help: str) -> Callable[[F], F]:
+    """A TCP port, 0 to 65535 (0 asks the system for a free one)."""
+    return click.option(
+        *decls, type=click.IntRange(0, 65535), default=default, show_default=default is not None, help=help
+    )
+
+
+def seconds_option(
+    *decls: str,
+    at_least: float = 0.0,
+    above: bool = False,
+    at_most: float | None = None,
+    default: float | None = None,
+    metavar: str | None = None,
+    help: str,
+) -> Callable[[F], F]:
+    """A duration in seconds, ``>= at_least`` (``> at_least`` with ``above``) and ``<= at_most``."""
+    return click.option(
+        *decls,
+        type=click.FloatRange(at_least, at_most, min_open=above),
+        default=default,
+        show_default=default is not None,
+        metavar=metavar,
+        help=help,
+    )
+
+
+HOST_HELP = "Address to bind (default 127.0.0.1, this machine only); e.g. 0.0.0.0 for every interface."
+REALTIME_HELP = (
+    "Run the timing-critical thread under SCHED_FIFO priority 10 when the system permits it, else"
+    " at normal priority with the reason printed (default: on; it is what keeps the 10 ms period"
+    " on a busy machine)."
+)
+
+
+def host_option(f: F) -> F:
+    """``--host ADDR``: the address a server binds, this machine only by default."""
+    return click.option("--host", default="127.0.0.1", show_default=True, help=HOST_HELP)(f)
+
+
+def realtime_option(applies_to: str = "") -> Callable[[F], F]:
+    """``--realtime/--no-realtime``: real-time priority for the timing-critical thread, on by default.
+
+    Args:
+        applies_to: A sentence appended to the help, saying which threads it concerns.
+    """
+    help = REALTIME_HELP + (f" {applies_to}" if applies_to else "")
+    return click.option("--realtime/--no-realtime", default=True, help=help)
 
 
 def codes_argument(f: F) -> F:
@@ -145,37 +208,31 @@ def load_npy(path: str, option: str) -> NDArray[Any]:
     """
     from numpy.lib import format as npy_format
 
-    try:
-        with open(path, "rb") as f:
-            try:
-                version = npy_format.read_magic(f)
-                if version == (1, 0):
-                    shape, fortran, dtype = npy_format.read_array_header_1_0(f)
-                else:
-                    shape, fortran, dtype = npy_format.read_array_header_2_0(f)
-            except (ValueError, EOFError, SyntaxError) as exc:
-                raise ConfigurationError(f"{option}: {path!r} is not a readable .npy array ({exc})") from None
-            if dtype.kind not in "iuf" or dtype.hasobject:
-                raise ConfigurationError(f"{option}: {path!r} holds {dtype} values, expected real numbers")
-            count = math.prod(shape)
-            if count > MAX_NPY_VALUES:
-                raise ConfigurationError(
-                    f"{option}: {path!r} claims {count:,} values, more than the {MAX_NPY_VALUES:,} "
-                    "an input array may hold"
-                )
-            data_bytes = os.fstat(f.fileno()).st_size - f.tell()
-            if data_bytes < count * dtype.itemsize:
-                raise ConfigurationError(
-                    f"{option}: {path!r} is truncated: its header claims {count:,} values of {dtype}, "
-                    f"the file holds {max(data_bytes, 0):,} bytes of data"
-                )
-            arr = np.fromfile(f, dtype=dtype, count=count).reshape(shape, order="F" if fortran else "C")
-    except FileNotFoundError:
-        raise ConfigurationError(f"{option}: file {path!r} does not exist") from None
-    except IsADirectoryError:
-        raise ConfigurationError(f"{option}: {path!r} is a directory, not an .npy file") from None
-    except OSError as exc:
-        raise ConfigurationError(f"{option}: cannot read {path!r}: {exc.strerror or exc}") from None
+    # a FIFO or a device is refused before it is opened; an OS error is one line naming the option
+    with open_file(path, f"{option}: file", error=ConfigurationError) as f:
+        try:
+            version = npy_format.read_magic(f)
+            if version == (1, 0):
+                shape, fortran, dtype = npy_format.read_array_header_1_0(f)
+            else:
+                shape, fortran, dtype = npy_format.read_array_header_2_0(f)
+        except (ValueError, EOFError, SyntaxError) as exc:
+            raise ConfigurationError(f"{option}: {path!r} is not a readable .npy array ({exc})") from None
+        if dtype.kind not in "iuf" or dtype.hasobject:
+            raise ConfigurationError(f"{option}: {path!r} holds {dtype} values, expected real numbers")
+        count = math.prod(shape)
+        if count > MAX_NPY_VALUES:
+            raise ConfigurationError(
+                f"{option}: {path!r} claims {count:,} values, more than the {MAX_NPY_VALUES:,} "
+                "an input array may hold"
+            )
+        data_bytes = os.fstat(f.fileno()).st_size - f.tell()
+        if data_bytes < count * dtype.itemsize:
+            raise ConfigurationError(
+                f"{option}: {path!r} is truncated: its header claims {count:,} values of {dtype}, "
+                f"the file holds {max(data_bytes, 0):,} bytes of data"
+            )
+        arr = np.fromfile(f, dtype=dtype, count=count).reshape(shape, order="F" if fortran else "C")
     return arr
 
 

@@ -8,10 +8,12 @@ from typing import Any
 
 import click
 import numpy as np
+from numpy.typing import NDArray
 
 from modman.cli._common import (
     ASSEMBLY_SUFFIXES,
     catalog_option,
+    choice_option,
     codes_argument,
     emit_json,
     get_assembly,
@@ -278,14 +280,7 @@ def fk_cmd(
         return
     T = forward_kinematics(model, q, backend="numpy")  # one configuration: skip importing numba
     if as_json:
-        emit_json(
-            {
-                "dof": model.dof,
-                "joints": list(model.joint_names),
-                "q": q.tolist(),
-                "end_effectors": [{"name": n, "T": matrix(T[e])} for e, n in enumerate(model.end_effectors)],
-            }
-        )
+        _emit_per_end_effector(model, q, "T", T)
         return
     console = rich_console()
     console.print(f"{model.codes}: q = [{', '.join(f'{v:.6g}' for v in q)}]")
@@ -295,14 +290,28 @@ def fk_cmd(
         console.print(np.array2string(T[e], precision=6, suppress_small=True, floatmode="fixed"))
 
 
+def _emit_per_end_effector(
+    model: Model, q: NDArray[np.float64], key: str, mats: NDArray[Any], **head: Any
+) -> None:
+    """The JSON of one configuration: ``head``, the joints, ``q`` and one matrix per end effector."""
+    emit_json(
+        {
+            **head,
+            "dof": model.dof,
+            "joints": list(model.joint_names),
+            "q": q.tolist(),
+            "end_effectors": [{"name": n, key: matrix(mats[e])} for e, n in enumerate(model.end_effectors)],
+        }
+    )
+
+
 @click.command("jacobian")
 @codes_argument
 @q_options
-@click.option(
+@choice_option(
     "--frame",
-    type=click.Choice(["space", "body"]),
+    choices=("space", "body"),
     default="space",
-    show_default=True,
     help="space: world frame (Modern Robotics J_s); body: end-effector frame (J_b).",
 )
 @catalog_option
@@ -334,15 +343,7 @@ def jacobian_cmd(
         return
     _, J = fk_and_jacobian(model, q, frame=frame, backend="numpy")  # type: ignore[arg-type]
     if as_json:
-        emit_json(
-            {
-                "frame": frame,
-                "dof": model.dof,
-                "joints": list(model.joint_names),
-                "q": q.tolist(),
-                "end_effectors": [{"name": n, "J": matrix(J[e])} for e, n in enumerate(model.end_effectors)],
-            }
-        )
+        _emit_per_end_effector(model, q, "J", J, frame=frame)
         return
     console = rich_console()
     for e, name in enumerate(model.end_effectors):

@@ -6,8 +6,8 @@ import sys
 
 import click
 
-from modman.cli._common import seed_option
-from modman.cli.stream import _HOST_HELP, _RT_HELP, _stop_on_signals
+from modman.cli._common import host_option, port_option, realtime_option, seconds_option, seed_option
+from modman.cli.stream import _stop_on_signals
 
 
 def _echo(line: str) -> None:
@@ -16,25 +16,12 @@ def _echo(line: str) -> None:
 
 
 @click.command("demo")
-@click.option(
-    "--port",
-    type=click.IntRange(0, 65535),
-    default=8080,
-    show_default=True,
-    help="Web page port (0: a free one).",
-)
-@click.option(
-    "--stream-port",
-    type=click.IntRange(0, 65535),
-    default=5800,
-    show_default=True,
-    help="TCP stream port (0: a free one).",
-)
-@click.option("--host", default="127.0.0.1", show_default=True, help=_HOST_HELP)
-@click.option(
+@port_option("--port", default=8080, help="Web page port (0: a free one).")
+@port_option("--stream-port", default=5800, help="TCP stream port (0: a free one).")
+@host_option
+@seconds_option(
     "--duration",
-    type=click.FloatRange(0.0, None, min_open=True),
-    default=None,
+    above=True,
     help="Run the story for S seconds, then stop and exit 0 (default: until Ctrl-C).",
 )
 @click.option(
@@ -44,7 +31,7 @@ def _echo(line: str) -> None:
 )
 @click.option("--no-viewer", is_flag=True, help="Do not start the viewer process (the stream only).")
 @seed_option("Seed of the simulated encoder noise.")
-@click.option("--realtime/--no-realtime", default=True, help=_RT_HELP + " Applies to the stream publisher.")
+@realtime_option("Applies to the stream publisher.")
 def demo_cmd(
     port: int,
     stream_port: int,

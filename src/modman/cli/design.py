@@ -9,7 +9,16 @@ from typing import Any
 
 import click
 
-from modman.cli._common import catalog_option, emit_json, json_option, plot_option, rich_console
+from modman.cli._common import (
+    catalog_option,
+    choice_option,
+    emit_json,
+    json_option,
+    plot_option,
+    port_option,
+    rich_console,
+    seconds_option,
+)
 from modman.design.errors import DesignError
 
 
@@ -35,9 +44,9 @@ from modman.design.errors import DesignError
     "--dask-local", type=int, default=None, metavar="N", help="Evaluate on a Dask LocalCluster of N workers."
 )
 @click.option("--workers", type=int, default=None, help="Processes of the local pool (default: every core).")
-@click.option(
+@choice_option(
     "--method",
-    type=click.Choice(["auto", "exhaustive", "genetic"]),
+    choices=("auto", "exhaustive", "genetic"),
     default=None,
     help="Override the task's search method.",
 )
@@ -46,19 +55,13 @@ from modman.design.errors import DesignError
     "--timeout", type=float, default=10.0, show_default=True, help="Seconds to wait for a Dask scheduler."
 )
 @click.option("--view", is_flag=True, help="Open the best assembly in the viewer (modman view).")
-@click.option(
+@port_option(
     "--view-port",
-    type=click.IntRange(0, 65535),
     default=8080,
-    show_default=True,
     help="--view: web server port (the next free one when taken; 0: any free port).",
 )
-@click.option(
-    "--view-duration",
-    type=click.FloatRange(0.0, None),
-    default=None,
-    metavar="S",
-    help="--view: stop the viewer after S seconds (default: Ctrl-C stops it).",
+@seconds_option(
+    "--view-duration", metavar="S", help="--view: stop the viewer after S seconds (default: Ctrl-C stops it)."
 )
 @catalog_option
 @json_option

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import Any, get_args
 
 import click
 import numpy as np
@@ -11,6 +11,7 @@ from numpy.typing import NDArray
 
 from modman.cli._common import (
     catalog_option,
+    choice_option,
     codes_argument,
     emit_json,
     get_model,
@@ -18,11 +19,13 @@ from modman.cli._common import (
     load_npy,
     parse_floats,
     parse_q,
+    path_option,
     rich_console,
     save_npy,
     seed_option,
 )
 from modman.errors import ConfigurationError
+from modman.ik.task import MaskKind
 from modman.model import Model
 from modman.validate import number, pose_from_xyz_quat
 
@@ -181,20 +184,17 @@ def _print(model: Model, res: Any, names: list[str], batch: bool) -> None:
     help="Target pose: position (m) and unit quaternion. Repeat with --ee for a tree's end effectors.",
 )
 @click.option("--ee", "ee", multiple=True, metavar="NAME", help="End effector of each --target (e.g. ee1).")
-@click.option(
+@path_option(
     "--targets",
     "targets_file",
-    type=click.Path(dir_okay=False),
-    default=None,
     help="Batch: CSV of x,y,z,qw,qx,qy,qz rows (no header; 7 numbers per --ee), or .npy (B, 7) / (B, 4, 4).",
 )
 @click.option("--q0", "q0_text", metavar="Q", default=None, help="First guess, one value per joint.")
-@click.option("--method", type=click.Choice(["dls", "nr"]), default="dls", show_default=True, help="Solver.")
-@click.option(
+@choice_option("--method", choices=("dls", "nr"), default="dls", help="Solver.")
+@choice_option(
     "--mask",
-    type=click.Choice(["pose", "position", "axis"]),
+    choices=get_args(MaskKind),  # the solver's masks: one list of them
     default="pose",
-    show_default=True,
     help="What to reach: the pose, the position only, or position + approach (z) axis.",
 )
 @seed_option("Seed of the restarts.")

@@ -12,8 +12,10 @@ the commands parse arguments, call the planners and print.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import math
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -23,12 +25,14 @@ from numpy.typing import NDArray
 
 from modman.cli._common import (
     catalog_option,
+    choice_option,
     codes_argument,
     emit_json,
     get_model,
     json_option,
     parse_floats,
     parse_q,
+    path_option,
     plot_option,
     rich_console,
 )
@@ -107,11 +111,9 @@ def _rate(rate: float) -> float:
 
 _out_options = [
     click.option("--rate", type=float, default=1000.0, show_default=True, help="Sample rate of --out (Hz)."),
-    click.option(
+    path_option(
         "--out",
         "out_path",
-        type=click.Path(dir_okay=False),
-        default=None,
         help="Write the sampled trajectory (.npz or .json), a plan file for `modman simulate --plan`.",
     ),
     plot_option("Write a plot of joint positions and velocities (PNG)."),
@@ -119,11 +121,53 @@ _out_options = [
 ]
 
 
-def out_options(f: Any) -> Any:
-    """Attach --rate, --out, --plot and --no-collision-check."""
+@dataclasses.dataclass(frozen=True)
+class PlanOutputs:
+    """What --rate, --out, --plot and --no-collision-check ask of a plan command."""
+
+    rate: float
+    out_path: str | None
+    plot_path: str | None
+    check_collisions: bool
+
+    def write(self, plan: Any, model: Model, title: str) -> Array:
+        """Sample ``plan`` at --rate, write --out and --plot; returns the sample times."""
+        t, q, qd, qdd = plan.sampled(_rate(self.rate))
+        if self.out_path is not None:
+            write_plan(self.out_path, t, q, qd, qdd, model.joint_names)
+        if self.plot_path is not None:
+            plot_trajectory(self.plot_path, t, q, qd, model.joint_names, f"{model.codes}: {title}")
+        return t
+
+    def doc(self, samples: int) -> dict[str, Any]:
+        """The JSON keys of the outputs (``rate_hz``, ``samples``, ``out``, ``plot``)."""
+        return {"rate_hz": self.rate, "samples": samples, "out": self.out_path, "plot": self.plot_path}
+
+    def report(self, console: Any) -> None:
+        """Say which files were written."""
+        for label, path in (("trajectory", self.out_path), ("plot", self.plot_path)):
+            if path is not None:
+                console.print(f"wrote {label} {path}")
+
+
+def out_options(f: Callable[..., Any]) -> Any:
+    """Attach --rate, --out, --plot and --no-collision-check, passed to ``f`` as one ``out: PlanOutputs``."""
+
+    @functools.wraps(f)
+    def command(
+        *args: Any,
+        rate: float,
+        out_path: str | None,
+        plot_path: str | None,
+        no_collision_check: bool,
+        **kw: Any,
+    ) -> Any:
+        return f(*args, out=PlanOutputs(rate, out_path, plot_path, not no_collision_check), **kw)
+
+    wrapped: Any = command
     for option in reversed(_out_options):
-        f = option(f)
-    return f
+        wrapped = option(wrapped)
+    return wrapped
 
 
 @plan_group.command("joint")
@@ -133,11 +177,10 @@ def out_options(f: Any) -> Any:
 @click.option("--deg", is_flag=True, help="Revolute values of --from/--to in degrees.")
 @click.option("--v-max", "v_max", default=None, help="Speed limits: one value or one per joint (rad/s).")
 @click.option("--a-max", "a_max", default=None, help="Acceleration limits: one value or one per joint.")
-@click.option(
+@choice_option(
     "--sync",
-    type=click.Choice(["time", "phase"]),
+    choices=("time", "phase"),
     default="time",
-    show_default=True,
     help="time: time-optimal (straight when possible); phase: always a straight line in joint space.",
 )
 @out_options
@@ -151,10 +194,7 @@ def plan_joint_cmd(
     v_max: str | None,
     a_max: str | None,
     sync: str,
-    rate: float,
-    out_path: str | None,
-    plot_path: str | None,
-    no_collision_check: bool,
+    out: PlanOutputs,
     catalog_path: str | None,
     as_json: bool,
 ) -> None:
@@ -171,13 +211,9 @@ def plan_joint_cmd(
         v_max=_limits(v_max, model, "--v-max"),
         a_max=_limits(a_max, model, "--a-max"),
         sync=sync,  # type: ignore[arg-type]
-        check_collisions=not no_collision_check,
+        check_collisions=out.check_collisions,
     )
-    t, q, qd, qdd = traj.sampled(_rate(rate))
-    if out_path is not None:
-        write_plan(out_path, t, q, qd, qdd, model.joint_names)
-    if plot_path is not None:
-        plot_trajectory(plot_path, t, q, qd, model.joint_names, f"{model.codes}: trapezoidal move")
+    t = out.write(traj, model, "trapezoidal move")
     if as_json:
         emit_json(
             {
@@ -193,10 +229,7 @@ def plan_joint_cmd(
                 "a": traj.a.tolist(),
                 "v_max": traj.v_max.tolist(),
                 "a_max": traj.a_max.tolist(),
-                "rate_hz": rate,
-                "samples": len(t),
-                "out": out_path,
-                "plot": plot_path,
+                **out.doc(len(t)),
             }
         )
         return
@@ -204,7 +237,9 @@ def plan_joint_cmd(
 
     console = rich_console()
     shape = "straight line in joint space" if traj.is_straight else "time-synchronised (not straight)"
-    console.print(f"[bold]{model.codes}[/]: {traj.duration:.4f} s, {shape}, {len(t)} samples at {rate:g} Hz")
+    console.print(
+        f"[bold]{model.codes}[/]: {traj.duration:.4f} s, {shape}, {len(t)} samples at {out.rate:g} Hz"
+    )
     table = Table(title="Joint profiles")
     for col in ("joint", "from", "to", "t_acc (s)", "v_peak", "v_max", "accel", "a_max"):
         table.add_column(col, justify="left" if col == "joint" else "right")
@@ -220,19 +255,13 @@ def plan_joint_cmd(
             f"{traj.a_max[j]:.4f}",
         )
     console.print(table)
-    for label, path in (("trajectory", out_path), ("plot", plot_path)):
-        if path is not None:
-            console.print(f"wrote {label} {path}")
+    out.report(console)
 
 
 @plan_group.command("cartesian")
 @codes_argument
-@click.option(
-    "--waypoints",
-    "waypoints_path",
-    required=True,
-    type=click.Path(dir_okay=False),
-    help="Waypoint file (.yaml or .json), format above.",
+@path_option(
+    "--waypoints", "waypoints_path", required=True, help="Waypoint file (.yaml or .json), format above."
 )
 @click.option("--from", "q_from", default=None, metavar="Q", help="Start configuration (else the file's).")
 @click.option("--deg", is_flag=True, help="Revolute values of --from in degrees.")
@@ -266,10 +295,7 @@ def plan_cartesian_cmd(
     speed: float | None,
     acceleration: float | None,
     step: float,
-    rate: float,
-    out_path: str | None,
-    plot_path: str | None,
-    no_collision_check: bool,
+    out: PlanOutputs,
     catalog_path: str | None,
     as_json: bool,
 ) -> None:
@@ -300,18 +326,14 @@ def plan_cartesian_cmd(
         start = file_start
     else:
         raise ConfigurationError("give the start configuration with --from, or 'start' in the waypoint file")
-    options = dataclasses.replace(spec.options(), step=step, check_collisions=not no_collision_check)
+    options = dataclasses.replace(spec.options(), step=step, check_collisions=out.check_collisions)
     if speed is not None:  # the command line's limits replace the file's
         options = dataclasses.replace(options, speed=speed)
     if acceleration is not None:
         options = dataclasses.replace(options, acceleration=acceleration)
     plan = spec.plan(model, start, options=options)
     e = plan.ee
-    t, q, qd, qdd = plan.sampled(_rate(rate))
-    if out_path is not None:
-        write_plan(out_path, t, q, qd, qdd, model.joint_names)
-    if plot_path is not None:
-        plot_trajectory(plot_path, t, q, qd, model.joint_names, f"{model.codes}: Cartesian path")
+    t = out.write(plan, model, "Cartesian path")
     summary = {
         "codes": model.codes,
         "joints": list(model.joint_names),
@@ -328,10 +350,7 @@ def plan_cartesian_cmd(
         "max_joint_accel": plan.max_joint_accel.tolist(),
         "q_start": plan.q[0].tolist(),
         "q_end": plan.q[-1].tolist(),
-        "rate_hz": rate,
-        "samples": len(t),
-        "out": out_path,
-        "plot": plot_path,
+        **out.doc(len(t)),
     }
     if as_json:
         emit_json(summary)
@@ -351,6 +370,4 @@ def plan_cartesian_cmd(
         f"{100 * plan.max_joint_speed_ratio:.1f} % of the limits"
     )
     console.print("end configuration: [" + ", ".join(f"{v:.5f}" for v in plan.q[-1]) + "]")
-    for label, path in (("trajectory", out_path), ("plot", plot_path)):
-        if path is not None:
-            console.print(f"wrote {label} {path}")
+    out.report(console)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -15,6 +16,7 @@ from modman.cli._common import (
     get_model,
     json_option,
     parse_q,
+    path_option,
     plot_option,
     rich_console,
     seed_option,
@@ -71,13 +73,29 @@ def _sim_config(noise: float | None, rigid: bool) -> Any:
     )
 
 
+def _plot_and_emit(
+    doc: dict[str, Any], plot_path: str | None, plot: Callable[[Any, str], object], as_json: bool
+) -> bool:
+    """Write the figure with ``plot(modman.sim.plots, path)`` and, with --json, print ``doc``.
+
+    Returns:
+        True when ``doc`` was printed (the command is done), False when the table is still to print.
+    """
+    if plot_path is not None:
+        from modman.sim import plots  # matplotlib only when a figure is asked for
+
+        plot(plots, plot_path)
+        doc["plot"] = plot_path
+    if as_json:
+        emit_json(doc)
+    return as_json
+
+
 @click.command("simulate")
 @codes_argument
-@click.option(
+@path_option(
     "--plan",
     "plan_path",
-    type=click.Path(dir_okay=False),
-    default=None,
     help="Joint trajectory to follow: JSON {t, q[, qd, joints]} or .npz with t and q.",
 )
 @click.option("--from", "q_from", default=None, help="Start configuration (comma-separated; default zeros).")
@@ -174,13 +192,8 @@ def simulate_cmd(
             for e, ee in enumerate(model.end_effectors)
         ],
     }
-    if plot_path is not None:
-        from modman.sim.plots import plot_run
-
-        plot_run(log, plot_path, title=f"{model.codes}: simulated under PID at 1 kHz")
-        doc["plot"] = plot_path
-    if as_json:
-        emit_json(doc)
+    title = f"{model.codes}: simulated under PID at 1 kHz"
+    if _plot_and_emit(doc, plot_path, lambda plots, path: plots.plot_run(log, path, title=title), as_json):
         return
     from rich.table import Table
 
@@ -291,13 +304,7 @@ def repeatability_cmd(
         "sim_time_s": result.sim_time,
         "wall_time_s": result.wall_time,
     }
-    if plot_path is not None:
-        from modman.sim.plots import plot_repeatability
-
-        plot_repeatability(result, plot_path)
-        doc["plot"] = plot_path
-    if as_json:
-        emit_json(doc)
+    if _plot_and_emit(doc, plot_path, lambda plots, path: plots.plot_repeatability(result, path), as_json):
         return
     from rich.table import Table
 

@@ -14,17 +14,21 @@ from modman.cli._common import (
     emit_json,
     get_assembly,
     get_catalog,
+    host_option,
     json_option,
+    port_option,
+    realtime_option,
     rich_console,
+    seconds_option,
 )
 from modman.errors import ModmanError
 
-_RT_HELP = (
-    "Run the timing-critical thread under SCHED_FIFO priority 10 when the system permits it, else"
-    " at normal priority with the reason printed (default: on; it is what keeps the 10 ms period"
-    " on a busy machine)."
-)
-_HOST_HELP = "Address to bind (default 127.0.0.1, this machine only); e.g. 0.0.0.0 for every interface."
+
+def _rate_option(help: str) -> Any:
+    """``--rate HZ``: frames per second of a stream server, 1 to 1000."""
+    return click.option(
+        "--rate", type=click.FloatRange(1.0, 1000.0), default=100.0, show_default=True, help=help
+    )
 
 
 def _stop_on_signals() -> threading.Event:
@@ -41,33 +45,20 @@ def _stop_on_signals() -> threading.Event:
 
 @click.command("stream-serve")
 @click.argument("codes", nargs=-1, required=True, metavar="CODES...")
-@click.option(
-    "--port", type=click.IntRange(0, 65535), default=None, help="TCP port (default 5800; 0: a free one)."
+@port_option("--port", default=None, help="TCP port (default 5800; 0: a free one).")
+@host_option
+@_rate_option("Frames per second.")
+@seconds_option(
+    "--switch-every", at_least=0.1, help="Seconds between topology changes (cycles through CODES)."
 )
-@click.option("--host", default="127.0.0.1", show_default=True, help=_HOST_HELP)
-@click.option(
-    "--rate", type=click.FloatRange(1.0, 1000.0), default=100.0, show_default=True, help="Frames per second."
-)
-@click.option(
-    "--switch-every",
-    type=click.FloatRange(0.1, None),
-    default=None,
-    help="Seconds between topology changes (cycles through CODES).",
-)
-@click.option(
+@seconds_option(
     "--lag",
-    type=click.FloatRange(0.0, 5.0),
+    at_most=5.0,
     default=0.0,
-    show_default=True,
     help="Readings lag the commanded motion by S seconds; the frames then carry q_ref.",
 )
-@click.option(
-    "--duration",
-    type=click.FloatRange(0.0, None),
-    default=None,
-    help="Stop after S seconds (default: until Ctrl-C).",
-)
-@click.option("--realtime/--no-realtime", default=True, help=_RT_HELP)
+@seconds_option("--duration", help="Stop after S seconds (default: until Ctrl-C).")
+@realtime_option()
 @catalog_option
 def stream_serve_cmd(
     codes: tuple[str, ...],
@@ -113,13 +104,7 @@ def _fmt(x: float | None) -> str:
 
 
 @click.command("stream-check")
-@click.option(
-    "--duration",
-    type=click.FloatRange(0.5, None),
-    default=60.0,
-    show_default=True,
-    help="Seconds to measure.",
-)
+@seconds_option("--duration", at_least=0.5, default=60.0, help="Seconds to measure.")
 @click.option(
     "--connect",
     "address",
@@ -130,21 +115,13 @@ def _fmt(x: float | None) -> str:
 @click.option(
     "--codes", default=None, help="Codes the started server streams (default: the paper's 6-DOF arm)."
 )
-@click.option(
-    "--rate",
-    type=click.FloatRange(1.0, 1000.0),
-    default=100.0,
-    show_default=True,
-    help="Rate of the started server.",
-)
+@_rate_option("Rate of the started server.")
 @click.option(
     "--strict",
     is_flag=True,
     help="Exit with status 1 when the p99 period misses the target or frames were lost.",
 )
-@click.option(
-    "--realtime/--no-realtime", default=True, help=_RT_HELP + " Applies to the client and the started server."
-)
+@realtime_option("Applies to the client and the started server.")
 @catalog_option
 @json_option
 def stream_check_cmd(

@@ -9,6 +9,7 @@ import click
 
 from modman.cli._common import (
     catalog_option,
+    choice_option,
     codes_argument,
     emit_json,
     get_model,
@@ -17,6 +18,7 @@ from modman.cli._common import (
     rich_console,
     seed_option,
 )
+from modman.workspace.metrics import AXES
 
 
 def _sampling_options(f: Any) -> Any:
@@ -39,11 +41,10 @@ def _sampling_options(f: Any) -> Any:
 @codes_argument
 @_sampling_options
 @click.option("--ee", default=None, metavar="NAME", help="End effector (default: ee0).")
-@click.option(
+@choice_option(
     "--axes",
-    type=click.Choice(["all", "translation", "rotation"]),
+    choices=tuple(AXES),
     default="all",
-    show_default=True,
     help="Jacobian rows for manipulability and condition number.",
 )
 @plot_option("Save a PNG figure.")

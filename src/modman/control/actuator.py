@@ -41,6 +41,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from modman.catalog import ActuatorSpec, joint_rating
+from modman.control._attributes import ArrayAttribute
 from modman.errors import CatalogError, ConfigurationError
 from modman.model import Model
 from modman.validate import is_finite_real, shown
@@ -292,35 +293,20 @@ class ActuatorModel:
         """Number of joints."""
         return len(self.params)
 
-    @property
-    def gear_ratio(self) -> Array:
-        """``(n,)``."""
-        return self._a("gear_ratio")
-
-    @property
-    def rated_torque(self) -> Array:
-        """``(n,)`` continuous link torque (Nm)."""
-        return self._a("rated_torque")
-
-    @property
-    def peak_torque(self) -> Array:
-        """``(n,)`` peak link torque (Nm)."""
-        return self._a("peak_torque")
-
-    @property
-    def rated_speed(self) -> Array:
-        """``(n,)`` rated link speed (rad/s)."""
-        return self._a("rated_speed")
-
-    @property
-    def coulomb_friction(self) -> Array:
-        """``(n,)`` link-side Coulomb friction (Nm), e.g. MuJoCo's ``frictionloss``."""
-        return self._a("coulomb_friction")
-
-    @property
-    def viscous_friction(self) -> Array:
-        """``(n,)`` link-side viscous friction (Nm s/rad), e.g. MuJoCo's joint ``damping``."""
-        return self._a("viscous_friction")
+    gear_ratio = ArrayAttribute(lambda self: self._a("gear_ratio"), "``(n,)``.")
+    rated_torque = ArrayAttribute(
+        lambda self: self._a("rated_torque"), "``(n,)`` continuous link torque (Nm)."
+    )
+    peak_torque = ArrayAttribute(lambda self: self._a("peak_torque"), "``(n,)`` peak link torque (Nm).")
+    rated_speed = ArrayAttribute(lambda self: self._a("rated_speed"), "``(n,)`` rated link speed (rad/s).")
+    coulomb_friction = ArrayAttribute(
+        lambda self: self._a("coulomb_friction"),
+        "``(n,)`` link-side Coulomb friction (Nm), e.g. MuJoCo's ``frictionloss``.",
+    )
+    viscous_friction = ArrayAttribute(
+        lambda self: self._a("viscous_friction"),
+        "``(n,)`` link-side viscous friction (Nm s/rad), e.g. MuJoCo's joint ``damping``.",
+    )
 
     @property
     def armature(self) -> Array:

@@ -34,6 +34,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from modman import validate
 from modman.control import _layout as lay
+from modman.control._attributes import ArrayAttribute
 from modman.control.actuator import ActuatorModel
 from modman.control.pid import JointPID, PIDGains, PIDState, joint_vector
 from modman.errors import ConfigurationError
@@ -327,25 +328,18 @@ class JointController:
         """Why the controller faulted (joint and limit), or ``None``."""
         return self._s.fault
 
-    @property
-    def reference(self) -> Array:
-        """``(n,)`` the limited reference the PID tracks."""
-        return self._s.x[lay.REF].copy()
-
-    @property
-    def reference_velocity(self) -> Array:
-        """``(n,)`` speed of the limited reference."""
-        return self._s.x[lay.REF_V].copy()
-
-    @property
-    def integral(self) -> Array:
-        """``(n,)`` the PID's integral terms (duty)."""
-        return self._s.x[lay.INTEGRAL].copy()
-
-    @property
-    def velocity(self) -> Array:
-        """``(n,)`` the PID's low-pass filtered measured speed (rad/s)."""
-        return self._s.x[lay.VEL].copy()
+    reference = ArrayAttribute(
+        lambda self: self._s.x[lay.REF].copy(), "``(n,)`` the limited reference the PID tracks."
+    )
+    reference_velocity = ArrayAttribute(
+        lambda self: self._s.x[lay.REF_V].copy(), "``(n,)`` speed of the limited reference."
+    )
+    integral = ArrayAttribute(
+        lambda self: self._s.x[lay.INTEGRAL].copy(), "``(n,)`` the PID's integral terms (duty)."
+    )
+    velocity = ArrayAttribute(
+        lambda self: self._s.x[lay.VEL].copy(), "``(n,)`` the PID's low-pass filtered measured speed (rad/s)."
+    )
 
     def estop(self) -> None:
         """Emergency stop: brake the reference to a stop and hold; commands are ignored."""

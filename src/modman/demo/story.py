@@ -143,12 +143,12 @@ class Story:
         q7_plug = np.insert(Q6_PLUG, 2, 0.0)  # the 7-DOF arm with the 1-DOF module at zero
         d6 = f"{100 * self.pace.line_length:.0f} cm"
         return (
-            Step("6-DOF right arm: trapezoidal joint move", lambda: self._move(Q6_LINE)),
-            Step(
-                f"6-DOF: Cartesian line, {d6} out and back, constant tool orientation (Fig. 12)",
-                lambda: self._lines(self._line6),
+            *self._arm(
+                ("6-DOF right arm", "6-DOF"),
+                Q6_LINE,
+                (self._line6, f"{d6} out and back, constant tool orientation (Fig. 12)"),
+                Q6_PLUG,
             ),
-            Step("6-DOF: joint move to the plugging pose", lambda: self._move(Q6_PLUG)),
             Step("hot plug: unplug the arm below the large 2-DOF module (S2..S6)", self._unplug_arm),
             Step(
                 f"hot plug: plug the 1-DOF module 111 ({JOINT_SERIAL}) into its distal port", self._plug_joint
@@ -157,12 +157,12 @@ class Story:
                 "hot plug: plug the arm back onto the 1-DOF module -> 7 DOF, model rebuilt",
                 self._arm_on_joint,
             ),
-            Step("7-DOF arm: trapezoidal joint move", lambda: self._move(Q7_LINE)),
-            Step(
-                f"7-DOF: Cartesian line, {d6} up and down, constant orientation, 6x7 pseudo-inverse",
-                lambda: self._lines(self._line7),
+            *self._arm(
+                ("7-DOF arm", "7-DOF"),
+                Q7_LINE,
+                (self._line7, f"{d6} up and down, constant orientation, 6x7 pseudo-inverse"),
+                q7_plug,
             ),
-            Step("7-DOF: joint move to the plugging pose", lambda: self._move(q7_plug)),
             Step("hot plug: unplug the arm from the 1-DOF module", self._unplug_arm),
             Step("hot plug: unplug the 1-DOF module", self._unplug_joint),
             Step(
@@ -205,6 +205,29 @@ class Story:
         # never expected; the demo goes on: clear the fault and hold where the arm is
         self.failures.append(str(motion.reason))
         self.master.reset()
+
+    def _arm(
+        self,
+        names: tuple[str, str],
+        q_line: Array,
+        line: tuple[tuple[CartesianPlan, CartesianPlan], str],
+        q_plug: Array,
+    ) -> tuple[Step, Step, Step]:
+        """One arm's three steps: a joint move to ``q_line``, its Cartesian line, a move to ``q_plug``.
+
+        Args:
+            names: The arm's name and its short name, as the step lines tell them.
+            q_line: Where the Cartesian line starts.
+            line: The line's two plans (out and back) and how the step line describes them.
+            q_plug: The plugging pose.
+        """
+        arm, short = names
+        plans, told = line
+        return (
+            Step(f"{arm}: trapezoidal joint move", lambda: self._move(q_line)),
+            Step(f"{short}: Cartesian line, {told}", lambda: self._lines(plans)),
+            Step(f"{short}: joint move to the plugging pose", lambda: self._move(q_plug)),
+        )
 
     def _move(self, q: Array) -> None:
         p = self.pace

@@ -70,7 +70,7 @@ from modman.ik.task import TaskMask
 from modman.kinematics.compiled import attach, moved_frames, one_config
 from modman.placement import pieces_of
 from modman.statics import CONNECTOR_BENDING_NM, CONNECTOR_TENSILE_N, CONNECTOR_TORSION_NM, GRAVITY_ARRAY
-from modman.statics._kernel import joint_torque
+from modman.statics._kernel import joint_torque, transform_point
 
 __all__ = [
     "FILTERS",
@@ -609,10 +609,7 @@ def _loads(
         for k in range(L):
             s = node_seg[k]
             attach(M, s - 1, seg_C[s], T)
-            cx, cy, cz = node_com[k, 0], node_com[k, 1], node_com[k, 2]
-            P[k, 0] = T[0] * cx + T[1] * cy + T[2] * cz + T[3]
-            P[k, 1] = T[4] * cx + T[5] * cy + T[6] * cz + T[7]
-            P[k, 2] = T[8] * cx + T[9] * cy + T[10] * cz + T[11]
+            P[k, 0], P[k, 1], P[k, 2] = transform_point(T, node_com[k, 0], node_com[k, 1], node_com[k, 2])
         attach(M, idx[2 * n], Cs[n], T)  # the tool frame: the payload sits at its origin
         tx, ty, tz = T[3], T[7], T[11]
         for j in range(n):

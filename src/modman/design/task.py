@@ -19,7 +19,9 @@ Format (``modman-design-task/1``, YAML; every key but ``inventory`` and ``goals`
     ik: {restarts: 6, max_iterations: 150}
 
 Module IDs are quoted strings (YAML reads ``002`` as the integer 2). Orientations are
-``quat_wxyz`` (unit, ``w`` first) or ``rpy`` (URDF's ``Rz Ry Rx``, radians); ``axis`` asks only
+``quat_wxyz`` (``w`` first, unit length within ``modman.validate.QUAT_TOL``, normalised: the
+rule of every modman file, read by :func:`modman.validate.pose_from_mapping`) or ``rpy`` (URDF's
+``Rz Ry Rx``, radians); ``axis`` asks only
 that the tool's approach axis z point along a unit world direction (free to roll about it).
 Tolerances are in metres and radians, default 1 mm and 0.01 rad; the IK of a kind of goal is
 solved to the strictest tolerance of that kind, then each goal is checked against its own.
@@ -39,13 +41,14 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from modman import se3, so3
+from modman import se3
 from modman.catalog import Catalog, load_catalog
 from modman.catalog.loader import read_yaml
 from modman.design.errors import TaskError
 from modman.errors import CatalogError, one_of
+from modman.fileschema import read_text
 from modman.ik.options import MAX_ITERATIONS, MAX_RESTARTS
-from modman.validate import is_finite_real, shown
+from modman.validate import is_finite_real, pose_from_mapping, shown
 
 __all__ = [
     "SCHEMA",
@@ -234,12 +237,7 @@ def load_task(path: str | Path, *, catalog_path: str | Path | None = None) -> Ta
     if not isinstance(path, str | os.PathLike):
         raise TaskError(f"load_task needs the path of a task file, got {type(path).__name__} {shown(path)}")
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise TaskError(f"task file {str(p)!r} does not exist") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise TaskError(f"cannot read task file {str(p)!r}: {exc}") from None
+    text = read_text(p, "task file", error=TaskError)
     try:
         data = read_yaml(text, p.name)
     except CatalogError as exc:
@@ -270,12 +268,9 @@ def task_from_dict(
     base = np.eye(4)
     if data.get("base") is not None:
         base_data = data["base"]
-        if not isinstance(base_data, Mapping):
-            raise TaskError(f"{source}, base: must be a mapping with 'xyz' and 'rpy' or 'quat_wxyz'")
-        _known_keys(base_data, ("xyz", "rpy", "quat_wxyz"), f"{source}, base")
-        R = _rotation(base_data, f"{source}, base")
-        xyz = _vec3(base_data.get("xyz", [0.0, 0.0, 0.0]), f"{source}, base", "xyz")
-        base = se3.from_rotation_translation(np.eye(3) if R is None else R, xyz)
+        if isinstance(base_data, Mapping) and "xyz" not in base_data:  # a base may give only a rotation
+            base_data = {**base_data, "xyz": [0.0, 0.0, 0.0]}
+        base, _ = pose_from_mapping(base_data, f"{source}, base", error=TaskError)
     payload = _number(data.get("payload_kg", 0.0), f"{source}", "payload_kg")
     if payload < 0.0:
         raise TaskError(f"{source}: 'payload_kg' must be >= 0, got {payload:g}")
@@ -354,23 +349,6 @@ def _vec3(value: Any, where: str, key: str) -> Array:
     return _vector(value, 3, where, key)
 
 
-def _rotation(entry: Mapping[str, Any], where: str) -> Array | None:
-    has_q, has_rpy = entry.get("quat_wxyz") is not None, entry.get("rpy") is not None
-    if has_q and has_rpy:
-        raise TaskError(f"{where}: give either 'quat_wxyz' or 'rpy', not both")
-    if has_rpy:
-        return so3.from_rpy(_vec3(entry["rpy"], where, "rpy"))
-    if has_q:
-        quat = _vector(entry["quat_wxyz"], 4, where, "quat_wxyz")
-        norm = float(np.linalg.norm(quat))
-        if abs(norm - 1.0) > 1e-6:
-            raise TaskError(
-                f"{where}: 'quat_wxyz' must be a unit quaternion (norm 1 within 1e-6), has norm {norm:.9g}"
-            )
-        return so3.from_quaternion(quat / norm)
-    return None
-
-
 def _inventory(data: Any, catalog: Catalog, source: str) -> dict[str, int]:
     where = f"{source}, inventory"
     if not isinstance(data, Mapping) or not data:
@@ -410,9 +388,8 @@ def _goals(data: Any, source: str) -> tuple[Goal, ...]:
         if not isinstance(name, str) or name in names:
             raise TaskError(f"{where}: 'name' must be a string, unique among the goals")
         names.add(name)
-        if "xyz" not in entry:
-            raise TaskError(f"{where}: missing key 'xyz' (the tool-point position, m)")
-        rotation = _rotation(entry, where)
+        T, oriented = pose_from_mapping(entry, where, error=TaskError, extra_keys=_GOAL_KEYS)
+        rotation = T[:3, :3] if oriented else None
         axis_only = entry.get("axis") is not None
         if axis_only:
             if rotation is not None:
@@ -425,7 +402,7 @@ def _goals(data: Any, source: str) -> tuple[Goal, ...]:
         goals.append(
             Goal(
                 name=name,
-                position=_ro(_vec3(entry["xyz"], where, "xyz")),
+                position=_ro(T[:3, 3]),
                 rotation=None if rotation is None else _ro(rotation),
                 tol_position=tol_p,
                 tol_orientation=tol_o,

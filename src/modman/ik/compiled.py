@@ -69,7 +69,9 @@ __all__ = [
     "axis_error",
     "chol_solve",
     "dls_step",
+    "gram",
     "keep_solved",
+    "mul_transposed",
     "nr_step",
     "posture",
     "project",
@@ -78,8 +80,8 @@ __all__ = [
     "residual",
     "rotation_log",
     "seed_start",
-    "solve_batch",
     "solve_batch_parallel",
+    "solve_range",
     "solve_trees",
     "step",
 ]
@@ -328,6 +330,37 @@ def chol_solve(G, d, y, floor=0.0):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True, boundscheck=False)
+def _gram_rows(X, r, k, G):  # type: ignore[no-untyped-def]
+    """``G[:r, :r] = X[:r, :k] X[:r, :k]^T``, both triangles."""
+    for i in range(r):
+        for j in range(i + 1):
+            s = 0.0
+            for c in range(k):
+                s += X[i, c] * X[j, c]
+            G[i, j] = G[j, i] = s
+
+
+@njit(cache=True, boundscheck=False)
+def gram(A, m, n, G):  # type: ignore[no-untyped-def]
+    """The smaller Gram matrix of ``A[:m, :n]`` into ``G``, both triangles: ``A A^T (m, m)`` when
+    ``m <= n`` (a minimum-norm step), else ``A^T A (n, n)`` (least squares)."""
+    if m <= n:
+        _gram_rows(A, m, n, G)
+    else:
+        _gram_rows(A.T, n, m, G)
+
+
+@njit(cache=True, boundscheck=False)
+def mul_transposed(A, m, n, y, out):  # type: ignore[no-untyped-def]
+    """``out[:n] = A[:m, :n]^T y[:m]``."""
+    for c in range(n):
+        s = 0.0
+        for i in range(m):
+            s += A[i, c] * y[i]
+        out[c] = s
+
+
+@njit(cache=True, boundscheck=False)
 def step(A, e, m, lam, z, G, y, dq, floor=0.0):  # type: ignore[no-untyped-def]
     """Damped least-squares step ``dq = z + A^T (A A^T + lam I)^-1 (e - A z)`` over ``m`` rows.
 
@@ -341,16 +374,12 @@ def step(A, e, m, lam, z, G, y, dq, floor=0.0):  # type: ignore[no-untyped-def]
         for c in range(n):
             t -= A[i, c] * z[c]
         y[i] = t
+    gram(A, m, n, G)
+    big = 0.0
+    for i in range(min(m, n)):
+        big = max(big, G[i, i])
+        G[i, i] += lam
     if m <= n:
-        big = 0.0
-        for i in range(m):
-            for k in range(i + 1):
-                s = 0.0
-                for c in range(n):
-                    s += A[i, c] * A[k, c]
-                G[i, k] = s
-            big = max(big, G[i, i])
-            G[i, i] += lam
         if not chol_solve(G, m, y, floor * big):
             return False
         for c in range(n):
@@ -360,20 +389,7 @@ def step(A, e, m, lam, z, G, y, dq, floor=0.0):  # type: ignore[no-untyped-def]
             for c in range(n):
                 dq[c] += A[i, c] * yi
     else:
-        for c in range(n):
-            s = 0.0
-            for i in range(m):
-                s += A[i, c] * y[i]
-            dq[c] = s
-        big = 0.0
-        for c in range(n):
-            for k in range(c + 1):
-                s = 0.0
-                for i in range(m):
-                    s += A[i, c] * A[i, k]
-                G[c, k] = s
-            big = max(big, G[c, c])
-            G[c, c] += lam
+        mul_transposed(A, m, n, y, dq)
         if not chol_solve(G, n, dq, floor * big):
             return False
         for c in range(n):
@@ -614,31 +630,14 @@ def _solve_one(  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True, boundscheck=False)
-def _solve_range(  # type: ignore[no-untyped-def]
-    lo,
-    hi,
-    targets,
-    q0,
-    ee,
-    kind,
-    frame,
-    dep,
-    seed_q,
-    seed_poses,
-    seed_keys,
-    seed_order,
-    seed_cell,
-    idx,
-    Cs,
-    joint,
-    fp,
-    ip,
-    n_ee,
-    out_q,
-    out_f,
-    out_i,
-):
-    """Targets ``lo .. hi-1``, with scratch arrays allocated once for them."""
+def solve_range(  # type: ignore[no-untyped-def]
+    lo, hi, targets, q0, ee, kind, frame, dep, seed_q, seed_poses, seed_keys, seed_order, seed_cell,
+    idx, Cs, joint, fp, ip, n_ee, out_q, out_f, out_i,
+):  # fmt: skip
+    """Solve targets ``lo .. hi-1`` of the batch in turn, with scratch arrays allocated once for them.
+
+    ``solve_range(0, B, ...)`` solves the whole batch (arguments: see the module docstring).
+    """
     n = out_q.shape[1]
     m = 0
     for i in range(kind.shape[0]):
@@ -664,91 +663,18 @@ def _solve_range(  # type: ignore[no-untyped-def]
         )  # fmt: skip
 
 
-@njit(cache=True, boundscheck=False)
-def solve_batch(  # type: ignore[no-untyped-def]
-    targets, q0, ee, kind, frame, dep, seed_q, seed_poses, seed_keys, seed_order, seed_cell, idx, Cs, joint,
-    fp, ip, n_ee, out_q, out_f, out_i,
-):  # fmt: skip
-    """Solve every target of the batch in turn (arguments: see the module docstring)."""
-    _solve_range(
-        0,
-        targets.shape[0],
-        targets,
-        q0,
-        ee,
-        kind,
-        frame,
-        dep,
-        seed_q,
-        seed_poses,
-        seed_keys,
-        seed_order,
-        seed_cell,
-        idx,
-        Cs,
-        joint,
-        fp,
-        ip,
-        n_ee,
-        out_q,
-        out_f,
-        out_i,
-    )
-
-
 @njit(cache=True, boundscheck=False, parallel=True)
 def solve_batch_parallel(  # type: ignore[no-untyped-def]
-    targets,
-    q0,
-    ee,
-    kind,
-    frame,
-    dep,
-    seed_q,
-    seed_poses,
-    seed_keys,
-    seed_order,
-    seed_cell,
-    idx,
-    Cs,
-    joint,
-    fp,
-    ip,
-    n_ee,
-    out_q,
-    out_f,
-    out_i,
-    chunks,
-):
-    """As :func:`solve_batch`, the batch split into ``chunks`` contiguous parts run in parallel."""
+    targets, q0, ee, kind, frame, dep, seed_q, seed_poses, seed_keys, seed_order, seed_cell, idx, Cs, joint,
+    fp, ip, n_ee, out_q, out_f, out_i, chunks,
+):  # fmt: skip
+    """As ``solve_range(0, B, ...)``, the batch split into ``chunks`` contiguous parts run in parallel."""
     B = targets.shape[0]
     for k in prange(chunks):
-        lo = k * B // chunks
-        hi = (k + 1) * B // chunks
-        _solve_range(
-            lo,
-            hi,
-            targets,
-            q0,
-            ee,
-            kind,
-            frame,
-            dep,
-            seed_q,
-            seed_poses,
-            seed_keys,
-            seed_order,
-            seed_cell,
-            idx,
-            Cs,
-            joint,
-            fp,
-            ip,
-            n_ee,
-            out_q,
-            out_f,
-            out_i,
-        )
+        solve_range(
+            k * B // chunks, (k + 1) * B // chunks, targets, q0, ee, kind, frame, dep, seed_q, seed_poses,
+            seed_keys, seed_order, seed_cell, idx, Cs, joint, fp, ip, n_ee, out_q, out_f, out_i,
+        )  # fmt: skip
 
 
 @njit(cache=True, boundscheck=False)
@@ -776,7 +702,7 @@ def solve_trees(  # type: ignore[no-untyped-def]
         oq = np.empty((G, n))
         of = np.empty((G, 3))
         oi = np.empty((G, 3), dtype=np.int64)
-        _solve_range(
+        solve_range(
             0, G, targets, q0, ee, kind, frame, d, seed_q, seed_poses, seed_keys, seed_keys, 1.0, tree, C, jt,
             fp, ip, n_ee, oq, of, oi,
         )  # fmt: skip

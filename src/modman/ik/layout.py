@@ -7,7 +7,7 @@ and for the design search (many assemblies in one call):
   :func:`pack_trees` a padded batch of them (a :class:`KernelTree` either way);
 - :func:`pack` packs a :class:`KernelTree`, the targets and their task masks, the options, first
   guesses, rest posture and seed table into a :class:`KernelInputs` whose ``args`` are the
-  arguments of ``solve_batch`` (one tree) or ``solve_trees`` (a padded batch);
+  arguments of ``solve_range`` after ``lo, hi`` (one tree) or ``solve_trees`` (a padded batch);
 - :func:`run` calls the kernel on a :class:`KernelInputs` (optionally with other targets, so
   that repeated calls pack the rest once) and returns its outputs.
 
@@ -216,7 +216,7 @@ class KernelInputs:
 
     Attributes:
         tree: The tree or padded batch of trees.
-        args: The positional arguments of ``solve_batch`` (one tree: ``targets, q0, ee, kind,
+        args: The positional arguments of ``solve_range`` after ``lo, hi`` (one tree: ``targets, q0, ee, kind,
             frame, dep, seed_q, seed_poses, seed_keys, seed_order, seed_cell, idx, Cs, joint, fp,
             ip, n_ee``) or ``solve_trees`` (a batch: ``targets, ee, kind, frame, counts, idx, Cs,
             joint, dep, fp, ip``), outputs excluded.
@@ -390,10 +390,10 @@ def run(
     out_f = np.empty((G, 3))
     out_i = np.empty((G, 3), dtype=np.int64)
     # the core's guard: numba's threading layers abort on concurrent launches and after fork
-    if parallel and G >= PARALLEL_MIN and kinematics._parallel_allowed:
+    if parallel and G >= PARALLEL_MIN and kinematics.parallel_allowed():
         chunks = min(G, 4 * (os.cpu_count() or 1))
-        with kinematics._PARALLEL_LOCK:
+        with kinematics.PARALLEL_LOCK:
             compiled.solve_batch_parallel(*args, out_q, out_f, out_i, chunks)
         return out_q, out_f, out_i
-    compiled.solve_batch(*args, out_q, out_f, out_i)
+    compiled.solve_range(0, G, *args, out_q, out_f, out_i)
     return out_q, out_f, out_i

@@ -33,7 +33,16 @@ from numpy.typing import ArrayLike, NDArray
 from modman.errors import ConfigurationError, UnknownNameError, one_of
 from modman.model import Model
 
-__all__ = ["Backend", "Frame", "fk_and_jacobian", "forward_kinematics", "jacobian", "link_poses"]
+__all__ = [
+    "PARALLEL_LOCK",
+    "Backend",
+    "Frame",
+    "fk_and_jacobian",
+    "forward_kinematics",
+    "jacobian",
+    "link_poses",
+    "parallel_allowed",
+]
 
 Array = NDArray[np.float64]
 Backend = Literal["auto", "numba", "numpy"]
@@ -48,8 +57,14 @@ _NON_FINITE = 1  # modman.kinematics.single.NON_FINITE, here so the fast path ne
 # numba's fallback "workqueue" threading layer aborts the process when two Python threads launch
 # parallel kernels at once (a viewer thread and a simulation thread, say): serialise them (the IK
 # and the workspace take this lock too).
-_PARALLEL_LOCK = threading.Lock()
+PARALLEL_LOCK = threading.Lock()
+"""Held while a parallel kernel runs (kinematics, IK and workspace take it: one launch at a time)."""
 _parallel_allowed = True
+
+
+def parallel_allowed() -> bool:
+    """Whether this process may launch parallel kernels (not in a forked child: see below)."""
+    return _parallel_allowed
 
 
 def _no_parallel_after_fork() -> None:
@@ -104,7 +119,7 @@ def _run(model: Model, q2: Array, mode: int, T16: Array, J: Array) -> None:
     t = model.tree
     if q2.shape[0] >= _PARALLEL_MIN and _parallel_allowed:
         # check_q has already rejected non-finite values on this (general) path
-        with _PARALLEL_LOCK:
+        with PARALLEL_LOCK:
             kernels.fk_jac_parallel(q2, t.idx, t.Cs, mode, T16, J, 4 * (os.cpu_count() or 1))
     elif kernels.fk_jac(q2, t.idx, t.Cs, mode, T16, J):
         raise ConfigurationError("joint values must be finite numbers (no NaN or inf)")

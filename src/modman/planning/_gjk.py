@@ -52,6 +52,35 @@ def _dot(W, i, j):  # type: ignore[no-untyped-def]
     return W[i, 0] * W[j, 0] + W[i, 1] * W[j, 1] + W[i, 2] * W[j, 2]
 
 
+@njit(cache=True, inline="always")
+def _at_vertex(W, i, v, keep):  # type: ignore[no-untyped-def]
+    """The closest point is vertex ``W[i]``: into v, marked in keep; returns its squared norm."""
+    v[0], v[1], v[2] = W[i, 0], W[i, 1], W[i, 2]
+    keep[i] = True
+    return v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
+
+
+@njit(cache=True, inline="always")
+def _on_edge(W, i, j, t, v, keep):  # type: ignore[no-untyped-def]
+    """The closest point is ``W[i] + t (W[j] - W[i])``: into v, both ends marked in keep; returns
+    its squared norm."""
+    for c in range(3):
+        v[c] = W[i, c] + t * (W[j, c] - W[i, c])
+    keep[i] = keep[j] = True
+    return v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
+
+
+@njit(cache=True, inline="always")
+def _edge_dots(W, ia, ib, ic, i):  # type: ignore[no-untyped-def]
+    """``(ab . (o - W[i]), ac . (o - W[i]))``: edges ``ab``, ``ac`` of triangle ``W[ia] W[ib] W[ic]``
+    against the direction from vertex ``W[i]`` to the origin ``o`` (Ericson's ``d1`` .. ``d6``)."""
+    ax, ay, az = W[ia, 0], W[ia, 1], W[ia, 2]
+    abx, aby, abz = W[ib, 0] - ax, W[ib, 1] - ay, W[ib, 2] - az
+    acx, acy, acz = W[ic, 0] - ax, W[ic, 1] - ay, W[ic, 2] - az
+    px, py, pz = -W[i, 0], -W[i, 1], -W[i, 2]
+    return abx * px + aby * py + abz * pz, acx * px + acy * py + acz * pz
+
+
 @njit(cache=True)
 def _closest_triangle(W, ia, ib, ic, v, keep):  # type: ignore[no-untyped-def]
     """Closest point to the origin of triangle W[ia] W[ib] W[ic]: into v; keep marks used vertices.
@@ -61,54 +90,28 @@ def _closest_triangle(W, ia, ib, ic, v, keep):  # type: ignore[no-untyped-def]
     ax, ay, az = W[ia, 0], W[ia, 1], W[ia, 2]
     abx, aby, abz = W[ib, 0] - ax, W[ib, 1] - ay, W[ib, 2] - az
     acx, acy, acz = W[ic, 0] - ax, W[ic, 1] - ay, W[ic, 2] - az
-    apx, apy, apz = -ax, -ay, -az
-    d1 = abx * apx + aby * apy + abz * apz
-    d2 = acx * apx + acy * apy + acz * apz
+    d1, d2 = _edge_dots(W, ia, ib, ic, ia)
     keep[ia] = keep[ib] = keep[ic] = False
     if d1 <= 0.0 and d2 <= 0.0:
-        v[0], v[1], v[2] = ax, ay, az
-        keep[ia] = True
-        return ax * ax + ay * ay + az * az
-    bpx, bpy, bpz = -W[ib, 0], -W[ib, 1], -W[ib, 2]
-    d3 = abx * bpx + aby * bpy + abz * bpz
-    d4 = acx * bpx + acy * bpy + acz * bpz
+        return _at_vertex(W, ia, v, keep)
+    d3, d4 = _edge_dots(W, ia, ib, ic, ib)
     if d3 >= 0.0 and d4 <= d3:
-        v[0], v[1], v[2] = W[ib, 0], W[ib, 1], W[ib, 2]
-        keep[ib] = True
-        return v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
+        return _at_vertex(W, ib, v, keep)
     vc = d1 * d4 - d3 * d2
     if vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
-        t = d1 / (d1 - d3)
-        v[0], v[1], v[2] = ax + t * abx, ay + t * aby, az + t * abz
-        keep[ia] = keep[ib] = True
-        return v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
-    cpx, cpy, cpz = -W[ic, 0], -W[ic, 1], -W[ic, 2]
-    d5 = abx * cpx + aby * cpy + abz * cpz
-    d6 = acx * cpx + acy * cpy + acz * cpz
+        return _on_edge(W, ia, ib, d1 / (d1 - d3), v, keep)
+    d5, d6 = _edge_dots(W, ia, ib, ic, ic)
     if d6 >= 0.0 and d5 <= d6:
-        v[0], v[1], v[2] = W[ic, 0], W[ic, 1], W[ic, 2]
-        keep[ic] = True
-        return v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
+        return _at_vertex(W, ic, v, keep)
     vb = d5 * d2 - d1 * d6
     if vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
-        t = d2 / (d2 - d6)
-        v[0], v[1], v[2] = ax + t * acx, ay + t * acy, az + t * acz
-        keep[ia] = keep[ic] = True
-        return v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
+        return _on_edge(W, ia, ic, d2 / (d2 - d6), v, keep)
     va = d3 * d6 - d5 * d4
     if va <= 0.0 and (d4 - d3) >= 0.0 and (d5 - d6) >= 0.0:
-        t = (d4 - d3) / ((d4 - d3) + (d5 - d6))
-        bx, by, bz = W[ib, 0], W[ib, 1], W[ib, 2]
-        v[0] = bx + t * (W[ic, 0] - bx)
-        v[1] = by + t * (W[ic, 1] - by)
-        v[2] = bz + t * (W[ic, 2] - bz)
-        keep[ib] = keep[ic] = True
-        return v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
+        return _on_edge(W, ib, ic, (d4 - d3) / ((d4 - d3) + (d5 - d6)), v, keep)
     den = va + vb + vc
     if den <= 0.0:  # degenerate (collinear) triangle: fall back to its longest edge's vertices
-        v[0], v[1], v[2] = ax, ay, az
-        keep[ia] = True
-        return ax * ax + ay * ay + az * az
+        return _at_vertex(W, ia, v, keep)
     s = vb / den
     t = vc / den
     v[0], v[1], v[2] = ax + s * abx + t * acx, ay + s * aby + t * acy, az + s * abz + t * acz

@@ -27,7 +27,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from modman.ik.compiled import rotation_log
+from modman.ik.compiled import gram, mul_transposed, rotation_log
 from modman.kinematics.compiled import one_config
 from modman.planning._hermite_kernel import at
 
@@ -186,6 +186,7 @@ def ik_path(  # type: ignore[no-untyped-def]
     residual = 0.0
     ahead = np.zeros(n)  # the predicted step to the next sample
     u = np.empty(r)
+    dq = np.empty(n)  # a Newton step
     for k in range(K):
         for j in range(n):
             cur[j] += ahead[j]
@@ -230,20 +231,7 @@ def ik_path(  # type: ignore[no-untyped-def]
                 Jt[off, j] = J[e, 3, j] + wy * pz - wz * py
                 Jt[off + 1, j] = J[e, 4, j] + wz * px - wx * pz
                 Jt[off + 2, j] = J[e, 5, j] + wx * py - wy * px
-            if wide:
-                for a_ in range(m):
-                    for c in range(a_ + 1):
-                        acc = 0.0
-                        for j in range(n):
-                            acc += Jt[a_, j] * Jt[c, j]
-                        G[a_, c] = G[c, a_] = acc
-            else:
-                for a_ in range(n):
-                    for c in range(a_ + 1):
-                        acc = 0.0
-                        for rr in range(m):
-                            acc += Jt[rr, a_] * Jt[rr, c]
-                        G[a_, c] = G[c, a_] = acc
+            gram(Jt, m, n, G)
             residual = 0.0
             for rr in range(m):
                 residual = max(residual, abs(err[rr]))
@@ -259,22 +247,16 @@ def ik_path(  # type: ignore[no-untyped-def]
                 for rr in range(m):
                     b[rr] = err[rr]
             else:
-                for a_ in range(n):
-                    acc = 0.0
-                    for rr in range(m):
-                        acc += Jt[rr, a_] * err[rr]
-                    b[a_] = acc
+                mul_transposed(Jt, m, n, err, b)
             if not factored:  # rank deficient to working precision: at a singularity
                 smin = np.sqrt(max(min_eigenvalue(G, A), 0.0))
                 sigma_out[k] = smin
                 return 1, k, 0, smin
             _solve(L, b, y)
             if wide:
+                mul_transposed(Jt, m, n, y, dq)
                 for j in range(n):
-                    acc = 0.0
-                    for rr in range(m):
-                        acc += Jt[rr, j] * y[rr]
-                    cur[j] += acc
+                    cur[j] += dq[j]
             else:
                 for j in range(n):
                     cur[j] += y[j]
@@ -303,11 +285,7 @@ def ik_path(  # type: ignore[no-untyped-def]
                         acc += Jt[rr, j] * ahead[j]
                     u[rr] = acc
                 _solve(L, u, y)
-                for j in range(n):
-                    acc = 0.0
-                    for rr in range(m):
-                        acc += Jt[rr, j] * y[rr]
-                    ahead[j] = acc
+                mul_transposed(Jt, m, n, y, ahead)
     return 0, 0, 0, 0.0
 
 

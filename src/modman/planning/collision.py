@@ -31,7 +31,7 @@ from numpy.typing import ArrayLike, NDArray
 from modman.catalog.geometry import Cylinder
 from modman.errors import ConfigurationError
 from modman.kinematics import link_poses
-from modman.model import Model
+from modman.model import Model, node_ancestors
 from modman.planning._checks import RealNumber, positive_number
 from modman.planning.errors import CollisionError
 
@@ -167,13 +167,7 @@ class CollisionModel:
 def _joints_between(model: Model) -> NDArray[np.int64]:
     """``(L, L)`` number of model joints on the tree path between two link elements."""
     L = len(model.links)
-    up: list[list[int]] = []
-    for k in range(L):
-        chain, a = [], k
-        while a >= 0:
-            chain.append(a)
-            a = int(model.node_parent[a])
-        up.append(chain)
+    up = node_ancestors(model.node_parent)
     moving = model.node_joint >= 0
     # joints from the root down to each node
     depth = np.zeros(L, dtype=np.int64)

@@ -12,7 +12,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from modman.errors import ConfigurationError
-from modman.planning._checks import RealNumber, real_array, sample_times, time_grid
+from modman.planning._checks import real_array, sample_times
+from modman.planning._trajectory import GridSampling, KnotArrays
 
 __all__ = ["HermiteTrajectory"]
 
@@ -20,7 +21,7 @@ Array = NDArray[np.float64]
 
 
 @dataclass(frozen=True, eq=False)
-class HermiteTrajectory:
+class HermiteTrajectory(KnotArrays, GridSampling):
     """A joint trajectory through knots ``(t_k, q_k, qd_k)``, C1, cubic between knots.
 
     Attributes:
@@ -53,16 +54,6 @@ class HermiteTrajectory:
             object.__setattr__(self, name, arr)
 
     @property
-    def duration(self) -> float:
-        """Duration (s)."""
-        return float(self.t[-1])
-
-    @property
-    def dof(self) -> int:
-        """Number of joints."""
-        return int(self.q.shape[1])
-
-    @property
     def q_from(self) -> Array:
         """``(n,)`` start configuration."""
         return self.q[0]
@@ -92,22 +83,3 @@ class HermiteTrajectory:
         if tt.ndim == 0:
             return q[0], qd[0], qdd[0]
         return q, qd, qdd
-
-    def times(self, rate_hz: RealNumber = 1000.0) -> Array:
-        """``(T,)`` sample times ``k / rate_hz`` from 0 up to the first one at or after the end.
-
-        Raises:
-            ConfigurationError: ``rate_hz`` is not a positive number, or the grid would hold more
-                than :data:`~modman.planning.MAX_SAMPLES` samples.
-        """
-        return time_grid(self.duration, rate_hz)
-
-    def sampled(self, rate_hz: RealNumber = 1000.0) -> tuple[Array, Array, Array, Array]:
-        """``(t (T,), q (T, n), qd (T, n), qdd (T, n))`` on a uniform grid at ``rate_hz``.
-
-        Raises:
-            ConfigurationError: As :meth:`times`.
-        """
-        t = self.times(rate_hz)
-        q, qd, qdd = self.sample(t)
-        return t, q, qd, qdd

@@ -32,12 +32,11 @@ from modman.errors import ConfigurationError, UnknownNameError, one_of
 from modman.model import Model
 from modman.planning._checks import (
     MAX_DURATION,
-    RealNumber,
     limit_array,
     real_array,
     sample_times,
-    time_grid,
 )
+from modman.planning._trajectory import GridSampling
 from modman.planning.errors import PlanningError
 from modman.validate import array, number
 
@@ -54,7 +53,7 @@ saturated it on most of them."""
 
 
 @dataclass(frozen=True, eq=False)
-class JointTrajectory:
+class JointTrajectory(GridSampling):
     """A synchronised trapezoidal move. Build it with :func:`plan_joint_move`.
 
     The move is one read-only table, ``profile (7, n)``, whose rows are read as the attributes
@@ -169,29 +168,6 @@ class JointTrajectory:
         if tt.ndim == 0:
             return q[0], qd[0], qdd[0]
         return q, qd, qdd
-
-    def times(self, rate_hz: RealNumber = 1000.0) -> Array:
-        """``(T,)`` sample times ``k / rate_hz`` from 0 up to the first one at or after the end.
-
-        Raises:
-            ConfigurationError: ``rate_hz`` is not a positive number, or the grid would hold more
-                than :data:`~modman.planning.MAX_SAMPLES` samples.
-        """
-        return time_grid(self.duration, rate_hz)
-
-    def sampled(self, rate_hz: RealNumber = 1000.0) -> tuple[Array, Array, Array, Array]:
-        """The move sampled on a uniform grid at ``rate_hz`` (1 kHz, the joint control rate).
-
-        Returns:
-            ``(t (T,), q (T, n), qd (T, n), qdd (T, n))``; the last sample is the first grid time at
-            or after the end, where the robot rests exactly at ``q_to``.
-
-        Raises:
-            ConfigurationError: As :meth:`times`.
-        """
-        t = self.times(rate_hz)
-        q, qd, qdd = self.sample(t)
-        return t, q, qd, qdd
 
 
 def joint_limits(model: Model) -> tuple[Array, Array]:

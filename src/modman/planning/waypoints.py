@@ -38,6 +38,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from modman.errors import ConfigurationError, ModmanError
+from modman.fileschema import read_text
 from modman.kinematics import forward_kinematics
 from modman.model import Model
 from modman.planning.cartesian import CartesianOptions, CartesianPlan, OrientationMode, plan_cartesian
@@ -154,12 +155,7 @@ def load_waypoints(path: str | Path) -> WaypointFile:
 
     p = Path(path)
     where = f"waypoint file {str(p)!r}"
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigurationError(f"{where} does not exist") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigurationError(f"{where} is not readable ({exc})") from None
+    text = read_text(p, "waypoint file", error=ConfigurationError)
     if p.suffix.lower() == ".json":
         try:
             data = json.loads(text)

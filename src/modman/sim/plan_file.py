@@ -17,7 +17,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from modman.errors import ConfigurationError
+from modman.fileschema import read_text
 from modman.model import Model
+from modman.planning._trajectory import KnotArrays
 
 __all__ = ["SampledTrajectory", "load_plan"]
 
@@ -25,7 +27,7 @@ Array = NDArray[np.float64]
 
 
 @dataclass(frozen=True, eq=False)
-class SampledTrajectory:
+class SampledTrajectory(KnotArrays):
     """A joint trajectory given by samples.
 
     Attributes:
@@ -69,16 +71,6 @@ class SampledTrajectory:
             vel = np.asarray(qd, dtype=np.float64)
         return cls(t=tt, q=qq, qd=vel)
 
-    @property
-    def duration(self) -> float:
-        """Last sample time (s)."""
-        return float(self.t[-1])
-
-    @property
-    def dof(self) -> int:
-        """Number of joints."""
-        return int(self.q.shape[1])
-
     def sample(self, t: ArrayLike) -> tuple[Array, Array, Array]:
         """``(q, qd, qdd)`` at times ``t`` (scalar or ``(T,)``); the end points outside the range."""
         tt = np.atleast_1d(np.asarray(t, dtype=np.float64))
@@ -106,11 +98,11 @@ def load_plan(path: str | Path, model: Model) -> SampledTrajectory:
         if p.suffix.lower() == ".npz":
             with np.load(p, allow_pickle=False) as archive:
                 data = {k: archive[k] for k in archive.files}
-        else:
-            data = json.loads(p.read_text(encoding="utf-8"))
+        else:  # the bounded reader: a regular file of at most 16 MiB, UTF-8
+            data = json.loads(read_text(p, "--plan file", error=ConfigurationError))
     except FileNotFoundError:
         raise ConfigurationError(f"{where} does not exist") from None
-    except (OSError, ValueError, UnicodeDecodeError) as exc:
+    except (OSError, ValueError) as exc:
         raise ConfigurationError(f"{where} is not a readable plan ({exc})") from None
     if not isinstance(data, dict) or "t" not in data or "q" not in data:
         raise ConfigurationError(f"{where} needs keys 't' and 'q'")

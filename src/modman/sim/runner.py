@@ -242,20 +242,35 @@ def run(
 
     if fused.supports(hardware, controller):
         t_log, log, wall = fused.run_fused(hardware, controller, q_ref, realtime=realtime)  # type: ignore[arg-type]
-        return RunLog(
-            joint_names=hardware.model.joint_names,
-            period=period,
-            t=t_log,
-            q_ref=q_ref,
-            qd_ref=qd_ref,
-            q_meas=log[0],
-            pwm=log[1],
-            q=log[2],
-            qd=log[3],
-            tau=log[4],
-            wall_time=wall,
-        )
+        q_meas, pwm, q_true, qd_true, tau = log[0], log[1], log[2], log[3], log[4]
+    else:
+        t_log, q_meas, pwm, q_true, qd_true, tau, wall = _run_stepped(hardware, controller, q_ref, realtime)
+    return RunLog(
+        joint_names=hardware.model.joint_names,
+        period=period,
+        t=t_log,
+        q_ref=q_ref,
+        qd_ref=qd_ref,
+        q_meas=q_meas,
+        pwm=pwm,
+        q=q_true,
+        qd=qd_true,
+        tau=tau,
+        wall_time=wall,
+    )
+
+
+def _run_stepped(
+    hardware: Hardware, controller: Controller, q_ref: Array, realtime: bool
+) -> tuple[Array, Array, Array, Array | None, Array | None, Array | None, float]:
+    """Run ``len(q_ref)`` periods through the public interfaces (any hardware and controller).
+
+    Returns:
+        ``(t, q_meas, pwm, q, qd, tau, wall_time)``; the true state is ``None`` unless the hardware
+        is :class:`Instrumented`.
+    """
     sim = hardware if isinstance(hardware, Instrumented) else None
+    steps, n = q_ref.shape
     t_log = np.empty(steps)
     q_meas, pwm = np.empty((steps, n)), np.empty((steps, n))
     q_true = np.empty((steps, n)) if sim is not None else None
@@ -292,16 +307,4 @@ def run(
             if ahead > 1e-3:
                 time.sleep(ahead)
     wall = time.perf_counter() - wall0
-    return RunLog(
-        joint_names=hardware.model.joint_names,
-        period=period,
-        t=t_log,
-        q_ref=q_ref,
-        qd_ref=qd_ref,
-        q_meas=q_meas,
-        pwm=pwm,
-        q=q_true,
-        qd=qd_true,
-        tau=tau,
-        wall_time=wall,
-    )
+    return t_log, q_meas, pwm, q_true, qd_true, tau, wall

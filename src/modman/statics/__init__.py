@@ -34,7 +34,7 @@ from modman.catalog import joint_rating
 from modman.errors import ConfigurationError
 from modman.inertia import link_mass_properties
 from modman.kinematics import link_poses
-from modman.model import Model
+from modman.model import Model, node_ancestors
 from modman.validate import is_finite_real, real_array, shown
 
 __all__ = [
@@ -119,13 +119,7 @@ def _build_mass(model: Model) -> _Mass:
     com = np.ascontiguousarray(
         np.array([props[lk.instance][lk.module_link].com for lk in model.links]).reshape(L, 3)
     )
-    ancestors: list[list[int]] = []  # node k and every node above it
-    for k in range(L):
-        chain, a = [], k
-        while a >= 0:
-            chain.append(a)
-            a = int(model.node_parent[a])
-        ancestors.append(chain)
+    ancestors = node_ancestors(model.node_parent)
     carries = np.zeros((n, L))
     joint_node = np.zeros(n, dtype=np.int64)
     for k in range(L):
@@ -235,6 +229,13 @@ def _gravity(gravity: ArrayLike) -> Array:
     return g
 
 
+def _batch(model: Model, q: ArrayLike) -> tuple[Array, tuple[int, ...]]:
+    """Checked configurations ``(..., n)`` as one C-contiguous batch ``(B, n)``, and the ``...``."""
+    arr = model.check_q(q)
+    lead = arr.shape[:-1]
+    return np.ascontiguousarray(arr.reshape(math.prod(lead), model.dof)), lead
+
+
 def _mass_points(
     model: Model, q: Array, payload_kg: ArrayLike, payload_com: ArrayLike | None
 ) -> tuple[Array, Array, Array, Array, _Mass]:
@@ -278,10 +279,8 @@ def gravity_torques(
             number or one per end effector (bools and complex numbers included); a payload
             offset or gravity that is not real numbers of the right shape, or not finite.
     """
-    arr = model.check_q(q)
-    lead = arr.shape[:-1]
+    q2, lead = _batch(model, q)
     n = model.dof
-    q2 = np.ascontiguousarray(arr.reshape(math.prod(lead), n))
     mp = _mass(model)
     # exact types: a bool is an int, but True is no mass (and is rejected by _payload)
     if (type(payload_kg) is float or type(payload_kg) is int) and payload_kg == 0.0 and payload_com is None:
@@ -360,9 +359,7 @@ def connector_loads(
     Raises:
         ConfigurationError: As :func:`gravity_torques`.
     """
-    arr = model.check_q(q)
-    lead = arr.shape[:-1]
-    q2 = arr.reshape(math.prod(lead), model.dof)
+    q2, lead = _batch(model, q)
     g = _gravity(gravity)
     T, p_link, p_pay, m_pay, mp = _mass_points(model, q2, payload_kg, payload_com)
     C = len(mp.connections)

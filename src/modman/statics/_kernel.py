@@ -14,7 +14,7 @@ from numba import njit
 
 from modman.kinematics.compiled import attach, moved_frames
 
-__all__ = ["gravity", "joint_torque"]
+__all__ = ["add_point_mass", "gravity", "joint_torque", "transform_point"]
 
 
 @njit(cache=True, inline="always")
@@ -26,6 +26,25 @@ def joint_torque(a, prismatic, m_sum, sx, sy, sz, gx, gy, gz):  # type: ignore[n
     rx, ry, rz = sx - m_sum * a[3], sy - m_sum * a[7], sz - m_sum * a[11]
     mx, my, mz = ry * gz - rz * gy, rz * gx - rx * gz, rx * gy - ry * gx
     return -(zx * mx + zy * my + zz * mz)
+
+
+@njit(cache=True, inline="always")
+def transform_point(T, x, y, z):  # type: ignore[no-untyped-def]
+    """The point ``(x, y, z)`` mapped by the row-major 4x4 ``T (16,)``."""
+    return (
+        T[0] * x + T[1] * y + T[2] * z + T[3],
+        T[4] * x + T[5] * y + T[6] * z + T[7],
+        T[8] * x + T[9] * y + T[10] * z + T[11],
+    )
+
+
+@njit(cache=True, inline="always")
+def add_point_mass(w, P, k, m, sx, sy, sz):  # type: ignore[no-untyped-def]
+    """``(m, s)`` with mass ``w`` at ``P[k]`` added: total mass and first mass moment ``s``.
+
+    Scalars in and out rather than an accumulator array: they stay in registers.
+    """
+    return m + w, sx + w * P[k, 0], sy + w * P[k, 1], sz + w * P[k, 2]
 
 
 @njit(cache=True)
@@ -43,29 +62,16 @@ def gravity(q, idx, Cs, link_parent, C_link, mass, com, carries, mask, m_pay, of
         moved_frames(q[b], idx, Cs, M)
         for k in range(L):
             attach(M, link_parent[k], C_link[k], T)
-            cx, cy, cz = com[k, 0], com[k, 1], com[k, 2]
-            P[k, 0] = T[0] * cx + T[1] * cy + T[2] * cz + T[3]
-            P[k, 1] = T[4] * cx + T[5] * cy + T[6] * cz + T[7]
-            P[k, 2] = T[8] * cx + T[9] * cy + T[10] * cz + T[11]
+            P[k, 0], P[k, 1], P[k, 2] = transform_point(T, com[k, 0], com[k, 1], com[k, 2])
         for e in range(E):
             attach(M, idx[2 * n + e], Cs[n + e], T)
-            cx, cy, cz = off_pay[e, 0], off_pay[e, 1], off_pay[e, 2]
-            PE[e, 0] = T[0] * cx + T[1] * cy + T[2] * cz + T[3]
-            PE[e, 1] = T[4] * cx + T[5] * cy + T[6] * cz + T[7]
-            PE[e, 2] = T[8] * cx + T[9] * cy + T[10] * cz + T[11]
+            PE[e, 0], PE[e, 1], PE[e, 2] = transform_point(T, off_pay[e, 0], off_pay[e, 1], off_pay[e, 2])
         for j in range(n):
-            m_sum = 0.0
-            sx = sy = sz = 0.0
+            m_sum = sx = sy = sz = 0.0
             for k in range(L):
                 if carries[j, k]:
-                    m_sum += mass[k]
-                    sx += mass[k] * P[k, 0]
-                    sy += mass[k] * P[k, 1]
-                    sz += mass[k] * P[k, 2]
+                    m_sum, sx, sy, sz = add_point_mass(mass[k], P, k, m_sum, sx, sy, sz)
             for e in range(E):
                 if mask[e, j]:
-                    m_sum += m_pay[e]
-                    sx += m_pay[e] * PE[e, 0]
-                    sy += m_pay[e] * PE[e, 1]
-                    sz += m_pay[e] * PE[e, 2]
+                    m_sum, sx, sy, sz = add_point_mass(m_pay[e], PE, e, m_sum, sx, sy, sz)
             out[b, j] = joint_torque(M[j], idx[n + j], m_sum, sx, sy, sz, gx, gy, gz)

@@ -163,8 +163,8 @@ def _compiled_metrics(model: Model, q: Array, ee: int, r0: int, r1: int) -> Arra
     t = model.tree
     n_ee = len(model.end_effectors)
     # the core's guard: numba's threading layers abort on concurrent launches and after fork
-    if len(q) >= _PARALLEL_MIN and kinematics._parallel_allowed:
-        with kinematics._PARALLEL_LOCK:
+    if len(q) >= _PARALLEL_MIN and kinematics.parallel_allowed():
+        with kinematics.PARALLEL_LOCK:
             _kernels.sample_metrics_parallel(q, t.idx, t.Cs, ee, r0, r1, n_ee, out, 4 * (os.cpu_count() or 1))
     else:
         _kernels.sample_metrics(q, t.idx, t.Cs, ee, r0, r1, n_ee, out)
