@@ -9,9 +9,12 @@ import sys
 import time
 from pathlib import Path
 
+import yaml
 from numpy.lib import format as npy_format
 
 from modman import PAPER_6DOF
+
+TASK = Path(__file__).resolve().parents[2] / "examples" / "10_design_pick_and_place.yaml"
 
 MODMAN = [sys.executable, "-c", "from modman.cli import main; main()"]
 BOUND_S = 10.0  # the probe's limit is 2 s of work; the rest is interpreter start-up on a busy machine
@@ -24,8 +27,17 @@ def _claims(path: Path, shape: tuple[int, ...]) -> str:
     return str(path)
 
 
+def _task(tmp: Path, **search: int) -> str:
+    data = yaml.safe_load(TASK.read_text())
+    data.setdefault("search", {}).update(search)
+    path = tmp / "task.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return str(path)
+
+
 def _cases(tmp: Path) -> list[tuple[list[str], str]]:
     return [
+        (["design", _task(tmp, population=10**9)], "'population' must be at most 10000"),
         (["fk", PAPER_6DOF, "--q-file", _claims(tmp / "q.npy", (10**11, 6)), "--out", str(tmp / "T.npy")],
          "claims 600,000,000,000 values"),
         (["workspace", PAPER_6DOF, "--voxel", "1e300"], "voxel (m) must be a number in"),

@@ -70,6 +70,15 @@ MIN_TOLERANCE = 1e-9
 _TOP_KEYS = ("schema", "name", "base", "payload_kg", "inventory", "goals", "keep_out", "search", "ik")
 _GOAL_KEYS = ("name", "xyz", "quat_wxyz", "rpy", "axis", "tol_position", "tol_orientation")
 _BOX_KEYS = ("name", "min", "max")
+MAX_SEARCH_MODULES = 16
+"""Most modules of a searched assembly (our bound; the paper's arms have 7 to 8, and exhaustive
+enumeration past 8 modules means billions of raw assemblies)."""
+MAX_CANDIDATES = 10_000_000
+"""Most candidates one search evaluates (about an hour at the measured rates on 2 cores)."""
+MAX_POPULATION = 10_000
+"""Largest genetic-search population (a billion asked for 6 GB)."""
+MAX_GENERATIONS = 10_000
+"""Most genetic-search generations."""
 _SEARCH_KEYS = ("max_modules", "method", "max_candidates", "seed", "population", "generations")
 _IK_KEYS = ("restarts", "max_iterations")
 _ID = re.compile(r"^[0-9]{3}$")
@@ -468,10 +477,14 @@ def _search_options(data: Mapping[str, Any], source: str) -> SearchOptions:
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise TaskError(f"{where}: 'seed' must be a non-negative integer, got {seed!r}")
     return SearchOptions(
-        max_modules=_count(data.get("max_modules", 7), where, "max_modules", minimum=2),
+        max_modules=_count(
+            data.get("max_modules", 7), where, "max_modules", minimum=2, maximum=MAX_SEARCH_MODULES
+        ),
         method=method,
-        max_candidates=_count(data.get("max_candidates", 20000), where, "max_candidates"),
+        max_candidates=_count(
+            data.get("max_candidates", 20000), where, "max_candidates", maximum=MAX_CANDIDATES
+        ),
         seed=seed,
-        population=_count(data.get("population", 48), where, "population", minimum=2),
-        generations=_count(data.get("generations", 25), where, "generations"),
+        population=_count(data.get("population", 48), where, "population", minimum=2, maximum=MAX_POPULATION),
+        generations=_count(data.get("generations", 25), where, "generations", maximum=MAX_GENERATIONS),
     )
