@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from modman import PAPER_6DOF, PAPER_7DOF
-from modman.cli._common import PLOT_FORMATS
+from modman.cli._options import PLOT_FORMATS
 from tests.cli.helpers import run
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"

@@ -290,6 +290,14 @@ class _Module(Schema, frozen=True):
     extra: dict[str, Any] | None = None  # free-form, not interpreted
 
 
+def _joint_limits(j: _Joint) -> JointLimits:
+    """The file's limits; a revolute joint without any gets ``[-pi, pi]`` (prismatic ones must
+    give theirs: the schema refuses them otherwise)."""
+    if j.limits is None:
+        return JointLimits(lower=-math.pi, upper=math.pi)
+    return JointLimits(j.limits.lower, j.limits.upper, j.limits.velocity, j.limits.effort)
+
+
 def _module(module_id: str, entry: Any, where: str) -> ModuleSpec:
     m = convert(entry, _Module, where, error=CatalogError)
     links = tuple(m.links)
@@ -297,20 +305,7 @@ def _module(module_id: str, entry: Any, where: str) -> ModuleSpec:
     if repeated:  # before the joints, whose errors would name the wrong problem
         raise CatalogError(f"{where}: 'links' names {', '.join(map(repr, repeated))} more than once")
     joints = tuple(
-        JointSpec(
-            name=j.name,
-            type=j.type,
-            parent=j.parent,
-            child=j.child,
-            axis=j.axis,
-            point=j.point,
-            limits=(
-                JointLimits(j.limits.lower, j.limits.upper, j.limits.velocity, j.limits.effort)
-                if j.limits is not None
-                else JointLimits(lower=-math.pi, upper=math.pi)
-            ),
-        )
-        for j in m.joints or ()
+        JointSpec(**{**msgspec.structs.asdict(j), "limits": _joint_limits(j)}) for j in m.joints or ()
     )
     if len({j.name for j in joints}) != len(joints):
         raise CatalogError(f"{where}: duplicate joint name in 'joints'")

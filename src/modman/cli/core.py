@@ -12,20 +12,17 @@ from numpy.typing import NDArray
 
 from modman.cli._common import (
     ASSEMBLY_SUFFIXES,
-    catalog_option,
-    choice_option,
-    codes_argument,
     emit_json,
     get_assembly,
     get_catalog,
     get_model,
-    json_option,
     load_q_batch,
     matrix,
     parse_q,
     rich_console,
     save_npy,
 )
+from modman.cli._options import catalog_option, choice_option, codes_argument, json_option
 from modman.errors import ConfigurationError, ModmanError
 from modman.model import Model
 

@@ -6,7 +6,7 @@ import sys
 
 import click
 
-from modman.cli._common import host_option, port_option, realtime_option, seconds_option, seed_option
+from modman.cli._options import host_option, port_option, realtime_option, seconds_option, seed_option
 from modman.cli.stream import _stop_on_signals
 
 

@@ -9,14 +9,13 @@ from typing import Any
 
 import click
 
-from modman.cli._common import (
+from modman.cli._common import emit_json, rich_console
+from modman.cli._options import (
     catalog_option,
     choice_option,
-    emit_json,
     json_option,
     plot_option,
     port_option,
-    rich_console,
     seconds_option,
 )
 from modman.design.errors import DesignError

@@ -9,19 +9,13 @@ import click
 import numpy as np
 from numpy.typing import NDArray
 
-from modman.cli._common import (
+from modman.cli._common import emit_json, get_model, load_npy, parse_floats, parse_q, rich_console, save_npy
+from modman.cli._options import (
     catalog_option,
     choice_option,
     codes_argument,
-    emit_json,
-    get_model,
     json_option,
-    load_npy,
-    parse_floats,
-    parse_q,
     path_option,
-    rich_console,
-    save_npy,
     seed_option,
 )
 from modman.errors import ConfigurationError

@@ -16,17 +16,8 @@ from typing import Any
 import click
 import numpy as np
 
-from modman.cli._common import (
-    catalog_option,
-    codes_argument,
-    emit_json,
-    get_model,
-    json_option,
-    load_q_batch,
-    parse_q,
-    rich_console,
-    seed_option,
-)
+from modman.cli._common import emit_json, get_model, load_q_batch, parse_q, rich_console
+from modman.cli._options import catalog_option, codes_argument, json_option, seed_option
 from modman.errors import ConfigurationError
 from modman.validate import number
 

@@ -23,18 +23,14 @@ import click
 import numpy as np
 from numpy.typing import NDArray
 
-from modman.cli._common import (
+from modman.cli._common import emit_json, get_model, parse_floats, parse_q, rich_console
+from modman.cli._options import (
     catalog_option,
     choice_option,
     codes_argument,
-    emit_json,
-    get_model,
     json_option,
-    parse_floats,
-    parse_q,
     path_option,
     plot_option,
-    rich_console,
 )
 from modman.errors import ConfigurationError, ModmanError
 from modman.model import Model

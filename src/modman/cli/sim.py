@@ -9,16 +9,13 @@ from typing import Any
 
 import click
 
-from modman.cli._common import (
+from modman.cli._common import emit_json, get_model, parse_q, rich_console
+from modman.cli._options import (
     catalog_option,
     codes_argument,
-    emit_json,
-    get_model,
     json_option,
-    parse_q,
     path_option,
     plot_option,
-    rich_console,
     seed_option,
 )
 from modman.errors import ConfigurationError, ModmanError

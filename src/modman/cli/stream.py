@@ -9,16 +9,13 @@ from typing import Any
 
 import click
 
-from modman.cli._common import (
+from modman.cli._common import emit_json, get_assembly, get_catalog, rich_console
+from modman.cli._options import (
     catalog_option,
-    emit_json,
-    get_assembly,
-    get_catalog,
     host_option,
     json_option,
     port_option,
     realtime_option,
-    rich_console,
     seconds_option,
 )
 from modman.errors import ModmanError

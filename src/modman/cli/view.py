@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import click
 
-from modman.cli._common import catalog_option, get_assembly, get_catalog
+from modman.cli._common import get_assembly, get_catalog
+from modman.cli._options import catalog_option
 from modman.cli.stream import _stop_on_signals
 from modman.errors import ConfigurationError
 

@@ -7,15 +7,13 @@ from typing import Any
 
 import click
 
-from modman.cli._common import (
+from modman.cli._common import emit_json, get_model, rich_console
+from modman.cli._options import (
     catalog_option,
     choice_option,
     codes_argument,
-    emit_json,
-    get_model,
     json_option,
     plot_option,
-    rich_console,
     seed_option,
 )
 from modman.workspace.metrics import AXES
