@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import socket
 import subprocess
 import sys
@@ -32,15 +33,20 @@ print(n)
 """
 
 
-def test_idle_clients_and_churn_leave_a_good_client_every_frame() -> None:
+def test_idle_and_garbage_sending_clients_and_churn_leave_a_good_client_every_frame() -> None:
     assert DEFAULT_MAX_CLIENTS >= 2 * IDLE and BACKLOG >= 64
     idle: list[socket.socket] = []
     with StreamServer(ScriptedSource(PAPER_6DOF), port=0, realtime=True) as server:
         try:
-            for _ in range(IDLE):  # connected, never reading
+            garbage = np.random.default_rng(0).bytes(4096)
+            for k in range(IDLE):  # connected, never reading; every eighth one sends garbage
                 s = socket.socket()
                 s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
                 s.connect(("127.0.0.1", server.port))
+                if k % 8 == 0:  # a huge length prefix, then noise: the server reads nothing of it
+                    s.setblocking(False)
+                    with contextlib.suppress(BlockingIOError):
+                        s.send(b"\xff\xff\xff\xff" + garbage)
                 idle.append(s)
             arrivals: list[float] = []
             with StreamClient(server.address, realtime=True) as client:
