@@ -305,6 +305,8 @@ def test_a_rejected_first_command_leaves_the_controller_fresh() -> None:
         ({"joint_names": "abcdefg"}, "joint_names"),
         ({"joint_names": [1, 2, 3, 4, 5, 6, 7]}, "joint_names"),
         ({"feedforward": 3}, "feedforward"),
+        ({"brake_slew": 0.0}, "brake_slew"),
+        ({"brake_slew": True}, "brake_slew"),
     ],
 )
 def test_bad_constructor_arguments(kw: dict[str, object], match: str) -> None:
@@ -425,3 +427,45 @@ def test_the_period_kernel_is_pure_and_may_run_in_place(
     assert a == b
     np.testing.assert_array_equal(out, x_in)
     assert np.all(np.abs(out[7]) <= 1.0)  # the duty row is saturated
+
+
+def test_a_stop_slews_the_duty_and_tracking_does_not() -> None:
+    """Out of ``tracking`` the duty moves by exactly ``brake_slew * dt`` per period towards what
+    the PID asks (here far beyond saturation), so every stop ramps the PWM; tracking steps."""
+    slew = 40.0 * DT  # the default, 0.04 per 1 ms period
+    for stop in ("estop", "idle"):
+        ctrl = JointController.for_model(MODEL)
+        ctrl.step(0.0, Q_HOME)
+        if stop == "estop":
+            ctrl.estop()
+        # measured far below the reference: the PID asks for far more than full duty at once
+        duties = [ctrl.step(k * DT, Q_HOME - 0.5) for k in range(1, 40)]
+        steps = np.diff(np.vstack([np.zeros(7), *duties]), axis=0)
+        np.testing.assert_allclose(steps[:20], slew, rtol=1e-12)  # 20 x 0.04 = 0.8, then 1.0
+        np.testing.assert_allclose(duties[-1], 1.0)
+    ctrl = JointController.for_model(MODEL)
+    ctrl.step(0.0, Q_HOME, Q_HOME)
+    assert np.all(np.abs(ctrl.step(DT, Q_HOME - 0.5, Q_HOME)) == 1.0)  # tracking: a full step
+
+
+def test_reset_continues_a_motion_where_it_was() -> None:
+    """Given the old reference, its speed, the filtered speed, the last reading and the duty, a
+    controller braking from them continues the ramp: one e-stop period by hand."""
+    ctrl = JointController.for_model(MODEL)
+    rng = np.random.default_rng(3)
+    ref, rv, v = Q_HOME + rng.uniform(-0.1, 0.1, 7), rng.uniform(-0.5, 0.5, 7), rng.uniform(-0.5, 0.5, 7)
+    u0 = rng.uniform(-0.5, 0.5, 7)
+    q_prev = Q_HOME - v * DT
+    ctrl.reset(Q_HOME, reference=ref, reference_velocity=rv, velocity=v, previous=q_prev, duty=u0)
+    ctrl.estop()
+    u = ctrl.step(1.0, Q_HOME)
+    a = ctrl.a_max * DT
+    rv_next = np.clip(0.0, rv - a, rv + a)  # braking towards rest at the acceleration limit
+    np.testing.assert_allclose(ctrl.reference_velocity, rv_next, rtol=1e-12)
+    np.testing.assert_allclose(ctrl.reference, ref + rv_next * DT, rtol=1e-12)
+    assert np.all(np.abs(u - u0) <= 40.0 * DT + 1e-12)
+    # the speed estimate went on from v (the reading moved by v dt): EWMA of v and v is v
+    np.testing.assert_allclose(ctrl.velocity, v, rtol=1e-9, atol=1e-12)
+    for bad in ("reference", "reference_velocity", "velocity", "previous", "duty"):
+        with pytest.raises(ConfigurationError, match=bad):
+            ctrl.reset(Q_HOME, **{bad: np.full(6, 0.0)})  # type: ignore[arg-type]

@@ -13,6 +13,13 @@ inverse actuator model: ``I_new = I_old + c (g_new(q) - g_old(q_old))``, and a j
 the model starts at ``c g_new(q)`` (``c`` = duty per Nm at rest, the same module on both sides).
 A controller with feed-forward (``gravity_compensation``) takes the plain integrals: its
 feed-forward follows the new model by itself.
+
+A change during a motion hands over the motion too: per joint that stays, the old reference and
+its speed, the filtered speed, the last reading and the last duty. The new controller continues
+from them (the master e-stops it: the reference brakes to rest from its speed, and the duty
+leaves the old one at the stop's slew-rate limit), so the PWM does not step at the change; a
+controller started at the new reading from rest would see a reference standing still beside a
+moving joint, and a derivative term restarting from zero.
 """
 
 from __future__ import annotations
@@ -46,19 +53,32 @@ class Handover:
     Attributes:
         integral: ``{(serial, module joint): integral term (duty)}`` of the old controller.
         load: ``{(serial, module joint): holding duty of the old model at the old pose}``.
+        motion: ``{(serial, module joint): (reference, reference speed, filtered speed, last
+            reading, last duty)}`` of the old controller.
     """
 
     integral: dict[Key, float]
     load: dict[Key, float]
+    motion: dict[Key, tuple[float, float, float, float, float]]
 
     @classmethod
     def take(cls, controller: JointController, model: Model, keys: tuple[Key, ...], q: Array) -> Handover:
         """The old controller's integrals and the old model's loads at its last reading ``q``."""
         integral = controller.integral
         load = _holding_duty(model, q)
+        rows = np.vstack(
+            [
+                controller.reference,
+                controller.reference_velocity,
+                controller.velocity,
+                controller.previous_measurement,
+                controller.duty,
+            ]
+        )
         return cls(
             integral={k: float(integral[i]) for i, k in enumerate(keys)},
             load={k: float(load[i]) for i, k in enumerate(keys)},
+            motion={k: (r, rv, v, p, u) for k, (r, rv, v, p, u) in zip(keys, rows.T.tolist(), strict=True)},
         )
 
     def integrals(self, controller: JointController, model: Model, keys: tuple[Key, ...], q: Array) -> Array:
@@ -74,5 +94,20 @@ class Handover:
         )
 
     def start(self, controller: JointController, model: Model, keys: tuple[Key, ...], q: Array) -> None:
-        """Start the new controller holding at ``q`` with the handed-over integrals."""
-        controller.reset(q, integral=self.integrals(controller, model, keys, q))
+        """Start the new controller at ``q`` with the handed-over integrals and motion.
+
+        A joint new to the model starts at rest at its reading, from duty zero (its slave starts
+        braked, driving no current).
+        """
+        q = np.asarray(q, dtype=np.float64)
+        rest = [(float(q[i]), 0.0, 0.0, float(q[i]), 0.0) for i in range(len(keys))]
+        m = np.array([self.motion.get(k, rest[i]) for i, k in enumerate(keys)]).reshape(len(keys), 5).T
+        controller.reset(
+            q,
+            integral=self.integrals(controller, model, keys, q),
+            reference=m[0],
+            reference_velocity=m[1],
+            velocity=m[2],
+            previous=m[3],
+            duty=m[4],
+        )

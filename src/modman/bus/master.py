@@ -15,8 +15,11 @@ sag; :attr:`Master.topology_version` increments. A change while
 a motion runs is unexpected: the motion is aborted and the master faults. A slave that misses
 ``lost_after`` cycles in a row is lost: the master faults. A fault stops motion the safe way, a
 category-2 stop: the controller's e-stop brakes the reference to rest at its acceleration limit
-and holds there under servo control (no step in the commands), while the lost slaves brake on
-their own. Bad codes are rejected (any :class:`~modman.errors.ModmanError` from the scan, the model
+and holds there under servo control, its duty slew-rate limited (no step in the PWM), while the
+lost slaves brake on their own (the master disables them and drives none of their joints until
+:meth:`reset`). A topology change during a motion hands the motion over
+(:mod:`modman.bus.handover`): the new controller brakes on from the old reference, speed and
+duty. Bad codes are rejected (any :class:`~modman.errors.ModmanError` from the scan, the model
 build or the new controller): the master keeps the last good model, disables every slave (the
 brakes hold the arm) and faults with the reason, ``topology rejected: ...``. An unexpected error
 there (a bug, not bad codes) leaves the master in that same braked, faulted state and propagates.
@@ -189,6 +192,7 @@ class Master:
         self._pwm_image = np.zeros(0)
         self._identity = False  # the model's joints are the whole process image, in its order
         self._enable = np.zeros(0, dtype=bool)
+        self._silent: NDArray[np.bool_] | None = None  # joints of lost slaves: duty zero
         topology = collect(bus.scan(), self.catalog)
         self._install(topology, self._new_controller(topology))
         self._q = self._read_q()
@@ -288,6 +292,7 @@ class Master:
             self._all_answered = answered if clean else None
         if self._fault is None and lost:
             gone = [self._topology.serials[k] for k in np.flatnonzero(self._misses >= self.lost_after)]
+            self._silence(gone)
             self._fail("lost", f"slave{'s' if len(gone) > 1 else ''} {', '.join(gone)} stopped answering")
         if self._handover is not None:
             self._handover.start(self._controller, self.model, self._topology.joint_keys(), q)
@@ -298,6 +303,8 @@ class Master:
         cmd = None if self._fault is not None or command is None else command
         u = self._controller.step(t, q, cmd)
         self._stepped = True
+        if self._silent is not None:
+            u[self._silent] = 0.0  # a fresh array of the controller's
         if self._identity:
             pwm = u  # a fresh array of the controller's
         else:
@@ -524,6 +531,7 @@ class Master:
         self._pwm_image = np.zeros(topology.image_size)
         self._identity = bool(np.array_equal(topology.image_index, np.arange(topology.image_size)))
         self._enable = np.ones(len(topology.reports), dtype=bool)
+        self._silent = None
         if self._fault is not None:
             self._controller.estop()  # a latched fault keeps the new controller holding too
 
@@ -539,6 +547,17 @@ class Master:
         self.events.append(event)
         if self._on_event is not None:
             self._on_event(event)
+
+    def _silence(self, serials: list[str]) -> None:
+        """Disable the lost slaves and zero their joints' duty until :meth:`reset`.
+
+        Their readings are frozen, so the controller's error and integral on those joints grow
+        with nothing to answer them: a slave that answered again while the fault latches must
+        find itself braked, not driven by that wound-up duty.
+        """
+        lost = set(serials)
+        self._enable = np.array([s not in lost for s in self._topology.serials], dtype=bool)
+        self._silent = np.array([s in lost for s in self._topology.joint_slaves()], dtype=bool)
 
     def _fail(self, kind: EventKind, reason: str) -> None:
         moving = self._moving

@@ -9,7 +9,7 @@ configurations (the actuator's and encoder's batched numpy paths are tested agai
 The controller's period is one pure function of explicit values, ``state' = step(params, state,
 inputs)``: the state is the ``(STATE_ROWS, n)`` array (rows :data:`TARGET` ... :data:`DUTY`)
 plus three scalars (mode, time of the last command, started), the parameters the
-``(PARAM_ROWS, n)`` array (rows :data:`LOWER` ... :data:`BETA`). The next state is written into
+``(PARAM_ROWS, n)`` array (rows :data:`LOWER` ... :data:`SLEW`). The next state is written into
 ``out``, which may be the input array itself: every joint's values are read before they are
 written. :class:`~modman.control.controller.JointController` passes a fresh ``out`` (its state
 changes only once the whole period succeeded); the fused loop of :mod:`modman.sim.fused` passes
@@ -54,6 +54,7 @@ from modman.control._layout import (  # noqa: F401  (re-exported for the loops t
     Q_PREV,
     REF,
     REF_V,
+    SLEW,
     STATE_ROWS,
     TARGET,
     TRACKING,
@@ -64,8 +65,12 @@ from modman.control._layout import (  # noqa: F401  (re-exported for the loops t
 )
 
 
+# fmt: off
 @njit(cache=True)
-def _pid(r, y, ff, q_prev, v, I, u, kp, ki, kd, i_limit, beta, dt, q_prev_out, v_out, I_out, u_out):  # type: ignore[no-untyped-def]
+def _pid(  # type: ignore[no-untyped-def]
+    r, y, ff, q_prev, v, I, u, kp, ki, kd, i_limit, beta, dt, slew, limit, q_prev_out, v_out, I_out, u_out
+):
+    # fmt: on
     for j in range(y.shape[0]):
         # derivative on the measurement, through the EWMA low-pass
         vj = v[j] + beta[j] * ((y[j] - q_prev[j]) / dt - v[j])
@@ -73,14 +78,21 @@ def _pid(r, y, ff, q_prev, v, I, u, kp, ki, kd, i_limit, beta, dt, q_prev_out, v
         q_prev_out[j] = y[j]
         e = r[j] - y[j]
         pd = kp[j] * e - kd[j] * vj + ff[j]
+        # the output's bounds: saturation, and while braking (limit) also the slew limit around
+        # the last duty, so a stop never steps the PWM however the error jumps
+        lo, hi = -1.0, 1.0
+        if limit:
+            u_last = min(max(u[j], -1.0), 1.0)  # a state handed in may hold any number
+            lo = max(lo, u_last - slew[j])
+            hi = min(hi, u_last + slew[j])
         Ij = I[j]
         I_new = min(max(Ij + ki[j] * e * dt, -i_limit[j]), i_limit[j])
         u_try = pd + I_new
-        # conditional integration: no integral growth that pushes a saturated output further
-        if not ((u_try > 1.0 and I_new > Ij) or (u_try < -1.0 and I_new < Ij)):
+        # conditional integration: no integral growth that pushes a limited output further
+        if not ((u_try > hi and I_new > Ij) or (u_try < lo and I_new < Ij)):
             Ij = I_new
         I_out[j] = Ij
-        u_out[j] = min(max(pd + Ij, -1.0), 1.0)
+        u_out[j] = min(max(pd + Ij, lo), hi)
 
 
 @njit(cache=True)
@@ -91,7 +103,10 @@ def pid_period(r, y, ff, x, kp, ki, kd, i_limit, beta, dt, out):  # type: ignore
     for j in range(y.shape[0]):
         if not (math.isfinite(r[j]) and math.isfinite(y[j]) and math.isfinite(ff[j])):
             return False
-    _pid(r, y, ff, x[0], x[1], x[2], x[3], kp, ki, kd, i_limit, beta, dt, out[0], out[1], out[2], out[3])
+    _pid(
+        r, y, ff, x[0], x[1], x[2], x[3], kp, ki, kd, i_limit, beta, dt, kp, False,
+        out[0], out[1], out[2], out[3],
+    )  # fmt: skip
     return True
 
 
@@ -150,7 +165,9 @@ def track(par, dt, mode, x, y, ff, out):  # type: ignore[no-untyped-def]
     Reference: ``tracking`` moves it towards the target (the target's own speed, capped, plus a
     braking-aware correction, then the acceleration limit); otherwise it brakes to rest at the
     acceleration limit. A reference landing within rounding of the target takes its value exactly.
-    Then the PID tracks the reference. ``x`` to ``out`` (may be ``x``).
+    Then the PID tracks the reference; unless it follows a command (any other mode, or a fault
+    found this period) its duty moves at most ``par[SLEW]`` from the last one, the stop's
+    slew-rate limit. ``x`` to ``out`` (may be ``x``).
 
     Returns:
         ``(fault, joint)``, ``(0, -1)`` when none.
@@ -197,7 +214,7 @@ def track(par, dt, mode, x, y, ff, out):  # type: ignore[no-untyped-def]
         out[PREV_TARGET, j] = target
     _pid(
         out[REF], y, ff, x[Q_PREV], x[VEL], x[INTEGRAL], x[DUTY],
-        par[KP], par[KI], par[KD], par[I_LIMIT], par[BETA], dt,
+        par[KP], par[KI], par[KD], par[I_LIMIT], par[BETA], dt, par[SLEW], not follow,
         out[Q_PREV], out[VEL], out[INTEGRAL], out[DUTY],
     )  # fmt: skip
     return fault, joint

@@ -16,8 +16,8 @@ __all__ = [
 TARGET, PREV_TARGET, REF, REF_V, Q_PREV, VEL, INTEGRAL, DUTY = range(8)
 STATE_ROWS = 8
 # rows of the controller's parameters, (PARAM_ROWS, n)
-LOWER, UPPER, LOWER_MARGIN, UPPER_MARGIN, OVERSPEED, V_MAX, A_MAX, KP, KI, KD, I_LIMIT, BETA = range(12)
-PARAM_ROWS = 12
+LOWER, UPPER, LOWER_MARGIN, UPPER_MARGIN, OVERSPEED, V_MAX, A_MAX, KP, KI, KD, I_LIMIT, BETA, SLEW = range(13)
+PARAM_ROWS = 13
 
 MODES = ("idle", "tracking", "hold", "estop", "fault")
 """The controller's modes by their code in the kernels."""

@@ -15,7 +15,10 @@ enforces:
   resumes tracking from where the reference is, through the same ramp;
 - **e-stop**: :meth:`JointController.estop` brakes the reference to a stop and holds, ignoring
   commands until :meth:`JointController.release` (a category-2 stop under servo control; cutting
-  motor power and closing the brakes is the drive hardware's part, not modelled here).
+  motor power and closing the brakes is the drive hardware's part, not modelled here);
+- **slew-rate limit while stopping**: in every mode but ``tracking`` (hold, e-stop, fault, idle)
+  the duty moves at most ``brake_slew * dt`` per period from the last one (default 40 per second:
+  0.04 per 1 ms period), so no stop steps the PWM, whatever the error does.
 
 Faults latch like the e-stop until :meth:`release`. Optional feed-forward: gravity compensation
 from the static torques at the reference (:func:`modman.statics.gravity_torques`) and back-EMF
@@ -81,10 +84,10 @@ class ControllerParams:
     """The constants of a controller's period, packed for its kernel.
 
     Attributes:
-        rows: ``(12, n)`` read-only: lower and upper limits, the limits widened by the fault
+        rows: ``(13, n)`` read-only: lower and upper limits, the limits widened by the fault
             margin, the overspeed limit, ``v_max``, ``a_max``, ``kp``, ``ki``, ``kd``,
-            ``i_limit`` and the derivative filter's ``beta`` (rows ``LOWER`` ... ``BETA`` of
-            :mod:`modman.control._kernels`).
+            ``i_limit``, the derivative filter's ``beta`` and the duty's slew limit per period
+            when not tracking (rows ``LOWER`` ... ``SLEW`` of :mod:`modman.control._kernels`).
         dt: Control period (s).
         watchdog_timeout: Seconds without a command before the reference brakes and holds.
     """
@@ -112,6 +115,8 @@ class JointController:
         limit_margin: How far (rad or m) a measured angle may pass a limit before a fault.
         feedforward: Optional duty feed-forward ``f(q_ref, qd_ref)``.
         joint_names: Names used in fault messages (default ``joint 0``, ``joint 1``, ...).
+        brake_slew: Largest duty change per second in every mode but ``tracking`` (the stops'
+            slew-rate limit; 40/s is 0.04 per 1 ms period, under the 0.05 the bus promises).
 
     Raises:
         ConfigurationError: ``pid`` is not a :class:`JointPID`; a limit that is not real numbers,
@@ -133,6 +138,7 @@ class JointController:
         limit_margin: float = 0.02,
         feedforward: Feedforward | None = None,
         joint_names: Sequence[str] | None = None,
+        brake_slew: float = 40.0,
     ) -> None:
         if not isinstance(pid, JointPID):
             raise ConfigurationError(f"pid must be a JointPID, got {type(pid).__name__}")
@@ -181,6 +187,7 @@ class JointController:
         self.watchdog_timeout = validate.positive_number(watchdog_timeout, "watchdog_timeout")
         self.overspeed = validate.positive_number(overspeed, "overspeed")
         self.limit_margin = validate.positive_number(limit_margin, "limit_margin")
+        self.brake_slew = validate.positive_number(brake_slew, "brake_slew")
         self.feedforward = feedforward
         g = pid.gains
         rows = np.zeros((lay.PARAM_ROWS, n))
@@ -191,6 +198,7 @@ class JointController:
         rows[lay.V_MAX], rows[lay.A_MAX] = self.v_max, self.a_max
         rows[lay.KP], rows[lay.KI], rows[lay.KD], rows[lay.I_LIMIT] = g.kp, g.ki, g.kd, g.i_limit
         rows[lay.BETA] = pid.beta
+        rows[lay.SLEW] = self.brake_slew * self.dt
         rows.setflags(write=False)
         self.params = ControllerParams(rows=rows, dt=self.dt, watchdog_timeout=self.watchdog_timeout)
         """The constants of the period, packed for the kernel."""
@@ -214,6 +222,7 @@ class JointController:
         payload_kg: float = 0.0,
         watchdog_timeout: float = 0.05,
         accel_factor: float = 2.0,
+        brake_slew: float = 40.0,
     ) -> JointController:
         """The controller of a model's joints with the catalog's gains and the rated speeds.
 
@@ -228,6 +237,7 @@ class JointController:
             watchdog_timeout: Seconds without a command before holding.
             accel_factor: Reference acceleration limit as a multiple of the planner's default
                 acceleration (rated speed / :data:`~modman.planning.trapezoid.DEFAULT_RAMP_TIME`).
+            brake_slew: Largest duty change per second out of ``tracking`` (see the constructor).
 
         Raises:
             ConfigurationError: ``model`` is not a :class:`~modman.model.Model`; ``gains`` is not
@@ -271,6 +281,7 @@ class JointController:
             watchdog_timeout=watchdog_timeout,
             feedforward=feedforward,
             joint_names=model.joint_names,
+            brake_slew=brake_slew,
         )
 
     # --- state -----------------------------------------------------------------------------
@@ -334,6 +345,10 @@ class JointController:
     reference_velocity = ArrayAttribute(
         lambda self: self._s.x[lay.REF_V].copy(), "``(n,)`` speed of the limited reference."
     )
+    duty = ArrayAttribute(lambda self: self._s.x[lay.DUTY].copy(), "``(n,)`` the last output duty.")
+    previous_measurement = ArrayAttribute(
+        lambda self: self._s.x[lay.Q_PREV].copy(), "``(n,)`` the last period's measured angles."
+    )
     integral = ArrayAttribute(
         lambda self: self._s.x[lay.INTEGRAL].copy(), "``(n,)`` the PID's integral terms (duty)."
     )
@@ -354,25 +369,54 @@ class JointController:
         mode = lay.IDLE if s.mode in (lay.ESTOP, lay.FAULT) else s.mode
         self._s = s._replace(x=x, mode=mode, fault=None)
 
-    def reset(self, q_meas: ArrayLike, *, integral: ArrayLike | None = None) -> None:
-        """Start holding at ``q_meas`` from rest, optionally with given PID integrals.
+    def reset(
+        self,
+        q_meas: ArrayLike,
+        *,
+        integral: ArrayLike | None = None,
+        reference: ArrayLike | None = None,
+        reference_velocity: ArrayLike | None = None,
+        velocity: ArrayLike | None = None,
+        previous: ArrayLike | None = None,
+        duty: ArrayLike | None = None,
+    ) -> None:
+        """Start holding at ``q_meas`` (from rest by default), optionally continuing a motion.
 
         A controller taking over an arm that is already holding a pose (a rebuilt model after a
         hot plug, say) passes the integral terms that carried the load, so the arm does not sag
-        while they wind up again. Clears the e-stop and faults; the watchdog starts now.
+        while they wind up again; one taking over an arm in motion passes the old controller's
+        reference, its speed, the speed estimate, the previous measurement and the last duty as
+        well, so that braking continues from where it was (no step in the reference, the
+        derivative term or the PWM). Clears the e-stop and faults; the watchdog starts now.
 
         Args:
             q_meas: ``(n,)`` measured angles.
             integral: ``(n,)`` integral terms (duty), zero by default.
+            reference: ``(n,)`` the reference to continue from (clipped to the limits),
+                ``q_meas`` by default.
+            reference_velocity: ``(n,)`` its speed, zero by default.
+            velocity: ``(n,)`` the filtered measured speed, zero by default.
+            previous: ``(n,)`` the measurement of the period before, ``q_meas`` by default.
+            duty: ``(n,)`` the last duty (the slew limit's starting point), zero by default.
 
         Raises:
-            ConfigurationError: ``q_meas`` or ``integral`` is not ``(n,)`` finite (nothing changes).
+            ConfigurationError: An argument that is not ``(n,)`` finite (nothing changes).
         """
+        n = self.dof
         pid_x = self._pid.rest(q_meas, integral=integral)
-        x = np.zeros((lay.STATE_ROWS, self.dof))
+        x = np.zeros((lay.STATE_ROWS, n))
         x[lay.Q_PREV :] = pid_x
-        ref = np.clip(pid_x[0], self.lower, self.upper)
+        if previous is not None:
+            x[lay.Q_PREV] = validate.array(previous, "previous", (n,))
+        if velocity is not None:
+            x[lay.VEL] = validate.array(velocity, "velocity", (n,))
+        if duty is not None:
+            x[lay.DUTY] = np.clip(validate.array(duty, "duty", (n,)), -1.0, 1.0)
+        start = pid_x[0] if reference is None else validate.array(reference, "reference", (n,))
+        ref = np.clip(start, self.lower, self.upper)
         x[lay.TARGET] = x[lay.PREV_TARGET] = x[lay.REF] = ref
+        if reference_velocity is not None:
+            x[lay.REF_V] = validate.array(reference_velocity, "reference_velocity", (n,))
         self._s = LoopState(x, lay.IDLE, -math.inf, -math.inf, True, None)
 
     # --- the control period ----------------------------------------------------------------
