@@ -458,3 +458,32 @@ def test_everything_decode_accepts_encodes_again(payload: bytes) -> None:
     except WireError:
         return
     assert decode(encode(msg)[4:]) == msg
+
+
+@given(
+    seqs=st.lists(st.integers(0, 2**63 - 1), max_size=20),
+    q=st.lists(st.floats(-1e6, 1e6), max_size=8),
+    tick=st.integers(0, 2**63 - 1),
+    with_ref=st.booleans(),
+)
+def test_encode_seqs_writes_exactly_what_encode_writes(
+    seqs: list[int], q: list[float], tick: int, with_ref: bool
+) -> None:
+    from modman.stream.wire import encode_seqs
+
+    msg = Joints(0, 1.5, 3, tick, 0.25, tuple(q), tuple(q) if with_ref else None)
+    frames = encode_seqs(msg, seqs)
+    assert frames == [
+        encode(Joints(s, 1.5, 3, tick, 0.25, tuple(q), tuple(q) if with_ref else None)) for s in seqs
+    ]
+    for s, frame in zip(seqs, frames, strict=True):
+        assert decode(frame[4:]).seq == s
+
+
+def test_encode_seqs_refuses_bad_numbers() -> None:
+    from modman.stream.wire import encode_seqs
+
+    msg = Joints(0, 1.5, 3, 1, 0.25, (0.0,), None)
+    for bad in (-1, 2**63, True, 1.0):
+        with pytest.raises(WireError, match="seq must be an integer"):
+            encode_seqs(msg, [bad])  # type: ignore[list-item]

@@ -29,7 +29,7 @@ from modman.stream._realtime import make_current_thread_realtime
 from modman.stream.client import format_address
 from modman.stream.source import Snapshot, StreamSource
 from modman.stream.ticker import Ticker
-from modman.stream.wire import MAX_DOF, Hello, Joints, Message, Topology, WireError, encode
+from modman.stream.wire import MAX_DOF, Hello, Joints, Message, Topology, WireError, encode, encode_seqs
 from modman.validate import boolean, integer, number, shown
 
 __all__ = ["DEFAULT_MAX_CLIENTS", "DEFAULT_PORT", "MAX_CLIENTS", "ServerStats", "StreamServer"]
@@ -336,6 +336,10 @@ class StreamServer:
         except WireError as exc:
             self._warn.warning("encode", f"stream server: {exc}")
             return
+        self._queue(peer, frame)
+
+    def _queue(self, peer: _Peer, frame: bytes) -> None:
+        """Add a whole frame to the peer's unsent bytes, or drop it when too many are waiting."""
         if len(peer.pending) + len(frame) > self._max_pending:
             self._dropped += 1
             self._warn.warning("slow", f"stream server: client {peer.address} is slow, dropping frames")
@@ -390,8 +394,16 @@ class StreamServer:
                     if peer.sent_topology != snap.topology:
                         self._send(peer, Topology(peer.next_seq(), stamp, snap.topology, snap.codes, len(q)))
                         peer.sent_topology = snap.topology
-                    frame = Joints(peer.next_seq(), stamp, snap.topology, ticker.tick, snap.t, q, q_ref)
-                    self._send(peer, frame)
+                # one joints frame, serialised once and numbered per client: a tick's work does
+                # not grow with the clients' encoding (64 of them took milliseconds)
+                joints = Joints(0, stamp, snap.topology, ticker.tick, snap.t, q, q_ref)
+                try:
+                    frames = encode_seqs(joints, [peer.next_seq() for peer in peers])
+                except WireError as exc:
+                    self._warn.warning("encode", f"stream server: {exc}")
+                    frames = []
+                for peer, frame in zip(peers, frames, strict=False):
+                    self._queue(peer, frame)
             now = time.monotonic()
             for peer in peers:
                 if peer.pending:

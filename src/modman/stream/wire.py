@@ -28,9 +28,11 @@ about 200 bytes, and at 100 Hz encoding costs well under a percent of a core.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import struct
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -55,6 +57,7 @@ __all__ = [
     "WireError",
     "decode",
     "encode",
+    "encode_seqs",
 ]
 
 PROTOCOL_VERSION = 1
@@ -155,6 +158,32 @@ def encode(msg: Message) -> bytes:
     if len(payload) > MAX_FRAME_BYTES:
         raise WireError(f"{doc['type']} frame {msg.seq} is {len(payload)} bytes, over {MAX_FRAME_BYTES}")
     return _HEADER.pack(len(payload)) + payload
+
+
+def encode_seqs(msg: Message, seqs: Sequence[int]) -> list[bytes]:
+    """The frames of ``msg`` numbered with each of ``seqs`` (``encode`` of ``msg`` with that
+    ``seq``),
+    checked and serialised once.
+
+    The server sends one joints frame per tick to every client, each with that client's own
+    ``seq``; encoding it once and writing only the number per client keeps a tick's work nearly
+    independent of the number of clients (and the frames identical to :func:`encode`'s).
+
+    Raises:
+        WireError: As :func:`encode`, or a ``seq`` that is not an integer in ``0 .. 2**63 - 1``.
+    """
+    frame = encode(dataclasses.replace(msg, seq=0))
+    payload = frame[_HEADER.size :]
+    head = b'{"v":%d,"seq":' % PROTOCOL_VERSION
+    assert payload.startswith(head + b"0,")  # the first two keys, as encode writes them
+    tail = payload[len(head) + 1 :]
+    out = []
+    for seq in seqs:
+        if isinstance(seq, bool) or not isinstance(seq, int) or not 0 <= seq < 2**63:
+            raise WireError(f"seq must be an integer in 0 .. 2**63 - 1, got {shown(seq, 40)}")
+        number = b"%d" % seq
+        out.append(_HEADER.pack(len(head) + len(number) + len(tail)) + head + number + tail)
+    return out
 
 
 def _plain(x: object) -> object:
