@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from modman import PAPER_7DOF, build_model
-from modman.control import ActuatorModel, Encoder, JointController, JointPID
+from modman.control import ActuatorModel, Encoder, JointController, JointPID, Motion
 from modman.errors import ConfigurationError
 from modman.planning import DEFAULT_RAMP_TIME, joint_limits, plan_joint_move
 from modman.statics import gravity_torques
@@ -456,7 +456,9 @@ def test_reset_continues_a_motion_where_it_was() -> None:
     ref, rv, v = Q_HOME + rng.uniform(-0.1, 0.1, 7), rng.uniform(-0.5, 0.5, 7), rng.uniform(-0.5, 0.5, 7)
     u0 = rng.uniform(-0.5, 0.5, 7)
     q_prev = Q_HOME - v * DT
-    ctrl.reset(Q_HOME, reference=ref, reference_velocity=rv, velocity=v, previous=q_prev, duty=u0)
+    ctrl.reset(
+        Q_HOME, motion=Motion(reference=ref, reference_velocity=rv, velocity=v, previous=q_prev, duty=u0)
+    )
     ctrl.estop()
     u = ctrl.step(1.0, Q_HOME)
     a = ctrl.a_max * DT
@@ -466,6 +468,9 @@ def test_reset_continues_a_motion_where_it_was() -> None:
     assert np.all(np.abs(u - u0) <= 40.0 * DT + 1e-12)
     # the speed estimate went on from v (the reading moved by v dt): EWMA of v and v is v
     np.testing.assert_allclose(ctrl.velocity, v, rtol=1e-9, atol=1e-12)
-    for bad in ("reference", "reference_velocity", "velocity", "previous", "duty"):
-        with pytest.raises(ConfigurationError, match=bad):
-            ctrl.reset(Q_HOME, **{bad: np.full(6, 0.0)})  # type: ignore[arg-type]
+    good = {"reference": ref, "reference_velocity": rv, "velocity": v, "previous": q_prev, "duty": u0}
+    for bad in good:
+        with pytest.raises(ConfigurationError, match=f"motion.{bad} must have shape"):
+            ctrl.reset(Q_HOME, motion=Motion(**{**good, bad: np.zeros(len(Q_HOME) + 1)}))
+    with pytest.raises(ConfigurationError, match="motion must be a Motion"):
+        ctrl.reset(Q_HOME, motion=good)  # type: ignore[arg-type]

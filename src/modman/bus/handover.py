@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from modman.control import ActuatorModel, JointController
+from modman.control import ActuatorModel, JointController, Motion
 from modman.model import Model
 
 __all__ = ["Handover"]
@@ -102,12 +102,4 @@ class Handover:
         q = np.asarray(q, dtype=np.float64)
         rest = [(float(q[i]), 0.0, 0.0, float(q[i]), 0.0) for i in range(len(keys))]
         m = np.array([self.motion.get(k, rest[i]) for i, k in enumerate(keys)]).reshape(len(keys), 5).T
-        controller.reset(
-            q,
-            integral=self.integrals(controller, model, keys, q),
-            reference=m[0],
-            reference_velocity=m[1],
-            velocity=m[2],
-            previous=m[3],
-            duty=m[4],
-        )
+        controller.reset(q, integral=self.integrals(controller, model, keys, q), motion=Motion(*m))

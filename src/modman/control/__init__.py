@@ -5,7 +5,7 @@ simulation) and produces PWM duties (turned into torque by :class:`ActuatorModel
 """
 
 from modman.control.actuator import ActuatorModel, ActuatorParams
-from modman.control.controller import ControllerParams, ControllerState, JointController, LoopState
+from modman.control.controller import ControllerParams, ControllerState, JointController, LoopState, Motion
 from modman.control.encoder import Encoder
 from modman.control.pid import JointPID, PIDGains, PIDState, design_gains
 
@@ -18,6 +18,7 @@ __all__ = [
     "JointController",
     "JointPID",
     "LoopState",
+    "Motion",
     "PIDGains",
     "PIDState",
     "design_gains",

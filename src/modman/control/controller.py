@@ -80,6 +80,25 @@ class LoopState(NamedTuple):
 
 
 @dataclass(frozen=True, eq=False)
+class Motion:
+    """A motion for a new controller to continue (:meth:`JointController.reset`), each ``(n,)``.
+
+    Attributes:
+        reference: The reference to continue from (clipped to the limits).
+        reference_velocity: Its speed.
+        velocity: The filtered measured speed.
+        previous: The measurement of the period before.
+        duty: The last duty (the slew limit's starting point).
+    """
+
+    reference: ArrayLike
+    reference_velocity: ArrayLike
+    velocity: ArrayLike
+    previous: ArrayLike
+    duty: ArrayLike
+
+
+@dataclass(frozen=True, eq=False)
 class ControllerParams:
     """The constants of a controller's period, packed for its kernel.
 
@@ -370,15 +389,7 @@ class JointController:
         self._s = s._replace(x=x, mode=mode, fault=None)
 
     def reset(
-        self,
-        q_meas: ArrayLike,
-        *,
-        integral: ArrayLike | None = None,
-        reference: ArrayLike | None = None,
-        reference_velocity: ArrayLike | None = None,
-        velocity: ArrayLike | None = None,
-        previous: ArrayLike | None = None,
-        duty: ArrayLike | None = None,
+        self, q_meas: ArrayLike, *, integral: ArrayLike | None = None, motion: Motion | None = None
     ) -> None:
         """Start holding at ``q_meas`` (from rest by default), optionally continuing a motion.
 
@@ -392,12 +403,7 @@ class JointController:
         Args:
             q_meas: ``(n,)`` measured angles.
             integral: ``(n,)`` integral terms (duty), zero by default.
-            reference: ``(n,)`` the reference to continue from (clipped to the limits),
-                ``q_meas`` by default.
-            reference_velocity: ``(n,)`` its speed, zero by default.
-            velocity: ``(n,)`` the filtered measured speed, zero by default.
-            previous: ``(n,)`` the measurement of the period before, ``q_meas`` by default.
-            duty: ``(n,)`` the last duty (the slew limit's starting point), zero by default.
+            motion: The motion to continue (:class:`Motion`); from rest at ``q_meas`` by default.
 
         Raises:
             ConfigurationError: An argument that is not ``(n,)`` finite (nothing changes).
@@ -406,17 +412,20 @@ class JointController:
         pid_x = self._pid.rest(q_meas, integral=integral)
         x = np.zeros((lay.STATE_ROWS, n))
         x[lay.Q_PREV :] = pid_x
-        if previous is not None:
-            x[lay.Q_PREV] = validate.array(previous, "previous", (n,))
-        if velocity is not None:
-            x[lay.VEL] = validate.array(velocity, "velocity", (n,))
-        if duty is not None:
-            x[lay.DUTY] = np.clip(validate.array(duty, "duty", (n,)), -1.0, 1.0)
-        start = pid_x[0] if reference is None else validate.array(reference, "reference", (n,))
-        ref = np.clip(start, self.lower, self.upper)
-        x[lay.TARGET] = x[lay.PREV_TARGET] = x[lay.REF] = ref
-        if reference_velocity is not None:
-            x[lay.REF_V] = validate.array(reference_velocity, "reference_velocity", (n,))
+        start = pid_x[0]
+        if motion is not None:
+            if not isinstance(motion, Motion):
+                raise ConfigurationError(f"motion must be a Motion, got {type(motion).__name__}")
+            for name in ("reference", "reference_velocity", "velocity", "previous", "duty"):
+                validate.array(getattr(motion, name), f"motion.{name}", (n,))
+            start = motion.reference
+            x[lay.REF_V], x[lay.VEL], x[lay.Q_PREV] = (
+                motion.reference_velocity,
+                motion.velocity,
+                motion.previous,
+            )
+            x[lay.DUTY] = np.clip(motion.duty, -1.0, 1.0)
+        x[lay.TARGET] = x[lay.PREV_TARGET] = x[lay.REF] = np.clip(start, self.lower, self.upper)
         self._s = LoopState(x, lay.IDLE, -math.inf, -math.inf, True, None)
 
     # --- the control period ----------------------------------------------------------------
