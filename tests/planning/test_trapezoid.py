@@ -85,11 +85,14 @@ def test_limits_never_exceeded_and_end_points_exact(
 def test_duration_is_the_time_optimal_one_of_ruckig(move: tuple[np.ndarray, ...]) -> None:
     q0, q1, v, a = move
     d = np.abs(q1 - q0)
-    if np.any((d > 0.0) & (d / a == 0.0)):  # refused: see test_limits_never_exceeded_...
-        with pytest.raises(PlanningError, match="rounds to 0 s"):
-            plan_joint_move(q0, q1, v_max=v, a_max=a)
+    try:
+        traj = plan_joint_move(q0, q1, v_max=v, a_max=a)
+    except PlanningError as exc:
+        # refused only where a phase would round to 0 s (see test_limits_never_exceeded_...): a
+        # joint whose distance over its acceleration underflows; a move with such a joint that is
+        # not the limiting one plans normally (its phases are the limiting joint's)
+        assert "rounds to 0 s" in str(exc) and np.any((d > 0.0) & (d / a == 0.0))
         return
-    traj = plan_joint_move(q0, q1, v_max=v, a_max=a)
     reference = ruckig_duration(q0, q1, v, a, float("inf")).duration
     assert traj.duration == pytest.approx(reference, rel=1e-6, abs=1e-6)
     # the forced straight line is never faster than the time-optimal move
