@@ -74,3 +74,16 @@ def test_hat_is_cross_product() -> None:
     rng = np.random.default_rng(1)
     a, b = rng.normal(size=(2, 5, 3))
     np.testing.assert_allclose(np.einsum("...ij,...j->...i", so3.hat(a), b), np.cross(a, b), atol=1e-14)
+
+
+@given(st.lists(st.floats(-1, 1), min_size=3, max_size=3).filter(lambda v: np.linalg.norm(v) > 0.1))
+def test_complete_z_is_a_rotation_with_that_z_and_the_compiled_rule_agrees(v: list[float]) -> None:
+    from modman.placement import axis_frames
+
+    z = np.array(v) / np.linalg.norm(v)
+    R = so3.complete_z(z)
+    np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-14)
+    assert np.linalg.det(R) == pytest.approx(1.0, abs=1e-14)
+    np.testing.assert_array_equal(R[:, 2], z)
+    # the compiled joint-frame kernel completes a prismatic screw (0, z) by the same rule
+    np.testing.assert_allclose(axis_frames(np.concatenate([np.zeros(3), z])[None])[0, :3, :3], R, atol=1e-15)

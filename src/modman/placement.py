@@ -98,7 +98,8 @@ def module_frame(attach: Array, d: int, X_in: Array) -> Array:
 @njit(cache=True, boundscheck=False)
 def axis_frame(s: Array, F: Array) -> bool:  # pragma: no cover - compiled
     """Fill ``F (4, 4)``: z along screw ``s (6,)``'s axis, origin the axis point closest to the
-    origin (a prismatic joint's: the origin); True if revolute. Then ``exp([s] t) = F Z(t) F^-1``."""
+    origin (a prismatic joint's: the origin); True if revolute. Then ``exp([s] t) = F Z(t) F^-1``.
+    The rotation follows :func:`modman.so3.complete_z`'s rule, written out for the kernels."""
     wx, wy, wz, vx, vy, vz = s[0], s[1], s[2], s[3], s[4], s[5]
     rev = wx * wx + wy * wy + wz * wz > 1e-24
     zx, zy, zz = (wx, wy, wz) if rev else (vx, vy, vz)

@@ -11,6 +11,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
+    "complete_z",
     "exp",
     "from_quaternion",
     "from_rpy",
@@ -21,6 +22,20 @@ __all__ = [
 ]
 
 Array = NDArray[np.float64]
+
+
+def complete_z(z: ArrayLike) -> Array:
+    """``(3, 3)`` rotation whose z column is the unit vector ``z``: the one rule modman completes an
+    axis to a frame by (joint frames, cylinder frames, axis goals).
+
+    x is the world x axis (or y, when ``z`` is within about 26 degrees of x) made orthogonal to
+    ``z``, and y = z x x. :func:`modman.placement.axis_frame` is the compiled form of the same rule.
+    """
+    zv = np.asarray(z, dtype=np.float64)
+    helper = np.array([1.0, 0.0, 0.0]) if abs(zv[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = helper - (helper @ zv) * zv
+    x /= np.linalg.norm(x)
+    return np.column_stack([x, np.cross(zv, x), zv])
 
 
 def hat(w: ArrayLike) -> Array:

@@ -21,6 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from modman import so3
+
 __all__ = ["Cylinder", "Shape", "Sphere"]
 
 Vec3 = tuple[float, float, float]
@@ -55,11 +57,8 @@ class Cylinder:
         z = b - a
         L = float(np.linalg.norm(z))
         z = z / L if L > 0 else np.array([0.0, 0.0, 1.0])
-        helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-        x = helper - (helper @ z) * z
-        x /= np.linalg.norm(x)
         T = np.eye(4)
-        T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = x, np.cross(z, x), z, (a + b) / 2.0
+        T[:3, :3], T[:3, 3] = so3.complete_z(z), (a + b) / 2.0
         return T
 
     def inertia(self, mass: float) -> NDArray[np.float64]:

@@ -41,7 +41,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from modman import se3
+from modman import se3, so3
 from modman.catalog import Catalog, load_catalog
 from modman.catalog.loader import read_yaml
 from modman.design.errors import TaskError
@@ -428,11 +428,7 @@ def _axis_frame(axis: Array, where: str) -> Array:
         raise TaskError(
             f"{where}: 'axis' must be a unit vector (length 1 within 1e-6), has length {norm:.9g}"
         )
-    z = axis / norm
-    helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    x = helper - (helper @ z) * z
-    x /= np.linalg.norm(x)
-    return np.column_stack([x, np.cross(z, x), z])
+    return so3.complete_z(axis / norm)
 
 
 def _tolerance(value: Any, where: str, key: str, largest: float) -> float:

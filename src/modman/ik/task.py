@@ -23,6 +23,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from modman import so3
 from modman.errors import ConfigurationError, UnknownNameError, one_of
 from modman.model import Model
 from modman.validate import shown
@@ -69,14 +70,9 @@ class TaskMask:
             raise ConfigurationError(f"task mask axis must be a unit vector, has length {norm:.6g}")
         a = (a[0] / norm, a[1] / norm, a[2] / norm)
         object.__setattr__(self, "axis", a)
-        # u: the helper axis least aligned with a, made normal to it; v = a x u
-        h = (1.0, 0.0, 0.0) if abs(a[0]) < 0.9 else (0.0, 1.0, 0.0)
-        d = h[0] * a[0] + h[1] * a[1] + h[2] * a[2]
-        u = (h[0] - d * a[0], h[1] - d * a[1], h[2] - d * a[2])
-        nu = math.sqrt(u[0] ** 2 + u[1] ** 2 + u[2] ** 2)
-        u = (u[0] / nu, u[1] / nu, u[2] / nu)
-        v = (a[1] * u[2] - a[2] * u[1], a[2] * u[0] - a[0] * u[2], a[0] * u[1] - a[1] * u[0])
-        object.__setattr__(self, "_frame", a + u + v)
+        # u, v: the axis completed to a frame by the one rule (so3.complete_z: its x and y columns)
+        R = so3.complete_z(a)
+        object.__setattr__(self, "_frame", (*a, *R[:, 0].tolist(), *R[:, 1].tolist()))
 
     @classmethod
     def pose(cls) -> TaskMask:
