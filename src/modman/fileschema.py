@@ -141,9 +141,7 @@ def open_file(path: str | os.PathLike[str], what: str, *, error: type[E]) -> Ite
             yield f
     except FileNotFoundError:
         raise error(f"{what} {name} does not exist") from None
-    except IsADirectoryError:
-        raise error(f"cannot read {what} {name}: it is a directory") from None
-    except OSError as exc:
+    except OSError as exc:  # a directory is refused by the mode test above, not here
         raise error(f"cannot read {what} {name}: {exc.strerror or exc}") from None
 
 
