@@ -1,26 +1,38 @@
 #!/bin/sh
-# Debian packages that `make test` needs: Chromium and its driver for the viewer's browser test.
-# Installed with apt-get only when missing; if they cannot be installed (no root, no network),
-# the browser test skips with a message saying so and everything else still runs.
+# Debian packages that `make test` needs, installed with apt-get only when missing:
+# - chromium and chromium-driver for the viewer's browser test;
+# - Mesa's EGL (libegl1, libegl-mesa0, libgl1-mesa-dri, libgbm1) for MuJoCo's offscreen
+#   rendering on the CPU (MUJOCO_GL=egl), which the wrist camera of pick-and-place uses.
+# If they cannot be installed (no root, no network), the tests that need them skip with a message
+# saying so and everything else still runs.
 set -u
-PACKAGES="chromium chromium-driver"
-if command -v chromium >/dev/null 2>&1 && command -v chromedriver >/dev/null 2>&1; then
-    exit 0
+PACKAGES=""
+if ! command -v chromium >/dev/null 2>&1 || ! command -v chromedriver >/dev/null 2>&1; then
+    PACKAGES="chromium chromium-driver"
 fi
+if command -v dpkg-query >/dev/null 2>&1; then
+    for p in libegl1 libegl-mesa0 libgl1-mesa-dri libgbm1; do
+        if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "ok installed"; then
+            PACKAGES="$PACKAGES $p"
+        fi
+    done
+fi
+[ -z "$PACKAGES" ] && exit 0
 if ! command -v apt-get >/dev/null 2>&1; then
-    echo "system-deps: apt-get not found; the browser test will be skipped" >&2
+    echo "system-deps: apt-get not found; the tests needing$PACKAGES will be skipped" >&2
     exit 0
 fi
 SUDO=""
 if [ "$(id -u)" != "0" ]; then
     if command -v sudo >/dev/null 2>&1; then SUDO="sudo -n"; else
-        echo "system-deps: not root and no sudo; the browser test will be skipped" >&2
+        echo "system-deps: not root and no sudo; the tests needing$PACKAGES will be skipped" >&2
         exit 0
     fi
 fi
-echo "system-deps: installing $PACKAGES with apt-get" >&2
+echo "system-deps: installing$PACKAGES with apt-get" >&2
 export DEBIAN_FRONTEND=noninteractive
+# shellcheck disable=SC2086  # the package list is meant to split
 if ! { $SUDO apt-get update -qq && $SUDO apt-get install -y -qq --no-install-recommends $PACKAGES; } >/tmp/modman-apt.log 2>&1; then
-    echo "system-deps: apt-get failed (see /tmp/modman-apt.log); the browser test will be skipped" >&2
+    echo "system-deps: apt-get failed (see /tmp/modman-apt.log); the tests needing them will be skipped" >&2
 fi
 exit 0
