@@ -109,6 +109,8 @@ class JointTree:
         C_link: ``(n_links, 4, 4)``.
         idx: ``(2 n + n_ee,)`` packed ``[parent | prismatic | ee_parent]`` for the kernels.
         Cs: ``(n + n_ee, 16)`` packed row-major ``[C | C_ee]`` for the kernels.
+        pose_shape: ``(n_ee, 4, 4)``, the shape of one configuration's end-effector poses.
+        jacobian_shape: ``(n_ee, 6, n)``, the shape of one configuration's Jacobians.
     """
 
     parent: IntArray
@@ -121,6 +123,8 @@ class JointTree:
     idx: IntArray = field(init=False, repr=False)
     Cs: Array = field(init=False, repr=False)
     n_ee: int = field(init=False, repr=False)
+    pose_shape: tuple[int, int, int] = field(init=False, repr=False)
+    jacobian_shape: tuple[int, int, int] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         idx = np.concatenate([self.parent, self.prismatic, self.ee_parent]).astype(np.int64)
@@ -128,6 +132,9 @@ class JointTree:
         object.__setattr__(self, "idx", _ro(idx, np.int64))
         object.__setattr__(self, "Cs", _ro(Cs))
         object.__setattr__(self, "n_ee", len(self.ee_parent))
+        # the single-configuration calls' result shapes, built once (50 ns of a 1.2 us call)
+        object.__setattr__(self, "pose_shape", (len(self.ee_parent), 4, 4))
+        object.__setattr__(self, "jacobian_shape", (len(self.ee_parent), 6, len(self.parent)))
 
 
 @dataclass(frozen=True, eq=False)

@@ -51,10 +51,12 @@ def test_the_tree_fits_the_eagerly_compiled_types() -> None:
         [0.1] * 7,
         np.full(7, 0.1, dtype=np.float32),
         np.arange(7),  # integers
-        np.full(14, 0.1)[::2],  # not contiguous
+        np.linspace(-1.0, 1.0, 14)[::2],  # not contiguous (distinct values: a stride error shows)
+        np.linspace(-1.0, 1.0, 14)[::-2],  # negative stride
+        np.linspace(-1.0, 1.0, 7).astype(">f8"),  # float64, but not the native byte order
         np.full((1, 7), 0.1)[0],
     ],
-    ids=["list", "float32", "int", "strided", "row"],
+    ids=["list", "float32", "int", "strided", "reversed", "big-endian", "row"],
 )
 def test_every_input_of_the_general_path_gives_the_same_answer(q: object) -> None:
     q64 = np.array(q, dtype=np.float64)

@@ -169,11 +169,18 @@ def forward_kinematics(
         # but float64), sizes and finiteness itself; everything else takes the path below. (The
         # TypeError costs 0.1 ms, hence the test for one dimension first: batches skip it.)
         t = model.tree
-        T1 = np.empty((t.n_ee, 4, 4)) if out is None else out
-        try:
-            status = (_one or _single()).fk_one(q, t.idx, t.Cs, T1)
-        except TypeError:
-            status = -1
+        one = _one or _single()
+        T1: Any
+        if out is None and q.dtype is _F64:
+            # every argument has the kernel's exact types: its entry point, without the dispatch
+            T1 = np.empty(t.pose_shape)
+            status = one.fk_one_direct(q, t.idx, t.Cs, T1)
+        else:
+            T1 = out
+            try:
+                status = one.fk_one(q, t.idx, t.Cs, T1)
+            except TypeError:
+                status = -1
         if not status:
             return T1
         if status == _NON_FINITE:
@@ -216,16 +223,20 @@ def fk_and_jacobian(
     if ((backend == "auto" and _HAVE_NUMBA) or backend == "numba") and type(q) is _NDARRAY and q.ndim == 1:
         # The single configuration of control loops, as in forward_kinematics.
         t = model.tree
+        one = _one or _single()
         T1: Any
         J1: Any
-        if out is None:
-            T1, J1 = np.empty((t.n_ee, 4, 4)), np.empty((t.n_ee, 6, t.parent.shape[0]))
-        else:  # anything but a pair of arrays fails the kernel's types, and is explained below
+        if out is None and q.dtype is _F64:
+            # the kernel's exact types, as in forward_kinematics: its entry point
+            T1, J1 = np.empty(t.pose_shape), np.empty(t.jacobian_shape)
+            status = one.fk_jac_one_direct(q, t.idx, t.Cs, mode, T1, J1)
+        else:
+            # anything but a pair of arrays fails the kernel's types, and is explained below
             T1, J1 = out if type(out) is tuple and len(out) == 2 else (None, None)
-        try:
-            status = (_one or _single()).fk_jac_one(q, t.idx, t.Cs, mode, T1, J1)
-        except TypeError:
-            status = -1
+            try:
+                status = one.fk_jac_one(q, t.idx, t.Cs, mode, T1, J1)
+            except TypeError:
+                status = -1
         if not status:
             return T1, J1
         if status == _NON_FINITE:

@@ -10,22 +10,31 @@ the wrapper answers with the general, validating path. The sizes are checked her
 
 Every kernel returns a status: 0 done, 1 a non-finite joint value, 2 sizes that do not fit the tree
 (``q`` of the wrong length or outputs of the wrong shape). The outputs are meaningful only for 0.
+
+:data:`fk_one_direct` and :data:`fk_jac_one_direct` are the same kernels' compiled entry points,
+without numba's dispatcher: its type resolution costs about a quarter of a microsecond, a fifth
+of a single call. They do **not** check their argument types (an int64 array would be read as
+float64 bits), so a caller passes exactly the signature's types: ``q`` a float64 ``ndarray`` of
+one dimension (any strides), the tree's own ``idx`` and ``Cs``, and outputs it allocated itself.
 """
 
 from __future__ import annotations
+
+from typing import Any
 
 import numpy as np
 from numba import njit, types
 
 from modman.kinematics.compiled import attach, moved_frames, one_config
 
-__all__ = ["BAD_SIZE", "NON_FINITE", "fk_jac_one", "fk_one"]
+__all__ = ["BAD_SIZE", "NON_FINITE", "fk_jac_one", "fk_jac_one_direct", "fk_one", "fk_one_direct"]
 
 NON_FINITE = 1
 BAD_SIZE = 2
 
 # one signature per kernel: numba passes a writeable q to a read-only parameter at no cost
-_Q = types.Array(types.float64, 1, "C", readonly=True)
+# q in any layout: the direct entry points need no contiguity test in Python to be memory-safe
+_Q = types.Array(types.float64, 1, "A", readonly=True)
 _IDX = types.Array(types.int64, 1, "C", readonly=True)
 _CS = types.Array(types.float64, 2, "C", readonly=True)
 _OUT = types.Array(types.float64, 3, "C")
@@ -72,3 +81,15 @@ def fk_jac_one(q, idx, Cs, mode, T, J):  # type: ignore[no-untyped-def]
     M = np.empty((max(n, 1), 12))
     one_config(q, idx, Cs, mode, M, T.reshape((m, 16)), J)
     return 0
+
+
+def _entry_point(kernel: Any) -> Any:
+    """The compiled entry point of an eagerly compiled, single-signature kernel."""
+    (compiled,) = kernel.overloads.values()
+    return compiled.entry_point
+
+
+fk_one_direct = _entry_point(fk_one)
+""":func:`fk_one` without the dispatcher's type checks: for callers that pass its exact types."""
+fk_jac_one_direct = _entry_point(fk_jac_one)
+""":func:`fk_jac_one` without the dispatcher's type checks: for callers that pass its exact types."""
