@@ -1,13 +1,17 @@
 """The stream server: publishes a source's joint readings at a fixed rate, and its topology.
 
 One publisher thread runs a :class:`~modman.stream.ticker.Ticker` at ``rate_hz`` (100 Hz by
-default): each tick it takes one ``source.snapshot()``, sends a ``topology`` frame to every client
-that has not seen the current topology version (so on connect and on every change), then a
-``joints`` frame. It writes to non-blocking sockets itself: handing frames to a sender thread per
-client cost a thread wake-up per frame, which on a loaded 2-core machine put the p99 period at
-14 ms instead of 10. A client that does not keep up gets whole frames dropped once
-``max_pending_bytes`` are waiting for it (it sees a ``seq`` gap; they are counted here), and is
-disconnected when it has accepted nothing for ``send_timeout_s``.
+default): each tick it accepts the connections waiting (at most :data:`ACCEPTS_PER_TICK`), takes
+one ``source.snapshot()``, sends a ``topology`` frame to every client that has not seen the current
+topology version (so on connect and on every change), then a ``joints`` frame. It writes to
+non-blocking sockets itself: handing frames to a sender thread per client cost a thread wake-up per
+frame, which on a loaded 2-core machine put the p99 period at 14 ms instead of 10. It accepts
+connections itself for the same reason: a separate accept thread, busy under connect churn, held
+the GIL when the publisher woke and, running at normal priority, was preempted while holding it
+(a priority inversion): 500 connects per second put a good client's p99 period at 12.8 ms, against
+10.4 ms with the same churn aimed at another process. A client that does not keep up gets whole
+frames dropped once ``max_pending_bytes`` are waiting for it (it sees a ``seq`` gap; they are
+counted here), and is disconnected when it has accepted nothing for ``send_timeout_s``.
 """
 
 from __future__ import annotations
@@ -41,7 +45,10 @@ non-blocking send per frame, about 20 us at 100 Hz: 128 of them use a quarter of
 MAX_CLIENTS = 1024
 """Largest ``max_clients`` (the publisher's work per tick grows with it)."""
 BACKLOG = 128
-"""Connections the kernel queues for the accept thread (a burst of connects is not refused)."""
+"""Connections the kernel queues between ticks (a burst of connects is not refused)."""
+ACCEPTS_PER_TICK = 16
+"""Connections the publisher accepts per tick at most (our choice: 1,600 per second at 100 Hz, about
+1 ms of a tick); more wait in the kernel's backlog, so a connect flood cannot take the schedule."""
 _log = logging.getLogger("modman.stream.server")
 
 
@@ -147,9 +154,8 @@ class StreamServer:
         self._listener: socket.socket | None = None
         self._bound_port = port
         self._stop = threading.Event()
-        self._threads: list[threading.Thread] = []
-        self._peers: list[_Peer] = []
-        self._new_peers: list[_Peer] = []
+        self._thread: threading.Thread | None = None
+        self._peers: list[_Peer] = []  # the publisher's own; others read len() only
         self._peers_lock = threading.Lock()
         self._warn = RateLimitedLog(_log)
         self._ticks = self._sent = self._dropped = self._source_errors = self._clients_total = 0
@@ -175,7 +181,7 @@ class StreamServer:
             listener.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
             listener.bind(addr)
             listener.listen(BACKLOG)
-            listener.settimeout(0.2)
+            listener.setblocking(False)
         except OSError as exc:
             listener.close()
             raise ModmanError(
@@ -185,10 +191,8 @@ class StreamServer:
         self._bound_port = int(listener.getsockname()[1])
         self._stop.clear()
         self._publishing.clear()
-        for target, name in ((self._accept_loop, "accept"), (self._publish_loop, "publish")):
-            thread = threading.Thread(target=target, name=f"modman-stream-{name}", daemon=True)
-            thread.start()
-            self._threads.append(thread)
+        self._thread = threading.Thread(target=self._publish_loop, name="modman-stream-publish", daemon=True)
+        self._thread.start()
         self._publishing.wait(2.0)  # so that realtime_refused is known when start() returns
         _log.info("stream server listening on %s at %g Hz", self.address, self._rate_hz)
         return self
@@ -196,16 +200,15 @@ class StreamServer:
     def stop(self) -> None:
         """Stop publishing, close every connection and join the threads."""
         self._stop.set()
-        if self._listener is not None:
-            self._listener.close()
-        for thread in self._threads:
-            thread.join(timeout=2.0)
-        self._threads.clear()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+            self._thread = None
         with self._peers_lock:
-            peers = self._peers + self._new_peers
-            self._peers, self._new_peers = [], []
+            peers, self._peers = self._peers, []
         for peer in peers:
             self._close(peer)
+        if self._listener is not None:
+            self._listener.close()
         self._listener = None
 
     def __enter__(self) -> StreamServer:
@@ -252,7 +255,7 @@ class StreamServer:
     def stats(self) -> ServerStats:
         """Counters since start."""
         with self._peers_lock:
-            clients = sum(p.alive for p in self._peers) + len(self._new_peers)
+            clients = sum(p.alive for p in self._peers)
         return ServerStats(
             self._ticks,
             self._ticker.skipped,
@@ -265,46 +268,49 @@ class StreamServer:
 
     # --- threads ---------------------------------------------------------------------------
 
-    def _accept_loop(self) -> None:
+    def _accept_waiting(self) -> list[_Peer]:
+        """Accept the connections the kernel has queued (at most :data:`ACCEPTS_PER_TICK`)."""
         assert self._listener is not None
-        listener = self._listener
-        while not self._stop.is_set():
+        new: list[_Peer] = []
+        swept = False
+        for _ in range(ACCEPTS_PER_TICK):
             try:
-                sock, addr = listener.accept()
-            except TimeoutError:
-                continue
-            except OSError:
-                break  # closed by stop()
+                sock, addr = self._listener.accept()
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError as exc:  # e.g. out of file descriptors: try again next tick
+                self._warn.warning("accept", f"stream server: accept failed: {exc.strerror or exc}")
+                break
             where = f"{addr[0]}:{addr[1]}"
-            with self._peers_lock:
-                peers = self._peers + self._new_peers
-            if sum(p.alive for p in peers) >= self._max_clients:
-                for p in peers:  # clients that hung up are noticed here, not only when a send fails
-                    if p.alive and _hung_up(p.sock):
+            alive = [p for p in self._peers if p.alive] + new
+            if len(alive) >= self._max_clients and not swept:
+                swept = True  # clients that hung up are noticed here, not only when a send fails
+                for p in alive:
+                    if _hung_up(p.sock):
                         self._close(p)
-            with self._peers_lock:
-                full = sum(p.alive for p in self._peers + self._new_peers) >= self._max_clients
+                alive = [p for p in alive if p.alive]
+            if len(alive) >= self._max_clients:
                 # a client that has taken no data for a while makes room for a new one
                 victim = min(
-                    (p for p in self._peers if p.alive and p.stalled_since is not None),
+                    (p for p in alive if p.stalled_since is not None),
                     key=lambda p: p.stalled_since or 0.0,
                     default=None,
                 )
-            if full and victim is not None:
+                if victim is None:
+                    full = f"stream server: refusing {where}, {self._max_clients} clients"
+                    self._warn.warning("full", full)
+                    sock.close()
+                    continue
                 self._warn.warning("evict", f"stream server: dropping stalled {victim.address} for {where}")
                 self._close(victim)
-            elif full:
-                self._warn.warning("full", f"stream server: refusing {where}, {self._max_clients} clients")
-                sock.close()
-                continue
             sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
             # A modest kernel buffer: seconds of stale readings queued for a stalled client help no one.
             sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 64 * 1024)
             sock.setblocking(False)
-            with self._peers_lock:
-                self._new_peers.append(_Peer(sock, where))
-                self._clients_total += 1
+            new.append(_Peer(sock, where))
+            self._clients_total += 1
             _log.info("stream client %s connected", where)
+        return new
 
     def _close(self, peer: _Peer) -> None:
         peer.alive = False
@@ -378,12 +384,12 @@ class StreamServer:
         ticker = self._ticker
         hello = f"modman {__version__}"
         while ticker.wait(self._stop):
+            new = self._accept_waiting()
             snap = self._snapshot()
             self._ticks += 1
+            peers = [p for p in self._peers if p.alive] + new
             with self._peers_lock:
-                new, self._new_peers = self._new_peers, []
-                self._peers = [p for p in self._peers if p.alive] + new
-                peers = list(self._peers)
+                self._peers = peers
             stamp = time.time()
             for peer in new:
                 self._send(peer, Hello(peer.next_seq(), stamp, hello, self._rate_hz))
