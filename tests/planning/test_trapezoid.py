@@ -305,3 +305,24 @@ def test_sampling_rate_is_bounded_and_times_must_be_real() -> None:
     # integer and Fraction times are real numbers
     np.testing.assert_array_equal(traj.sample([0, 1])[0], [[0.0], [1.0]])
     assert traj.sample(np.array([Fraction(1, 2)], dtype=object))[0][0, 0] == pytest.approx(0.5)
+
+
+def test_read_only_and_strided_inputs_plan_as_copies_do() -> None:
+    # an IK answer's q is read-only; a column of a batch is strided: both once failed in the kernel
+    model = build_model(PAPER_6DOF)
+    q0 = np.zeros(6)
+    q1 = np.linspace(-0.3, 0.3, 12)[::2]
+    v, a = np.full(6, 0.8), np.full(6, 2.0)
+    expected = plan_joint_move(q0.copy(), q1.copy(), v_max=v.copy(), a_max=a.copy())
+    frozen = [x.copy() for x in (q0, q1, v, a)]
+    for x in frozen:
+        x.setflags(write=False)
+    for args in (frozen, [q0, q1, v, a]):
+        got = plan_joint_move(args[0], args[1], v_max=args[2], a_max=args[3])
+        assert got.duration == expected.duration
+        np.testing.assert_array_equal(
+            got.sample(np.linspace(0, got.duration, 9))[0],
+            expected.sample(np.linspace(0, got.duration, 9))[0],
+        )
+    with_model = plan_joint_move(frozen[0], frozen[1], model=model)
+    assert with_model.duration == plan_joint_move(q0.copy(), q1.copy(), model=model).duration

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
+from numba import njit, types
 
 from modman.planning._checks import MAX_DURATION
 
@@ -92,8 +92,12 @@ def profiles(q0, q1, v, a, phase, t_acc, v_peak, acc):  # type: ignore[no-untype
 
 
 # One explicit signature: the dispatcher refuses anything but float64 1-D arrays with a TypeError
-# (no conversion, no new compilation), which is the planner's first check.
-@njit("f8(f8[:], f8[:], f8[:], f8[:], b1, f8[:, ::1])", cache=True)
+# (no conversion, no new compilation), which is the planner's first check. The inputs are typed
+# read-only, which writeable arrays also match: an IK answer's (read-only) q plans as it is.
+_IN = types.Array(types.float64, 1, "A", readonly=True)
+
+
+@njit(types.float64(_IN, _IN, _IN, _IN, types.boolean, types.Array(types.float64, 2, "C")), cache=True)
 def plan(q0, q1, v, a, phase, out):  # type: ignore[no-untyped-def]
     """Check the inputs and fill ``out (7, n)``: rows ``q0, q1, t_acc, v_peak, a, v, a_max``.
 
