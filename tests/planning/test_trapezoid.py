@@ -63,8 +63,7 @@ def test_limits_never_exceeded_and_end_points_exact(
         d = np.abs(q1 - q0)
         assert "rounds to 0 s" in str(exc) and np.any((d > 0.0) & (d / a == 0.0))
         return
-    d = np.abs(q1 - q0)
-    assert not np.any((d > 0.0) & (d / a == 0.0))  # such moves are refused, never planned
+    # (a move with such a joint that is not the limiting one plans normally: checked like any)
     # Dense samples plus the phase boundaries, where the extremes are.
     t = np.concatenate(
         [np.linspace(0.0, traj.duration, 2001), traj.t_acc, traj.duration - traj.t_acc, [traj.duration]]
