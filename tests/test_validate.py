@@ -195,3 +195,16 @@ def test_a_bool_among_numbers_is_refused_however_nested() -> None:
         with pytest.raises(ConfigurationError, match="must be real numbers"):
             array(bad, "v")
     assert array([[1, 2], [3, 4]], "v").tolist() == [[1.0, 2.0], [3.0, 4.0]]
+
+
+def test_frozen_is_a_read_only_contiguous_copy() -> None:
+    from modman.validate import frozen
+
+    source = np.arange(12.0).reshape(3, 4)[:, ::2]  # not contiguous
+    out = frozen(source)
+    assert out.flags.c_contiguous and not out.flags.writeable and out.dtype == np.float64
+    np.testing.assert_array_equal(out, source)
+    source[0, 0] = -1.0  # the record does not see later changes of what it was built from
+    assert out[0, 0] == 0.0 and source.flags.writeable
+    ints = frozen([1, 2, 3], np.int64)
+    assert ints.dtype == np.int64 and not ints.flags.writeable

@@ -18,6 +18,7 @@ re-exported here), the routine the assembly search places its batches with.
 from __future__ import annotations
 
 import numbers
+import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -28,25 +29,28 @@ from numpy.typing import ArrayLike, NDArray
 
 from modman import se3
 from modman.assembly import Assembly, assemble
-from modman.catalog import Catalog, JointLimits
+from modman.catalog import Catalog, GripperSpec, JointLimits
 from modman.errors import ConfigurationError, UnknownNameError, one_of
-from modman.validate import array, is_finite_real, real_array, shown
+from modman.validate import array, frozen, is_finite_real, real_array, shown
 
 if TYPE_CHECKING:  # modman.placement imports numba: a model build does not need it
+    from modman.calibration import Calibration
     from modman.placement import Bodies
 
-__all__ = ["JointInfo", "JointTree", "LinkInfo", "Model", "as_model", "axis_frames", "build_model"]
+__all__ = [
+    "GripperInfo",
+    "JointInfo",
+    "JointTree",
+    "LinkInfo",
+    "Model",
+    "as_model",
+    "axis_frames",
+    "build_model",
+]
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 T = TypeVar("T")
-
-
-def _ro(a: ArrayLike, dtype: type = np.float64) -> NDArray[Any]:
-    """A read-only C-contiguous copy (model arrays are immutable once built)."""
-    out: NDArray[Any] = np.ascontiguousarray(a, dtype=dtype)
-    out.setflags(write=False)
-    return out
 
 
 @dataclass(frozen=True, slots=True)
@@ -86,6 +90,40 @@ class LinkInfo:
     instance: int
     module_link: int
     via_joint: int = -1
+
+
+@dataclass(frozen=True, slots=True)
+class GripperInfo:
+    """A gripper of the assembly: its mechanism, which is not part of the arm's model joints.
+
+    Attributes:
+        instance: Index of the gripper's module instance.
+        prefix: ``m{instance}``, the prefix of its jaw, drive and pad names in the exports.
+        spec: The gripper mechanism (:class:`modman.catalog.GripperSpec`).
+        node: Link node the jaws slide on.
+        ee: Index of the end effector whose chain ends on this module (its TCP is the grasp
+            centre), ``-1`` when no chain ends there.
+    """
+
+    instance: int
+    prefix: str
+    spec: GripperSpec
+    node: int
+    ee: int
+
+    def joint_name(self, jaw: int) -> str:
+        """The exported name of jaw ``jaw`` (``m6_jaw_left``)."""
+        return f"{self.prefix}_{self.spec.jaws[jaw].name}"
+
+    @property
+    def drive_name(self) -> str:
+        """The exported name of the drive joint and of its actuator's body (``m6_gripper_drive``)."""
+        return f"{self.prefix}_gripper_drive"
+
+    @property
+    def actuator_name(self) -> str:
+        """The exported name of the drive's actuator (``m6_gripper``)."""
+        return f"{self.prefix}_gripper"
 
 
 @dataclass(frozen=True, eq=False)
@@ -129,8 +167,8 @@ class JointTree:
     def __post_init__(self) -> None:
         idx = np.concatenate([self.parent, self.prismatic, self.ee_parent]).astype(np.int64)
         Cs = np.concatenate([self.C.reshape(-1, 16), self.C_ee.reshape(-1, 16)])
-        object.__setattr__(self, "idx", _ro(idx, np.int64))
-        object.__setattr__(self, "Cs", _ro(Cs))
+        object.__setattr__(self, "idx", frozen(idx, np.int64))
+        object.__setattr__(self, "Cs", frozen(Cs))
         object.__setattr__(self, "n_ee", len(self.ee_parent))
         # the single-configuration calls' result shapes, built once (50 ns of a 1.2 us call)
         object.__setattr__(self, "pose_shape", (len(self.ee_parent), 4, 4))
@@ -205,6 +243,25 @@ class Model:
             self.assembly, self.links, placement.bodies_of(self.assembly.catalog), placement.Bodies
         )
 
+    @cached_property
+    def grippers(self) -> tuple[GripperInfo, ...]:
+        """The grippers of the assembly's modules (catalog ``gripper`` sections), instance order.
+
+        Their jaws are not model joints: :attr:`dof`, the kinematics, IK and the design search
+        do not see them; the MJCF and URDF exports and the simulation do.
+        """
+        asm = self.assembly
+        out = []
+        for i in range(len(asm.instances)):
+            g = asm.module(i).gripper
+            if g is None:
+                continue
+            link = asm.module(i).link_index(g.link)
+            node = next(k for k, li in enumerate(self.links) if li.instance == i and li.module_link == link)
+            ends = [e for e, c in enumerate(asm.chains) if c.instance == i]
+            out.append(GripperInfo(i, f"m{i}", g, node, ends[0] if ends else -1))
+        return tuple(out)
+
     @property
     def dof(self) -> int:
         """Number of model joints ``n``."""
@@ -275,6 +332,7 @@ def build_model(
     catalog: Catalog | None = None,
     T_world_base: ArrayLike | None = None,
     T_ee_tool: ArrayLike | None = None,
+    calibration: Calibration | str | os.PathLike[str] | None = None,
 ) -> Model:
     """Build the kinematic model of an assembly (or of connection codes).
 
@@ -284,6 +342,10 @@ def build_model(
         T_world_base: ``(4, 4)`` pose of the base in the world, identity by default.
         T_ee_tool: ``(n_ee, 4, 4)`` or ``(4, 4)`` (all end effectors) tool offsets, identity by
             default.
+        calibration: A :class:`modman.calibration.Calibration` of this assembly, or its
+            ``modman-calibration/1`` file: the joints' local frames, the base and the tool are
+            corrected, and poses are in the measuring device's frame (``T_world_base``, when given,
+            is then the device in the world).
 
     Returns:
         The immutable :class:`Model`.
@@ -304,6 +366,12 @@ def build_model(
         if t.shape != (n_ee, 4, 4):
             raise ConfigurationError(f"T_ee_tool must have shape (4, 4) or ({n_ee}, 4, 4), got {t.shape}")
         tools = np.stack([_transform(x, "T_ee_tool") for x in t])
+    cal = None
+    if calibration is not None:  # modman.calibration: the identified geometry of this assembly
+        from modman.calibration.errormodel import as_calibration
+
+        cal = as_calibration(calibration)
+        base = base @ cal.T_device_base
 
     # --- joint order: chain by chain, base to tip, each (instance, joint) once --------------
     joint_index: dict[tuple[int, int], int] = {}
@@ -368,14 +436,18 @@ def build_model(
 
     ee_node = np.array([node_of[(i, link)] for i, link, _ in chain_ends], dtype=np.int64)
     ee_X = np.empty((n_ee, 4, 4))
+    tool_cal = _EYE if cal is None else cal.T_tool
     for e, (i, _, port) in enumerate(chain_ends):
         spec = asm.module(i)
         frame = spec.ports[port] if port is not None else spec.end_frame()
-        ee_X[e] = frame.T @ tools[e]
+        ee_X[e] = frame.T @ tool_cal @ tools[e]
 
     node_parent = np.array(parent_l, dtype=np.int64)
     node_joint = np.array(joint_l, dtype=np.int64)
     node_X = np.array(X_l)
+    if cal is not None:
+        cal.check(asm.codes(), tuple(j.name for j in joints), n_ee)
+        node_X = cal.correct_nodes(node_joint, node_X)
     node_screw = np.array(screw_l)
     n = len(joints)
     ee_mask = np.zeros((n_ee, n), dtype=bool)
@@ -393,21 +465,21 @@ def build_model(
         links=tuple(links),
         end_effectors=tuple(f"ee{k}" for k in range(n_ee)),
         branches=tuple(tuple(sorted(b)) for b in branches),
-        T_world_base=_ro(base),
-        T_ee_tool=_ro(tools),
-        node_parent=_ro(node_parent, np.int64),
-        node_X=_ro(node_X),
-        node_joint=_ro(node_joint, np.int64),
-        node_screw=_ro(node_screw),
-        ee_node=_ro(ee_node, np.int64),
-        ee_X=_ro(ee_X),
-        ee_mask=_ro(ee_mask, np.bool_),
+        T_world_base=frozen(base),
+        T_ee_tool=frozen(tools),
+        node_parent=frozen(node_parent, np.int64),
+        node_X=frozen(node_X),
+        node_joint=frozen(node_joint, np.int64),
+        node_screw=frozen(node_screw),
+        ee_node=frozen(ee_node, np.int64),
+        ee_X=frozen(ee_X),
+        ee_mask=frozen(ee_mask, np.bool_),
         tree=tree,
     )
 
 
-_EYE = _ro(np.eye(4))
-_ZERO6 = _ro(np.zeros(6))
+_EYE = frozen(np.eye(4))
+_ZERO6 = frozen(np.zeros(6))
 
 
 def node_ancestors(node_parent: IntArray) -> list[list[int]]:
@@ -503,13 +575,13 @@ def _reduce(
     link_parent = owner.copy()
     C_link = fold(link_parent, T0)
     return JointTree(
-        parent=_ro(parent, np.int64),
-        prismatic=_ro(prismatic, np.int64),
-        C=_ro(C),
-        ee_parent=_ro(ee_parent, np.int64),
-        C_ee=_ro(C_ee),
-        link_parent=_ro(link_parent, np.int64),
-        C_link=_ro(C_link),
+        parent=frozen(parent, np.int64),
+        prismatic=frozen(prismatic, np.int64),
+        C=frozen(C),
+        ee_parent=frozen(ee_parent, np.int64),
+        C_ee=frozen(C_ee),
+        link_parent=frozen(link_parent, np.int64),
+        C_link=frozen(C_link),
     )
 
 
@@ -547,13 +619,13 @@ def _link_bodies(
         nodes, cap_a, cap_b, cap_r = np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)
         sphere = np.zeros(0, dtype=np.bool_)
     return make(
-        mass=_ro(mass),
-        com=_ro(com),
-        cap_link=_ro(nodes, np.int64),
-        cap_a=_ro(cap_a),
-        cap_b=_ro(cap_b),
-        cap_r=_ro(cap_r),
-        cap_sphere=_ro(sphere, np.bool_),
+        mass=frozen(mass),
+        com=frozen(com),
+        cap_link=frozen(nodes, np.int64),
+        cap_a=frozen(cap_a),
+        cap_b=frozen(cap_b),
+        cap_r=frozen(cap_r),
+        cap_sphere=frozen(sphere, np.bool_),
     )
 
 

@@ -30,7 +30,7 @@ from types import EllipsisType
 from typing import Any, TypeGuard, TypeVar
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike, DTypeLike, NDArray
 
 from modman.errors import ConfigurationError, ModmanError, UnknownNameError, one_of
 
@@ -40,6 +40,7 @@ __all__ = [
     "array",
     "boolean",
     "choice",
+    "frozen",
     "integer",
     "is_finite_real",
     "is_integer",
@@ -66,6 +67,17 @@ of leading (batch) axes. ``(..., 7)``, ``(None, 3)``, ``(4, 4)``."""
 
 
 # --- scalars ---------------------------------------------------------------------------------
+
+
+def frozen(value: ArrayLike, dtype: DTypeLike = np.float64) -> NDArray[Any]:
+    """A read-only C-contiguous copy of ``value`` as ``dtype``: the arrays of frozen records.
+
+    Values already checked (this converts, it does not validate); a copy, so that nobody holding
+    the original can change the record's contents.
+    """
+    out: NDArray[Any] = np.array(value, dtype=dtype, order="C", copy=True)
+    out.setflags(write=False)
+    return out
 
 
 def shown(value: object, width: int = 60) -> str:

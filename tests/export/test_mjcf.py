@@ -41,7 +41,8 @@ def mujoco_site_poses(model: Model, mj: Any, q: np.ndarray) -> np.ndarray:
 
 def check_fk(model: Model, samples: int, seed: int) -> None:
     mj = compile_mjcf(model)
-    assert mj.nq == model.dof and mj.nu == model.dof
+    grip_q = sum(len(g.spec.jaws) + 1 for g in model.grippers)  # jaws and drive: not model joints
+    assert mj.nq == model.dof + grip_q and mj.nu == model.dof + len(model.grippers)
     rng = np.random.default_rng(seed)
     for _ in range(samples):
         q = rng.uniform(model.lower, model.upper)

@@ -30,8 +30,9 @@ def check_against_pinocchio_and_yourdfpy(model: Model, path: Path, samples: int 
     pm = pin.buildModelFromUrdf(str(path))
     pdata = pm.createData()
     robot = yourdfpy.URDF.load(str(path), build_scene_graph=True, load_meshes=False)
-    movable = [pm.names[i] for i in range(1, pm.njoints)]
-    assert sorted(movable) == sorted(model.joint_names)
+    jaws = [g.joint_name(i) for g in model.grippers for i in range(len(g.spec.jaws))]  # not model joints
+    movable = [pm.names[i] for i in range(1, pm.njoints) if pm.names[i] not in jaws]
+    assert sorted([pm.names[i] for i in range(1, pm.njoints)]) == sorted([*model.joint_names, *jaws])
     rng = np.random.default_rng(seed)
     for _ in range(samples):
         q = rng.uniform(model.lower, model.upper)

@@ -50,7 +50,8 @@ from modman.bus.interface import Bus
 from modman.bus.topology import SlaveReport, Topology, collect
 from modman.catalog import Catalog, as_catalog
 from modman.control import JointController
-from modman.errors import ConfigurationError, ModmanError
+from modman.control.gripper import GripperCommand, GripperState
+from modman.errors import ConfigurationError, ModmanError, one_of
 from modman.model import Model
 from modman.sim.runner import Trajectory
 from modman.stream.source import Snapshot
@@ -227,6 +228,50 @@ class Master:
     def controller(self) -> JointController:
         """The joint controller of the current model."""
         return self._controller
+
+    @property
+    def gripper_serials(self) -> tuple[str, ...]:
+        """Serials of the gripper slaves of the current topology (:attr:`Model.grippers
+        <modman.model.Model.grippers>`, instance order)."""
+        topology = self._topology
+        return tuple(topology.instance_serial[g.instance] for g in topology.model.grippers)
+
+    def grip(self, command: GripperCommand, *, serial: str | None = None) -> None:
+        """Send a gripper command (to ``serial``, default the only gripper) over the bus.
+
+        Raises:
+            BusError: No such gripper, several and no ``serial``, or a bus without a gripper channel.
+        """
+        target = self._gripper_serial(serial)
+        send = getattr(self.bus, "gripper_command", None)
+        if send is None:
+            raise BusError(f"this bus ({type(self.bus).__name__}) carries no gripper commands")
+        send(target, command)
+
+    def gripper_state(self, serial: str | None = None) -> GripperState:
+        """What a gripper slave (``serial``, default the only gripper) reports.
+
+        Raises:
+            BusError: As for :meth:`grip`.
+        """
+        target = self._gripper_serial(serial)
+        read = getattr(self.bus, "gripper_state", None)
+        if read is None:
+            raise BusError(f"this bus ({type(self.bus).__name__}) carries no gripper state")
+        state: GripperState = read(target)
+        return state
+
+    def _gripper_serial(self, serial: str | None) -> str:
+        grippers = self.gripper_serials
+        if serial is None:
+            if len(grippers) != 1:
+                raise BusError(
+                    f"the robot has {len(grippers)} grippers: name one by serial, {one_of(grippers)}"
+                )
+            return grippers[0]
+        if serial not in grippers:
+            raise BusError(f"no gripper slave {serial!r} in {self.codes}, {one_of(grippers)}")
+        return serial
 
     @property
     def fault(self) -> str | None:

@@ -19,6 +19,13 @@ Plugging is all or nothing: :meth:`~SimulatedBus.attach` and :meth:`~SimulatedBu
 everything first and raise :class:`~modman.bus.errors.BusError` with the bus (matings, generation,
 physics) as it was.
 
+Grippers (module ``004``): the gripper's slave reports its code like any module and takes a
+:class:`~modman.control.gripper.GripperCommand` (:meth:`SimulatedBus.gripper_command`), reporting
+a :class:`~modman.control.gripper.GripperState` (:meth:`SimulatedBus.gripper_state`); its
+force controller runs on the slave, once per cycle. A rebuild keeps each gripper's opening but
+not its command (a grip is commanded again after a topology change); its jaws are no joints of
+the process image.
+
 Slave-side safety: a slave that is disabled, unreachable, or gets no command in a cycle engages its
 brake and drives no current; a newly plugged module starts braked until the master enables it.
 Joints off every branch in use are locked at zero (as the model draws them).
@@ -39,8 +46,10 @@ from modman.bus.interface import BusInputs
 from modman.bus.slave import OFFSET_DEGREES, Slave
 from modman.bus.topology import SlaveReport
 from modman.catalog import Catalog, as_catalog
+from modman.control.gripper import GripperCommand, GripperState
 from modman.errors import ConfigurationError, ModmanError, UnknownNameError, one_of
 from modman.model import Model, build_model
+from modman.sim.gripper import SimulatedGripper
 from modman.sim.physics import JointState, return_freed_memory
 from modman.sim.simulated import SimConfig, SimulatedHardware
 
@@ -101,6 +110,8 @@ class SimulatedBus:
         self._slaves: dict[str, Slave] = {base_serial: Slave(base_serial, spec)}
         self._mating: dict[str, Mating] = {}
         self._angles: dict[Key, float] = {}  # joint angles of modules outside the physics
+        self._grip_widths: dict[str, float] = {}  # the last opening of each gripper, per serial
+        self._serials_phys: tuple[str, ...] = ()  # serial of each instance of the physics' assembly
         self._failed: set[str] = set()
         self._serial_count = 1
         self._generation = 0
@@ -563,6 +574,9 @@ class SimulatedBus:
         """New physics for the connected modules; nothing changes until it is built."""
         old: SimulatedHardware | None = None if initial else self.hardware
         old_state = old.state() if old is not None else None
+        if old is not None:  # the grippers' openings, per serial (they survive a rebuild or unplugging)
+            for grip in old.grippers:
+                self._grip_widths[self._serials_phys[grip.info.instance]] = grip.true_width_m
         old_index = {key: k for k, key in enumerate(self._keys)} if old is not None else {}
         asm, serials = self._physical_assembly()
         model = build_model(asm)
@@ -589,6 +603,11 @@ class SimulatedBus:
                     for new, prev in zip(fields, olds, strict=True):
                         new[k] = prev[old_index[key]]
             hw.reset(q0, state=JointState(*fields))
+        for grip in hw.grippers:
+            width = self._grip_widths.get(serials[grip.info.instance])
+            if width is not None:
+                closed, full = grip.spec.width_range
+                grip.reset(width_m=min(max(width, closed), full))
         self.hardware = hw
         self._pwm_phys = np.zeros(model.dof)
         self._brakes = np.ones(model.dof, dtype=bool)
@@ -620,6 +639,38 @@ class SimulatedBus:
         # handed out with every read: read-only, replaced (not written) when it changes
         self._answered_out = self._answered.copy()
         self._answered_out.setflags(write=False)
+
+    # --- grippers: a command and a state per gripper slave ---------------------------------------
+
+    def _gripper(self, serial: str) -> SimulatedGripper:
+        """The simulated gripper of slave ``serial``; it must be connected and answering."""
+        slave = self.slave(serial)
+        if slave.spec.gripper is None:
+            raise BusError(f"slave {serial} ({slave.spec.id} {slave.spec.name}) has no gripper")
+        if serial not in self._serials_phys or self._unreachable(serial):
+            raise BusError(f"gripper slave {serial} does not answer (not connected or behind a failed slave)")
+        instance = self._serials_phys.index(serial)
+        return next(g for g in self.hardware.grippers if g.info.instance == instance)
+
+    def gripper_command(self, serial: str, command: GripperCommand) -> None:
+        """Send a gripper command to slave ``serial`` (it acts from the next cycle on).
+
+        Raises:
+            BusError: The slave has no gripper, or does not answer.
+            ConfigurationError: ``command`` is not a :class:`~modman.control.gripper.GripperCommand`
+                or its values are outside the gripper's range.
+        """
+        if not isinstance(command, GripperCommand):
+            raise ConfigurationError(f"command must be a GripperCommand, got {type(command).__name__}")
+        command.apply(self._gripper(serial).controller)
+
+    def gripper_state(self, serial: str) -> GripperState:
+        """What gripper slave ``serial`` reports (its sensors, as of the last cycle).
+
+        Raises:
+            BusError: The slave has no gripper, or does not answer.
+        """
+        return self._gripper(serial).state()
 
     def joint_angles(self) -> Mapping[Key, float]:
         """True joint angle of every module joint, connected or loose, per (serial, module joint)."""

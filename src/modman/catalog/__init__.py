@@ -7,9 +7,13 @@ from modman.catalog.schema import ActuatorSpec as ActuatorSpec
 from modman.catalog.schema import Branch as Branch
 from modman.catalog.schema import Catalog as Catalog
 from modman.catalog.schema import Frame as Frame
+from modman.catalog.schema import GripperContact as GripperContact
+from modman.catalog.schema import GripperSpec as GripperSpec
+from modman.catalog.schema import JawSpec as JawSpec
 from modman.catalog.schema import JointLimits as JointLimits
 from modman.catalog.schema import JointRating as JointRating
 from modman.catalog.schema import JointSpec as JointSpec
+from modman.catalog.schema import Mimic as Mimic
 from modman.catalog.schema import ModuleKind as ModuleKind
 from modman.catalog.schema import ModuleSpec as ModuleSpec
 from modman.catalog.schema import PIDSpec as PIDSpec

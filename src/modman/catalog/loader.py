@@ -27,9 +27,13 @@ from modman.catalog.schema import (
     ActuatorSpec,
     Catalog,
     Frame,
+    GripperContact,
+    GripperSpec,
+    JawSpec,
     JointLimits,
     JointSpec,
     JointType,
+    Mimic,
     ModuleKind,
     ModuleSpec,
     PIDSpec,
@@ -276,6 +280,71 @@ class _PID(Schema, frozen=True):
     d_cutoff_hz: Positive
 
 
+class _Mimic(Schema, frozen=True):
+    joint: Name
+    multiplier: Finite = 1.0
+    offset: Finite = 0.0
+
+    def __post_init__(self) -> None:
+        if self.multiplier == 0.0:
+            raise ValueError("'multiplier' must not be 0 (the jaw would not move)")
+
+
+class _Jaw(Schema, frozen=True):
+    label: ClassVar[tuple[str, ...]] = ("jaw {name!r}", "jaw {index}")
+    name: Name
+    axis: Vec3
+    limits: _Limits
+    mimic: _Mimic | None = None
+
+    def __post_init__(self) -> None:
+        norm = math.sqrt(sum(a * a for a in self.axis))
+        if abs(norm - 1.0) > 1e-6:
+            raise ValueError(f"'axis' must be unit length within 1e-6, has length {norm:.9g}")
+        if abs(self.axis[2]) > 1e-9:
+            raise ValueError("'axis' must be perpendicular to the module's z axis (the approach axis)")
+        if self.mimic is None and (self.limits.velocity is None or self.limits.effort is None):
+            raise ValueError("the driven jaw (no 'mimic') needs 'velocity' and 'effort' in its 'limits'")
+
+
+class _Pad(Schema, frozen=True):
+    half_size: tuple[Positive, Positive, Positive]
+    friction: tuple[NonNegative, NonNegative, NonNegative]
+    condim: Annotated[int, msgspec.Meta(ge=1, le=6)] = 4
+    solref: tuple[Positive, Positive] = (0.001, 1.0)
+    solimp: tuple[Fraction, Fraction, Positive] = (0.99, 0.999, 0.001)
+
+    def __post_init__(self) -> None:
+        if self.condim not in (1, 3, 4, 6):
+            raise ValueError(f"'condim' must be 1, 3, 4 or 6, got {self.condim}")
+
+
+class _Finger(Schema, frozen=True):
+    thickness: Positive
+    base: Finite
+
+
+class _Spring(Schema, frozen=True):
+    stiffness: Positive
+
+
+class _Sensor(Schema, frozen=True):
+    resolution: Positive
+    noise: NonNegative
+    drive_resolution: Positive
+
+
+class _Gripper(Schema, frozen=True):
+    link: Name
+    center: Vec3
+    jaws: NonEmpty[list[_Jaw]]
+    jaw_mass: Positive
+    pad: _Pad
+    finger: _Finger
+    spring: _Spring
+    sensor: _Sensor
+
+
 class _Module(Schema, frozen=True):
     name: Name
     kind: ModuleKind
@@ -288,6 +357,7 @@ class _Module(Schema, frozen=True):
     actuator: _Actuator | None = None
     pid: _PID | None = None
     extra: dict[str, Any] | None = None  # free-form, not interpreted
+    gripper: _Gripper | None = None
 
 
 def _joint_limits(j: _Joint) -> JointLimits:
@@ -339,10 +409,62 @@ def _module(module_id: str, entry: Any, where: str) -> ModuleSpec:
             actuator=_actuator(m.actuator),
             pid=PIDSpec(m.pid.kp, m.pid.ki, m.pid.kd, m.pid.i_limit, m.pid.d_cutoff_hz) if m.pid else None,
             extra=MappingProxyType(dict(m.extra or {})),
+            gripper=_gripper(m.gripper, f"{where}, gripper") if m.gripper else None,
         )
     except ModmanError as exc:
         msg = str(exc)
         raise CatalogError(msg.replace(f"module {module_id!r}", where, 1)) from None
+
+
+def _gripper(g: _Gripper, where: str) -> GripperSpec:
+    """The gripper section: jaw names unique, exactly one driven jaw, every ``mimic`` naming the
+    driven jaw and keeping the follower within its own limits over the driven jaw's travel."""
+    names = [j.name for j in g.jaws]
+    if len(set(names)) != len(names):
+        raise CatalogError(f"{where}: duplicate jaw name in 'jaws'")
+    if len(g.jaws) < 2:
+        raise CatalogError(f"{where}: 'jaws' needs at least two jaws, has {len(g.jaws)}")
+    driven = [j for j in g.jaws if j.mimic is None]
+    if len(driven) != 1:
+        raise CatalogError(f"{where}: exactly one jaw must be driven (have no 'mimic'), found {len(driven)}")
+    lead = driven[0]
+    for j in g.jaws:
+        if j.mimic is None:
+            continue
+        jw = f"{where}, jaw {j.name!r}, mimic"
+        if j.mimic.joint != lead.name:
+            raise CatalogError(f"{jw}: 'joint' {j.mimic.joint!r} must be the driven jaw {lead.name!r}")
+        ends = [j.mimic.multiplier * q + j.mimic.offset for q in (lead.limits.lower, lead.limits.upper)]
+        if min(ends) < j.limits.lower - 1e-9 or max(ends) > j.limits.upper + 1e-9:
+            raise CatalogError(
+                f"{jw}: over the driven jaw's travel the jaw moves over [{min(ends):g}, {max(ends):g}],"
+                f" outside its limits [{j.limits.lower:g}, {j.limits.upper:g}]"
+            )
+    if g.finger.base >= g.center[2] + g.pad.half_size[2]:
+        raise CatalogError(f"{where}, finger: 'base' {g.finger.base:g} must be below the pads' top")
+    pad = g.pad
+    return GripperSpec(
+        link=g.link,
+        center=g.center,
+        jaws=tuple(
+            JawSpec(
+                name=j.name,
+                axis=j.axis,
+                limits=JointLimits(j.limits.lower, j.limits.upper, j.limits.velocity, j.limits.effort),
+                mimic=Mimic(j.mimic.joint, j.mimic.multiplier, j.mimic.offset) if j.mimic else None,
+            )
+            for j in g.jaws
+        ),
+        jaw_mass=g.jaw_mass,
+        pad_half_size=pad.half_size,
+        finger_thickness=g.finger.thickness,
+        finger_base=g.finger.base,
+        stiffness=g.spring.stiffness,
+        sensor_resolution=g.sensor.resolution,
+        sensor_noise=g.sensor.noise,
+        drive_resolution=g.sensor.drive_resolution,
+        contact=GripperContact(pad.friction, pad.condim, pad.solref, pad.solimp),
+    )
 
 
 def _geometry(raw: Mapping[str, Any], links: tuple[str, ...], where: str) -> dict[str, tuple[Shape, ...]]:

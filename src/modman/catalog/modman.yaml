@@ -84,11 +84,34 @@ modules:
     ports:
       - {name: mount, link: palm, xyz: [0.0, 0.0, 0.0], rpy: [3.141592653589793, 0.0, 0.0]}
     tcp: {name: tcp, link: palm, xyz: [0.0, 0.0, 0.16], rpy: [0.0, 0.0, 0.0]}
-    geometry:
+    geometry:                  # the palm; the jaws are the gripper's own bodies (below)
       palm:
         - {type: cylinder, from: [0.0, 0.0, 0.0], to: [0.0, 0.0, 0.08], radius: 0.05}
-        - {type: cylinder, from: [0.0, -0.03, 0.08], to: [0.0, -0.03, 0.15], radius: 0.012}
-        - {type: cylinder, from: [0.0, 0.03, 0.08], to: [0.0, 0.03, 0.15], radius: 0.012}
+    # The mechanism of section II-C / Fig. 5: two parallel jaws coupled to one actuator (jaw_right
+    # mimics jaw_left), a series spring between the actuator and the jaws whose deflection gives
+    # the grip force. Jaw travel q is measured from the closed position: the opening is 2 q.
+    # Not joints of the arm's model (modman.model.Model.grippers, not Model.joints).
+    # OUR ESTIMATES (the paper gives none of these numbers): 0..40 mm travel per jaw (0..80 mm
+    # opening, for the 20-70 mm objects an SR300 sees well at 0.2-0.5 m), 50 mm/s per jaw, 40 N
+    # per jaw, 50 g per jaw, spring 4000 N/m (10 mm deflection at 40 N), deflection sensor 5 um
+    # steps (0.02 N) with 2 um noise, drive encoder 1 um steps, rubber pads 24 x 6 x 50 mm with
+    # friction 1.0 (sliding), 0.005 m (torsional), 1e-4 m (rolling).
+    # OUR CHOICE: condim 4 (torsional friction keeps a held object from turning about the jaw
+    # axis); solref/solimp as stiff as a 0.5 ms step allows (pad penetration about 1 um at 40 N).
+    gripper:
+      link: palm
+      center: [0.0, 0.0, 0.16]           # the grasp centre: the TCP, between the pads' faces
+      jaws:
+        - {name: jaw_left, axis: [0.0, 1.0, 0.0],
+           limits: {lower: 0.0, upper: 0.04, velocity: 0.05, effort: 40.0}}
+        - {name: jaw_right, axis: [0.0, -1.0, 0.0], limits: {lower: 0.0, upper: 0.04},
+           mimic: {joint: jaw_left, multiplier: 1.0, offset: 0.0}}
+      jaw_mass: 0.05
+      pad: {half_size: [0.012, 0.003, 0.025], friction: [1.0, 0.005, 0.0001], condim: 4,
+            solref: [0.001, 1.0], solimp: [0.99, 0.999, 0.001]}
+      finger: {thickness: 0.008, base: 0.08}
+      spring: {stiffness: 4000.0}
+      sensor: {resolution: 5.0e-6, noise: 2.0e-6, drive_resolution: 1.0e-6}
 
   "005":
     name: link_b

@@ -26,9 +26,13 @@ __all__ = [
     "Branch",
     "Catalog",
     "Frame",
+    "GripperContact",
+    "GripperSpec",
+    "JawSpec",
     "JointLimits",
     "JointRating",
     "JointSpec",
+    "Mimic",
     "ModuleKind",
     "ModuleSpec",
     "PIDSpec",
@@ -179,6 +183,188 @@ class JointSpec:
         object.__setattr__(self, "screw", _frozen(np.array(A)))
 
 
+@dataclass(frozen=True, slots=True)
+class Mimic:
+    """A coupled joint: ``q = multiplier * q_joint + offset`` (URDF's ``<mimic>``)."""
+
+    joint: str
+    multiplier: float = 1.0
+    offset: float = 0.0
+
+
+@dataclass(frozen=True, slots=True)
+class JawSpec:
+    """A gripper jaw: a prismatic joint of the gripper mechanism, not a joint of the arm's model.
+
+    Attributes:
+        name: Jaw name, unique within the module (``jaw_left``).
+        axis: Unit opening direction in the module frame: the jaw's pad face is at
+            ``center + q * axis`` (``q`` = the jaw's travel from the closed position, m).
+        limits: Travel range (m), speed (m/s) and force (N) of the jaw.
+        mimic: How the jaw follows the driven jaw (``None`` for the driven jaw itself).
+    """
+
+    name: str
+    axis: tuple[float, float, float]
+    limits: JointLimits
+    mimic: Mimic | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class GripperContact:
+    """MuJoCo contact parameters of the jaw pads (see MuJoCo's ``geom`` attributes).
+
+    Attributes:
+        friction: ``(sliding, torsional, rolling)`` friction coefficients.
+        condim: Contact dimensionality (1, 3, 4 or 6).
+        solref: ``(timeconst, dampratio)`` of the contact's reference dynamics.
+        solimp: ``(dmin, dmax, width)`` of the contact's impedance.
+    """
+
+    friction: tuple[float, float, float]
+    condim: int
+    solref: tuple[float, float]
+    solimp: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class GripperSpec:
+    """A parallel gripper: jaws coupled to one driven jaw, moved by one actuator through a
+    series spring (paper section II-C: "coupled to each other to be driven by a single actuator",
+    "detect gripping force using spring deflection").
+
+    The drive sets a position ``p`` in the driven jaw's coordinate; the spring between the drive
+    and the jaws deflects by ``d = q - p`` when the jaws are blocked, and each jaw presses with
+    ``F = stiffness * d``.
+
+    Attributes:
+        link: The module link the jaws slide on.
+        center: Grasp centre in the module frame (the pads' faces meet there at ``q = 0``).
+        jaws: The jaws; exactly one has no ``mimic`` (the driven jaw, :attr:`driven`).
+        jaw_mass: Mass of each jaw (kg).
+        pad_half_size: Half sizes of a pad box ``(along x, thickness, along z)`` (m).
+        finger_thickness: Thickness of the finger behind a pad (m).
+        finger_base: Height (module z) where the fingers start (m): the palm's face.
+        stiffness: Series-spring stiffness referred to one jaw (N/m).
+        sensor_resolution: Step of the spring-deflection sensor (m).
+        sensor_noise: Standard deviation of its noise (m).
+        drive_resolution: Step of the drive's position encoder (m).
+        contact: Contact parameters of the pads.
+    """
+
+    link: str
+    center: tuple[float, float, float]
+    jaws: tuple[JawSpec, ...]
+    jaw_mass: float
+    pad_half_size: tuple[float, float, float]
+    finger_thickness: float
+    finger_base: float
+    stiffness: float
+    sensor_resolution: float
+    sensor_noise: float
+    drive_resolution: float
+    contact: GripperContact
+
+    @property
+    def driven(self) -> JawSpec:
+        """The jaw without ``mimic``: the one the drive moves."""
+        return next(j for j in self.jaws if j.mimic is None)
+
+    @property
+    def travel(self) -> float:
+        """Travel of the driven jaw (m): its upper minus lower limit."""
+        lim = self.driven.limits
+        return lim.upper - lim.lower
+
+    @property
+    def speed(self) -> float:
+        """Rated jaw speed (m/s): the driven jaw's velocity limit."""
+        v = self.driven.limits.velocity
+        assert v is not None  # the loader requires it
+        return v
+
+    @property
+    def max_force(self) -> float:
+        """Largest grip force per jaw (N): the driven jaw's effort limit."""
+        f = self.driven.limits.effort
+        assert f is not None  # the loader requires it
+        return f
+
+    def jaw_positions(self, q: float) -> tuple[float, ...]:
+        """Every jaw's travel when the driven jaw is at ``q`` (the mimic rule)."""
+        return tuple(q if j.mimic is None else j.mimic.multiplier * q + j.mimic.offset for j in self.jaws)
+
+    def jaw_boxes(self, jaw: int) -> tuple[tuple[str, NDArray[np.float64], tuple[float, float, float]], ...]:
+        """The boxes of jaw ``jaw`` in its frame (the module frame moved by ``q * axis``).
+
+        Returns:
+            ``(("pad", T, half), ("finger", T, half))``: each box's pose ``T (4, 4)`` and half
+            sizes along its own axes ``(x, y, z)``, its ``y`` along the jaw's opening axis ``a``
+            and its ``z`` along the module's ``z``. The pad's inner face is at :attr:`center`;
+            the finger sits behind the pad, from :attr:`finger_base` to the pad's top.
+        """
+        a = np.asarray(self.jaws[jaw].axis, dtype=np.float64)
+        z = np.array([0.0, 0.0, 1.0])
+        R = np.column_stack([np.cross(a, z), a, z])
+        c = np.asarray(self.center, dtype=np.float64)
+        hx, hy, hz = self.pad_half_size
+        top = c[2] + hz
+        ft = self.finger_thickness
+        pad = np.eye(4)
+        pad[:3, :3] = R
+        pad[:3, 3] = c + hy * a
+        finger = np.eye(4)
+        finger[:3, :3] = R
+        finger[:3, 3] = c + (2.0 * hy + 0.5 * ft) * a
+        finger[2, 3] = 0.5 * (self.finger_base + top)
+        return (
+            ("pad", _frozen(pad), (hx, hy, hz)),
+            ("finger", _frozen(finger), (hx, 0.5 * ft, 0.5 * (top - self.finger_base))),
+        )
+
+    def pad_contacts(self, jaw: int) -> NDArray[np.float64]:
+        """``(6, 3)`` centres of the pad's contact spheres in the jaw's frame.
+
+        Their radius is the pad's half thickness, so they touch the pad's inner face; they sit in
+        two columns (along the pad's x, at 0.7 of its half width) and three rows (along z: at the
+        grasp centre and at 0.7 of the half height above and below it), OUR CHOICE: an object as
+        small as the pad's width still meets a row of two at the grasp centre. Spheres rather than
+        the box: MuJoCo's box-box collider gave between one and four contact points per pad on a
+        held box, changing from step to step; a sphere gives one point against any object shape.
+        (The slip of a held object measured the same with either.)
+        """
+        T = self.jaw_boxes(jaw)[0][1]
+        hx, _, hz = self.pad_half_size
+        grid = np.array([[sx * 0.7 * hx, 0.0, sz * 0.7 * hz] for sz in (0, -1, 1) for sx in (-1, 1)])
+        return _frozen(grid @ T[:3, :3].T + T[:3, 3])
+
+    @property
+    def jaw_inertia(self) -> float:
+        """Each jaw's principal moments of inertia (kg m^2), OUR ESTIMATE: a radius of gyration
+        of 1 cm about its centre of mass (the pad's centre); a jaw only slides, so only its mass
+        matters to its motion."""
+        return self.jaw_mass * 1e-4
+
+    def travel_for(self, width: float) -> float:
+        """The driven jaw's travel that gives an opening of ``width`` (m): :meth:`width` inverted
+        (it is affine in the travel); ``width`` is not range-checked here."""
+        lim = self.driven.limits
+        closed, full = self.width(lim.lower), self.width(lim.upper)
+        return lim.lower + (width - closed) / (full - closed) * (lim.upper - lim.lower)
+
+    @property
+    def width_range(self) -> tuple[float, float]:
+        """``(closed, fully open)`` openings (m)."""
+        lim = self.driven.limits
+        return self.width(lim.lower), self.width(lim.upper)
+
+    def width(self, q: float) -> float:
+        """Opening between two jaws (m) when the driven jaw is at ``q``: the sum of their travels
+        (two opposed jaws; for other layouts the sum of the first two)."""
+        p = self.jaw_positions(q)
+        return p[0] + p[1]
+
+
 @dataclass(frozen=True)
 class Frame:
     """A frame carried by a link (a port or a TCP), pose given in the module frame at zero."""
@@ -236,6 +422,9 @@ class ModuleSpec:
         pid: The module's PID gains, or ``None`` (the controller then designs gains).
         extra: The entry's free-form ``extra`` mapping, which modman does not interpret
             (colours, part numbers), read-only.
+        gripper: The module's gripper mechanism (jaws, spring, sensor), or ``None``. Its jaws
+            are not in :attr:`joints`: they are no joints of the arm's model (``dof``, IK and the
+            design search do not see them), only of the simulation and the bus.
     """
 
     id: str
@@ -252,6 +441,7 @@ class ModuleSpec:
     actuator: ActuatorSpec | None = None
     pid: PIDSpec | None = None
     extra: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}), compare=False)
+    gripper: GripperSpec | None = None
     branches: tuple[Branch, ...] = field(init=False, repr=False, compare=False)
     _link_index: Mapping[str, int] = field(init=False, repr=False, compare=False)
     _parent_joint: tuple[int, ...] = field(init=False, repr=False, compare=False)
@@ -303,6 +493,8 @@ class ModuleSpec:
                 raise CatalogError(
                     f"{where}, frame {frame.name!r}: unknown link {frame.link!r}, {one_of(self.links)}"
                 )
+        if self.gripper is not None and self.gripper.link not in link_index:
+            raise CatalogError(f"{where}, gripper: unknown link {self.gripper.link!r}, {one_of(self.links)}")
         object.__setattr__(self, "_link_index", MappingProxyType(link_index))
         object.__setattr__(self, "_parent_joint", tuple(parent_joint))
         object.__setattr__(self, "_walks", {})

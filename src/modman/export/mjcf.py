@@ -42,7 +42,7 @@ from modman.export._files import check_name, write_document
 from modman.export.urdf import link_offsets
 from modman.inertia import link_mass_properties
 from modman.meshes import link_color
-from modman.model import Model
+from modman.model import GripperInfo, Model
 from modman.validate import is_finite_real
 
 if TYPE_CHECKING:
@@ -160,18 +160,24 @@ def to_mjcf(
     for e, k in enumerate(model.ee_node):
         sites.setdefault(int(k), []).append(e)
 
+    grippers: dict[int, list[GripperInfo]] = {}
+    for grip in model.grippers:
+        grippers.setdefault(grip.node, []).append(grip)
+
     with_meshes = visuals and meshes
     assets = _mesh_assets(model) if with_meshes else {}
     lines = [
         f"<!-- modman MJCF export of {model.codes} ({n} DOF). -->",
         f"<mujoco model={quoteattr(name)}>",
         '  <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>',
-        f'  <option timestep="{_f(timestep)}" gravity="{_vec(g)}" integrator="{integrator}"/>',
+        f'  <option timestep="{_f(timestep)}" gravity="{_vec(g)}" integrator="{integrator}"'
+        f"{_GRIPPER_OPTION if model.grippers else ''}/>",
         "  <default>",  # the robot's geoms have their own classes: geoms a user adds keep MuJoCo's defaults
         '    <site group="2" size="0.01" rgba="0.9 0.2 0.2 1"/>',
         '    <default class="visual"><geom type="mesh" contype="0" conaffinity="0" group="2"/></default>',
         '    <default class="collision"><geom contype="1" conaffinity="0" '
         f'group="{3 if with_meshes else 1}" rgba="0.75 0.75 0.78 1"/></default>',
+        *_gripper_defaults(model),
         "  </default>",
     ]
     if assets:
@@ -238,6 +244,8 @@ def to_mjcf(
         for e in sites.get(k, ()):
             ee = model.end_effectors[e]
             lines.append(f"{pad}  <site name={quoteattr(ee)}{_pose(D_inv[k] @ model.ee_X[e])}/>")
+        for grip in grippers.get(k, ()):
+            lines.extend(_gripper_bodies(grip, D_inv[k], pad + "  ", visuals))
 
     # depth first without recursion (a deep tree must not meet Python's recursion limit):
     # (node, depth) opens a body, (-1, depth) closes one
@@ -251,16 +259,167 @@ def to_mjcf(
         stack.append((-1, depth))
         stack.extend((child, depth + 1) for child in reversed(children[k]))
     lines.append("  </worldbody>")
-    if actuators and n:
-        peak = _peak_torques(model)
+    lines.extend(_gripper_coupling(model, timestep))
+    if (actuators and n) or model.grippers:
         lines.append("  <actuator>")
-        for j, info in enumerate(model.joints):
-            limit = f' ctrlrange="{_f(-peak[j])} {_f(peak[j])}"' if peak[j] > 0.0 else ""
-            named = f"name={quoteattr(info.name)} joint={quoteattr(info.name)}"
-            lines.append(f'    <motor {named} gear="1"{limit}/>')
+        if actuators:
+            peak = _peak_torques(model)
+            for j, info in enumerate(model.joints):
+                limit = f' ctrlrange="{_f(-peak[j])} {_f(peak[j])}"' if peak[j] > 0.0 else ""
+                named = f"name={quoteattr(info.name)} joint={quoteattr(info.name)}"
+                lines.append(f'    <motor {named} gear="1"{limit}/>')
+        lines.extend(_gripper_actuator(grip) for grip in model.grippers)
         lines.append("  </actuator>")
     lines.append("</mujoco>")
     return "\n".join(lines) + "\n"
+
+
+# --- grippers (catalog ``gripper`` sections; modman.catalog.GripperSpec) ---------------------------
+
+_GRIPPER_OPTION = ' cone="elliptic" impratio="10" noslip_iterations="3"'
+"""With a gripper (OUR CHOICE, measured): elliptic friction cones, ``impratio`` 10 (friction
+constraints stiffer than the normal ones, MuJoCo's advice for grasping) and 3 ``noslip``
+iterations: without them a 0.3 kg box held at 15 N under gravity crept 1.4 mm/s, with them 3 um/s.
+What remains over a fast move (0.6 mm over the paper arm's 1 s six-joint move at rated speed) does
+not depend on the grip force, the friction or these options but grows with the time step and the
+contacts' ``solref`` time constant: MuJoCo's contacts constrain accelerations ``J qddot`` and leave
+the velocity-product (centripetal, Coriolis) part ``Jdot qdot`` to their velocity feedback
+(``b ~ 1/tau``), and friction holds velocities, not positions, so a held object lags along the pads
+at ``v = c tau |a_vp|`` (``a_vp`` its centre's velocity-product acceleration; ``c = 1/4`` measured
+on four pick-and-place carries, 0.1-2.8 mm, within 6 %) and the lag adds up. ``tau`` is already
+MuJoCo's smallest (``2 timestep``): keep moves that swing a held object short (the pick-and-place
+carry takes the shortest move of its candidates)."""
+
+DRIVE_MASS = 0.2
+"""kg: the gripper drive's reflected inertia (motor and lead screw at the jaw), OUR ESTIMATE."""
+DRIVE_STIFFNESS = 1.0e5
+"""N/m: stiffness of the drive's own position servo (its ``position`` actuator), OUR CHOICE: 12x
+the two jaws' springs, so the spring, not the servo, sets the grip force; the drive is critically
+damped (``kv = 2 sqrt(kp m)``)."""
+JAW_DAMPING = 4.0
+"""N s/m: viscous damping of each jaw slide, OUR ESTIMATE (0.14 of critical for a 50 g jaw on the
+4000 N/m spring; a jaw moving freely at 50 mm/s reads 0.2 N of drag on the spring)."""
+DRIVE_MARGIN = 1.25
+"""OUR CHOICE: the drive's travel past the closed end and its force limit leave 25 % over what the
+rated grip force needs (``max_force / stiffness`` of spring travel, ``max_force`` per jaw), so the
+force controller, not the limits, sets the force up to the rating."""
+MIMIC_SOLIMP = (0.9999, 0.9999, 0.001)
+"""Impedance of the jaw coupling (``<equality joint>``), OUR CHOICE: nearly hard, so the jaws stay
+symmetric to about 1e-7 m under the full grip force (measured in the tests)."""
+
+
+def _gripper_defaults(model: Model) -> list[str]:
+    if not model.grippers:
+        return []
+    c = model.grippers[0].spec.contact  # one class per document: the first gripper's pads
+    return [
+        '    <default class="gripper_pad"><geom type="box" contype="0" conaffinity="0" group="2" '
+        'rgba="0.15 0.15 0.15 1"/></default>',
+        '    <default class="gripper_contact"><geom contype="1" conaffinity="0" group="3" '
+        f'priority="1" condim="{c.condim}" friction="{_vec(c.friction)}" solref="{_vec(c.solref)}" '
+        f'solimp="{_vec(c.solimp)}" rgba="0.1 0.1 0.1 1"/></default>',
+        '    <default class="gripper_finger"><geom type="box" contype="1" conaffinity="0" group="2" '
+        'rgba="0.6 0.62 0.66 1"/></default>',
+    ]
+
+
+def _gripper_bodies(grip: GripperInfo, D_inv: Array, pad: str, visuals: bool) -> list[str]:
+    """The jaw bodies (slide joints, pads, fingers) and the drive body, inside the palm's body.
+
+    The jaw body's frame is the module frame (at zero travel); ``D_inv`` maps it into the palm
+    body's frame (the identity for a link without a joint, as a palm is).
+    """
+    g = grip.spec
+    out = []
+    origin = _pose(D_inv)
+    m = g.jaw_mass
+    for i, jaw in enumerate(g.jaws):
+        name = grip.joint_name(i)
+        boxes = g.jaw_boxes(i)
+        com = boxes[0][1][:3, 3]  # the pad's centre: a jaw is mostly its pad and finger tip
+        out.append(f"{pad}<body name={quoteattr(name)}{origin}>")
+        out.append(
+            f'{pad}  <inertial pos="{_vec(com)}" mass="{_f(m)}" diaginertia="{_vec([g.jaw_inertia] * 3)}"/>'
+        )
+        lim = jaw.limits
+        out.append(
+            f'{pad}  <joint name={quoteattr(name)} type="slide" axis="{_vec(jaw.axis)}" '
+            f'range="{_f(lim.lower)} {_f(lim.upper)}" damping="{_f(JAW_DAMPING)}"/>'
+        )
+        if visuals:
+            for part, T, half in boxes:
+                out.append(
+                    f'{pad}  <geom name={quoteattr(f"{name}_{part}")} class="gripper_{part}"'
+                    f'{_pose(T)} size="{_vec(half)}"/>'
+                )
+            for c, centre in enumerate(g.pad_contacts(i)):
+                out.append(
+                    f'{pad}  <geom name={quoteattr(f"{name}_pad{c}")} class="gripper_contact" type="sphere" '
+                    f'pos="{_vec(centre)}" size="{_f(g.pad_half_size[1])}"/>'
+                )
+        out.append(f"{pad}</body>")
+    drive = g.driven
+    lo = drive.limits.lower - DRIVE_MARGIN * g.max_force / g.stiffness  # the drive goes past a blocked jaw
+    name = grip.drive_name
+    out.append(f"{pad}<body name={quoteattr(name)}{origin}>")
+    # the drive only slides: its rotational inertia only has to be positive (OUR CHOICE, 1e-6 kg m^2)
+    out.append(f'{pad}  <inertial pos="0 0 0" mass="{_f(DRIVE_MASS)}" diaginertia="1e-06 1e-06 1e-06"/>')
+    out.append(
+        f'{pad}  <joint name={quoteattr(name)} type="slide" axis="{_vec(drive.axis)}" '
+        f'range="{_f(lo)} {_f(drive.limits.upper)}"/>'
+    )
+    out.append(f"{pad}</body>")
+    return out
+
+
+def _gripper_coupling(model: Model, timestep: float) -> list[str]:
+    """The series springs (fixed tendons jaw - drive) and the jaw couplings (``<equality joint>``)."""
+    if not model.grippers:
+        return []
+    out = ["  <tendon>"]
+    for grip in model.grippers:
+        g = grip.spec
+        for i, jaw in enumerate(g.jaws):
+            # the spring of each jaw: length = q_jaw - (its mimic of the drive's position)
+            mult, off = (1.0, 0.0) if jaw.mimic is None else (jaw.mimic.multiplier, jaw.mimic.offset)
+            name = grip.joint_name(i)
+            out.append(
+                f'    <fixed name={quoteattr(name + "_spring")} stiffness="{_f(g.stiffness)}" '
+                f'springlength="{_f(off)}">'
+            )
+            out.append(f'      <joint joint={quoteattr(name)} coef="1"/>')
+            out.append(f'      <joint joint={quoteattr(grip.drive_name)} coef="{_f(-mult)}"/>')
+            out.append("    </fixed>")
+    out.append("  </tendon>")
+    out.append("  <equality>")
+    for grip in model.grippers:
+        g = grip.spec
+        lead = grip.joint_name(g.jaws.index(g.driven))
+        for i, jaw in enumerate(g.jaws):
+            if jaw.mimic is None:
+                continue
+            name = grip.joint_name(i)
+            out.append(
+                f"    <joint name={quoteattr(name + '_mimic')} joint1={quoteattr(name)} "
+                f"joint2={quoteattr(lead)} "
+                f'polycoef="{_f(jaw.mimic.offset)} {_f(jaw.mimic.multiplier)} 0 0 0" '
+                f'solref="{_f(2.0 * timestep)} 1" solimp="{_vec(MIMIC_SOLIMP)}"/>'
+            )
+    out.append("  </equality>")
+    return out
+
+
+def _gripper_actuator(grip: GripperInfo) -> str:
+    """The drive's position servo: ctrl = drive position (m), force limited to both jaws' pull."""
+    g = grip.spec
+    kv = 2.0 * math.sqrt(DRIVE_STIFFNESS * DRIVE_MASS)
+    f = DRIVE_MARGIN * g.max_force * len(g.jaws)
+    lo = g.driven.limits.lower - DRIVE_MARGIN * g.max_force / g.stiffness
+    return (
+        f"    <position name={quoteattr(grip.actuator_name)} joint={quoteattr(grip.drive_name)} "
+        f'kp="{_f(DRIVE_STIFFNESS)}" kv="{_f(kv)}" ctrlrange="{_f(lo)} {_f(g.driven.limits.upper)}" '
+        f'forcerange="{_f(-f)} {_f(f)}"/>'
+    )
 
 
 def _asset_name(module_id: str, link: str) -> str:

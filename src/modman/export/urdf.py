@@ -36,7 +36,7 @@ from modman.catalog.geometry import Cylinder, Shape
 from modman.export._files import check_name, write_document
 from modman.inertia import link_mass_properties
 from modman.meshes import link_color
-from modman.model import Model
+from modman.model import GripperInfo, Model
 
 __all__ = ["link_offsets", "mesh_file_name", "to_urdf", "write_link_meshes", "write_urdf"]
 
@@ -97,6 +97,36 @@ def _collision_shapes(shapes: Iterable[Shape], Dk: Array, link: str) -> list[str
         else:
             out.append(element(Dk @ shape.frame(), f'<sphere radius="{r}"/>'))
     return out + ends  # numbered in the order made: the names are unique, not sequential
+
+
+def _jaw_links(grip: GripperInfo, visuals: bool) -> list[str]:
+    """A link per jaw of a gripper: its mass at the pad, its pad and finger boxes.
+
+    URDF has no springs and no second actuator: the drive and the series spring are the MJCF's
+    (:mod:`modman.export.mjcf`); here the jaws are the coupled joints a URDF consumer moves.
+    """
+    g = grip.spec
+    out = []
+    m = g.jaw_mass
+    for i in range(len(g.jaws)):
+        name = grip.joint_name(i)
+        boxes = g.jaw_boxes(i)
+        com = np.eye(4)
+        com[:3, 3] = boxes[0][1][:3, 3]
+        out.append(f"  <link name={quoteattr(name)}>")
+        out.append(
+            f'    <inertial>{_origin(com)}<mass value="{_f(m)}"/><inertia ixx="{_f(g.jaw_inertia)}" ixy="0" '
+            f'ixz="0" iyy="{_f(g.jaw_inertia)}" iyz="0" izz="{_f(g.jaw_inertia)}"/></inertial>'
+        )
+        if visuals:
+            for part, T, half in boxes:
+                geom = f'<geometry><box size="{_vec(2.0 * np.asarray(half))}"/></geometry>'
+                out.append(f"    <visual name={quoteattr(f'{name}_{part}')}>{_origin(T)}{geom}</visual>")
+                out.append(
+                    f"    <collision name={quoteattr(f'{name}_{part}')}>{_origin(T)}{geom}</collision>"
+                )
+        out.append("  </link>")
+    return out
 
 
 def to_urdf(model: Model, *, name: str = "modman", visuals: bool = True, mesh_dir: str | None = None) -> str:
@@ -173,6 +203,8 @@ def to_urdf(model: Model, *, name: str = "modman", visuals: bool = True, mesh_di
         lines.append("  </link>")
     for ee in model.end_effectors:
         lines.append(f"  <link name={quoteattr(ee)}/>")
+    for grip in model.grippers:
+        lines.extend(_jaw_links(grip, visuals))
 
     def joint_xml(name: str, jtype: str, parent: str, child: str, origin: Array, extra: str = "") -> None:
         lines.append(f"  <joint name={quoteattr(name)} type={quoteattr(jtype)}>")
@@ -215,6 +247,23 @@ def to_urdf(model: Model, *, name: str = "modman", visuals: bool = True, mesh_di
     for e, ee in enumerate(model.end_effectors):
         k = int(model.ee_node[e])
         joint_xml(f"{ee}_fixed", "fixed", model.links[k].name, ee, D_inv[k] @ model.ee_X[e])
+    for grip in model.grippers:  # the jaws: prismatic, the followers with <mimic> of the driven jaw
+        g = grip.spec
+        lead = grip.joint_name(g.jaws.index(g.driven))
+        for i, jaw in enumerate(g.jaws):
+            lim = jaw.limits
+            extra = (
+                f'<axis xyz="{_vec(np.asarray(jaw.axis, dtype=np.float64))}"/>\n'
+                f'    <limit lower="{_f(lim.lower)}" '
+                f'upper="{_f(lim.upper)}" effort="{_f(g.max_force)}" velocity="{_f(g.speed)}"/>'
+            )
+            if jaw.mimic is not None:
+                extra += (
+                    f"\n    <mimic joint={quoteattr(lead)} multiplier={quoteattr(_f(jaw.mimic.multiplier))} "
+                    f"offset={quoteattr(_f(jaw.mimic.offset))}/>"
+                )
+            name = grip.joint_name(i)
+            joint_xml(name, "prismatic", model.links[grip.node].name, name, D_inv[grip.node], extra)
     lines.append("</robot>")
     return "\n".join(lines) + "\n"
 

@@ -46,6 +46,8 @@ def supports(hardware: Any, controller: Any) -> bool:
     """True when :func:`run_fused` can run this pair exactly as the generic loop would."""
     if type(hardware) is not SimulatedHardware or type(controller) is not JointController:
         return False
+    if hardware.grippers:  # a gripper's controller runs every period, outside the fused kernel
+        return False
     n = hardware.model.dof
     return (
         controller.feedforward is None

@@ -18,7 +18,7 @@ Everything is in model joint order and link-side units; MuJoCo's own order is ma
 from __future__ import annotations
 
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -63,6 +63,10 @@ class Physics:
         drivetrain: Per-joint drivetrain (default: :meth:`Drivetrain.for_model`).
         timestep: Physics step (s).
         gravity: ``(3,)`` gravity in the world frame.
+        contacts: Let the robot's geoms touch what ``edit_spec`` adds (a gripper's pads, the
+            collision shapes); False (default): contacts are off, the robot's geoms are visual.
+        edit_spec: Called with the ``mujoco.MjSpec`` before it is compiled, to add a world
+            (tables, free objects); the robot's names are :func:`~modman.export.mjcf.to_mjcf`'s.
 
     Attributes:
         model: The robot.
@@ -78,6 +82,8 @@ class Physics:
         *,
         timestep: float = 5e-4,
         gravity: Sequence[float] = GRAVITY,
+        contacts: bool = False,
+        edit_spec: Callable[[Any], None] | None = None,
     ) -> None:
         import mujoco
 
@@ -98,7 +104,12 @@ class Physics:
             meshes=False,  # the capsules suffice to look at; meshes would slow every hot-plug rebuild
         )
         spec = mujoco.MjSpec.from_string(xml)
-        spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)  # geoms are visual only
+        if not contacts:  # the arm alone: its geoms are visual only
+            spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+        if edit_spec is not None:  # the world around the robot (a table, objects): added by the caller
+            # every robot body has its inertial; added bodies may take theirs from their geoms
+            spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_AUTO
+            edit_spec(spec)
         for k in np.flatnonzero(model.node_joint >= 0):
             j = int(model.node_joint[k])
             name = model.joint_names[j]
@@ -162,7 +173,7 @@ class Physics:
         self._act = np.array(
             [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, n) for n in model.joint_names], dtype=np.int64
         )
-        self._act_identity = bool(np.array_equal(self._act, np.arange(model.dof)))
+        self._act_identity = bool(np.array_equal(self._act, np.arange(model.dof))) and m.nu == model.dof
         # views of mj_data's state (MjData builds a new view on every attribute access)
         self._qpos, self._qvel, self._ctrl = self.mj_data.qpos, self.mj_data.qvel, self.mj_data.ctrl
         index = np.array([self._qadr, self._vadr, self._rvadr, self._act], dtype=np.int64)

@@ -11,14 +11,17 @@ Coulomb and viscous friction, transmission stiffness with lost motion (backlash)
 damping, back-EMF and current limit, PWM zero-order hold, encoder quantisation and noise, joint
 position limits (MuJoCo limit constraints), brakes. Not modelled: motor inductance and thermal
 limits, cogging, torque ripple, friction that varies with load or temperature, kinematic errors of
-the real modules (the model is exact by construction), bus latency and jitter, contacts.
+the real modules (the model is exact by construction), bus latency and jitter, contacts (unless
+:attr:`SimConfig.contacts`: then the robot's geoms, a gripper's pads among them, touch what
+``edit_spec`` adds). A gripper (:attr:`SimulatedHardware.grippers`, :mod:`modman.sim.gripper`)
+runs its own force controller once per period, in :meth:`SimulatedHardware.wait`.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -61,6 +64,8 @@ class SimConfig:
         encoder_noise: Encoder noise standard deviation (rad), scalar or per joint.
         encoder_resolution: ``"stated"`` (0.002 deg, Table 2) or ``"bits"`` (19-bit counts).
         gravity: ``(3,)`` gravity in the world frame (m/s^2).
+        contacts: Let the robot's geoms (a gripper's pads) touch what ``edit_spec`` adds; off
+            by default (:class:`~modman.sim.physics.Physics`).
     """
 
     period: float = 1e-3
@@ -71,6 +76,7 @@ class SimConfig:
     encoder_noise: float | Sequence[float] = DEFAULT_ENCODER_NOISE
     encoder_resolution: Literal["stated", "bits"] = "stated"
     gravity: Sequence[float] = GRAVITY
+    contacts: bool = False
 
     def __post_init__(self) -> None:
         validate.number(self.period, "period", low=0.0, low_open=True)
@@ -96,6 +102,13 @@ class SimulatedHardware:
         actuator: Actuator model (default :meth:`ActuatorModel.for_model`).
         drivetrain: Drivetrain (default :meth:`Drivetrain.for_model` with the config's options).
         encoder: Encoders (default :meth:`Encoder.for_model` with the config's noise).
+        edit_spec: Called with the ``mujoco.MjSpec`` before it compiles (a table, objects:
+            :class:`~modman.sim.physics.Physics`).
+
+    Attributes:
+        grippers: One :class:`~modman.sim.gripper.SimulatedGripper` per gripper of the model
+            (:attr:`Model.grippers <modman.model.Model.grippers>`), started fully open; their
+            controllers run once per period in :meth:`wait`.
 
     Raises:
         ConfigurationError: An argument of the wrong type, a seed that is not an integer >= 0,
@@ -113,6 +126,7 @@ class SimulatedHardware:
         actuator: ActuatorModel | None = None,
         drivetrain: Drivetrain | None = None,
         encoder: Encoder | None = None,
+        edit_spec: Callable[[Any], None] | None = None,
     ) -> None:
         model = as_model(model)
         if config is not None and not isinstance(config, SimConfig):
@@ -156,7 +170,23 @@ class SimulatedHardware:
                 resolution=cfg.encoder_resolution,
             )
         )
-        self.physics = Physics(model, self.drivetrain, timestep=cfg.timestep, gravity=cfg.gravity)
+        self.physics = Physics(
+            model,
+            self.drivetrain,
+            timestep=cfg.timestep,
+            gravity=cfg.gravity,
+            contacts=cfg.contacts,
+            edit_spec=edit_spec,
+        )
+        from modman.sim.gripper import SimulatedGripper
+
+        # the grippers' sensor noise has its own stream: the joint encoders' readings stay as they were
+        self.grippers = tuple(
+            SimulatedGripper(
+                self.physics, g, rng=np.random.default_rng(None if seed is None else [seed, g.instance])
+            )
+            for g in model.grippers
+        )
         self._period = float(cfg.period)
         self._substeps = cfg.substeps
         self._ticks = 0
@@ -218,6 +248,8 @@ class SimulatedHardware:
     def wait(self) -> None:
         """Advance the physics by one control period with the held PWM duty."""
         self._tau = self.actuator.torque(self._pwm, self.physics.rotor_qd, friction=False)
+        for gripper in self.grippers:
+            gripper.step(self._period)
         self.physics.step(self._tau, self._substeps)
         self._ticks += 1
 
