@@ -35,9 +35,9 @@ def get_assembly(codes: str, catalog_path: str | None) -> Assembly:
     return assemble(codes, catalog)
 
 
-def get_model(codes: str, catalog_path: str | None) -> Model:
-    """The model of ``CODES`` over ``--catalog``."""
-    return build_model(get_assembly(codes, catalog_path))
+def get_model(codes: str, catalog_path: str | None, calibration_path: str | None = None) -> Model:
+    """The model of ``CODES`` over ``--catalog``, with ``--calibration`` applied when given."""
+    return build_model(get_assembly(codes, catalog_path), calibration=calibration_path)
 
 
 def parse_floats(text: str, option: str) -> list[float]:

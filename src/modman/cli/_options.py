@@ -22,6 +22,17 @@ def catalog_option(f: F) -> F:
     )(f)
 
 
+def calibration_option(f: F) -> F:
+    """``--calibration FILE``: apply a ``modman-calibration/1`` file (poses in the device's frame)."""
+    return click.option(
+        "--calibration",
+        "calibration_path",
+        type=click.Path(dir_okay=False),
+        default=None,
+        help="Calibration YAML (modman calibrate) to apply: identified geometry, poses in the device frame.",
+    )(f)
+
+
 def json_option(f: F) -> F:
     """``--json``: print one JSON document on stdout and nothing else."""
     return click.option("--json", "as_json", is_flag=True, help="Print one JSON document on stdout.")(f)

@@ -22,7 +22,7 @@ from modman.cli._common import (
     rich_console,
     save_npy,
 )
-from modman.cli._options import catalog_option, choice_option, codes_argument, json_option
+from modman.cli._options import calibration_option, catalog_option, choice_option, codes_argument, json_option
 from modman.errors import ConfigurationError, ModmanError
 from modman.model import Model
 
@@ -162,10 +162,11 @@ def print_model(model: Model, console: Any | None = None) -> None:
 @click.command("model")
 @codes_argument
 @catalog_option
+@calibration_option
 @json_option
-def model_cmd(codes: str, catalog_path: str | None, as_json: bool) -> None:
+def model_cmd(codes: str, catalog_path: str | None, calibration_path: str | None, as_json: bool) -> None:
     """Build the kinematic model of CODES and show its instances, branches, joints and end effectors."""
-    model = get_model(codes, catalog_path)
+    model = get_model(codes, catalog_path, calibration_path)
     if as_json:
         emit_json(model_document(model))
     else:
@@ -241,6 +242,7 @@ def print_poses(
 @codes_argument
 @q_options
 @catalog_option
+@calibration_option
 @json_option
 def fk_cmd(
     codes: str,
@@ -249,6 +251,7 @@ def fk_cmd(
     q_file: str | None,
     out: str | None,
     catalog_path: str | None,
+    calibration_path: str | None,
     as_json: bool,
 ) -> None:
     """Forward kinematics of CODES: end-effector poses in the base frame.
@@ -258,7 +261,7 @@ def fk_cmd(
     """
     from modman.kinematics import forward_kinematics
 
-    model = get_model(codes, catalog_path)
+    model = get_model(codes, catalog_path, calibration_path)
     q = _q_inputs(model, q_text, q_file, out, deg)
     if q_file is not None:
         assert out is not None
@@ -312,6 +315,7 @@ def _emit_per_end_effector(
     help="space: world frame (Modern Robotics J_s); body: end-effector frame (J_b).",
 )
 @catalog_option
+@calibration_option
 @json_option
 def jacobian_cmd(
     codes: str,
@@ -321,6 +325,7 @@ def jacobian_cmd(
     out: str | None,
     frame: str,
     catalog_path: str | None,
+    calibration_path: str | None,
     as_json: bool,
 ) -> None:
     """Jacobians of CODES (6 x n per end effector, rows angular then linear).
@@ -329,7 +334,7 @@ def jacobian_cmd(
     """
     from modman.kinematics import fk_and_jacobian
 
-    model = get_model(codes, catalog_path)
+    model = get_model(codes, catalog_path, calibration_path)
     q = _q_inputs(model, q_text, q_file, out, deg)
     if q_file is not None:
         assert out is not None
@@ -365,8 +370,15 @@ def jacobian_cmd(
     help="Visuals as the catalog cylinders and spheres, in the one file (no mesh files).",
 )
 @catalog_option
+@calibration_option
 def urdf_cmd(
-    codes: str, output: str, name: str, no_visuals: bool, no_meshes: bool, catalog_path: str | None
+    codes: str,
+    output: str,
+    name: str,
+    no_visuals: bool,
+    no_meshes: bool,
+    catalog_path: str | None,
+    calibration_path: str | None = None,
 ) -> None:
     """Export the model of CODES as URDF (joint names and order as in `modman model`).
 
@@ -376,7 +388,7 @@ def urdf_cmd(
     """
     from modman.export.urdf import write_urdf
 
-    model = get_model(codes, catalog_path)
+    model = get_model(codes, catalog_path, calibration_path)
     path = write_urdf(model, output, name=name, visuals=not no_visuals, meshes=not no_meshes)
     meshes = path.parent / f"{path.stem}_meshes"
     extra = (

@@ -11,6 +11,7 @@ from numpy.typing import NDArray
 
 from modman.cli._common import emit_json, get_model, load_npy, parse_floats, parse_q, rich_console, save_npy
 from modman.cli._options import (
+    calibration_option,
     catalog_option,
     choice_option,
     codes_argument,
@@ -207,6 +208,7 @@ def _print(model: Model, res: Any, names: list[str], batch: bool) -> None:
     "--out", type=click.Path(dir_okay=False), default=None, help="Batch: save q (B, n) to this .npy."
 )
 @catalog_option
+@calibration_option
 @json_option
 def ik_cmd(
     codes: str,
@@ -224,6 +226,7 @@ def ik_cmd(
     rest_text: str | None,
     out: str | None,
     catalog_path: str | None,
+    calibration_path: str | None,
     as_json: bool,
 ) -> int:
     """Inverse kinematics: joint values that reach target poses (exit 0 solved, 1 not solved).
@@ -235,7 +238,7 @@ def ik_cmd(
     """
     from modman.ik import SolverOptions, solve
 
-    model = get_model(codes, catalog_path)
+    model = get_model(codes, catalog_path, calibration_path)
     for name, tol in (("--tol-position", tol_position), ("--tol-orientation", tol_orientation)):
         number(tol, name, low=0.0, low_open=True)  # named by its option, before the solver sees it
     if targets_file is not None and target_texts:

@@ -9,6 +9,7 @@ import click
 
 from modman.cli._common import emit_json, get_model, rich_console
 from modman.cli._options import (
+    calibration_option,
     catalog_option,
     choice_option,
     codes_argument,
@@ -47,6 +48,7 @@ def _sampling_options(f: Any) -> Any:
 )
 @plot_option("Save a PNG figure.")
 @catalog_option
+@calibration_option
 @json_option
 def workspace_cmd(
     codes: str,
@@ -57,6 +59,7 @@ def workspace_cmd(
     axes: str,
     plot_path: str | None,
     catalog_path: str | None,
+    calibration_path: str | None,
     as_json: bool,
 ) -> None:
     """Workspace of CODES by Monte-Carlo sampling: volume, reach, bounding box, dexterity.
@@ -66,7 +69,7 @@ def workspace_cmd(
     """
     from modman.workspace import analyze, plot
 
-    model = get_model(codes, catalog_path)
+    model = get_model(codes, catalog_path, calibration_path)
     ws = analyze(
         model,
         ee=ee,
