@@ -25,6 +25,7 @@ from numpy.typing import NDArray
 
 from modman.cli._common import emit_json, get_model, parse_floats, parse_q, rich_console
 from modman.cli._options import (
+    calibration_option,
     catalog_option,
     choice_option,
     codes_argument,
@@ -181,6 +182,7 @@ def out_options(f: Callable[..., Any]) -> Any:
 )
 @out_options
 @catalog_option
+@calibration_option
 @json_option
 def plan_joint_cmd(
     codes: str,
@@ -192,12 +194,13 @@ def plan_joint_cmd(
     sync: str,
     out: PlanOutputs,
     catalog_path: str | None,
+    calibration_path: str | None,
     as_json: bool,
 ) -> None:
     """A synchronised trapezoidal move of CODES from --from to --to (rated speeds by default)."""
     from modman.planning.trapezoid import plan_joint_move
 
-    model = get_model(codes, catalog_path)
+    model = get_model(codes, catalog_path, calibration_path)
     start = model.zero() if q_from is None else parse_q(q_from, model, deg=deg, option="--from")
     goal = parse_q(q_to, model, deg=deg, option="--to")
     traj = plan_joint_move(
@@ -282,6 +285,7 @@ def plan_joint_cmd(
 )
 @out_options
 @catalog_option
+@calibration_option
 @json_option
 def plan_cartesian_cmd(
     codes: str,
@@ -293,6 +297,7 @@ def plan_cartesian_cmd(
     step: float,
     out: PlanOutputs,
     catalog_path: str | None,
+    calibration_path: str | None,
     as_json: bool,
 ) -> None:
     """A Cartesian path of CODES through the waypoints of a file, solved and timed.
@@ -313,7 +318,7 @@ def plan_cartesian_cmd(
     """
     from modman.planning.waypoints import load_waypoints
 
-    model = get_model(codes, catalog_path)
+    model = get_model(codes, catalog_path, calibration_path)
     spec = load_waypoints(waypoints_path)
     file_start = None if spec.start is None else spec.start_for(model)  # checked even if --from is given
     if q_from is not None:
@@ -367,3 +372,8 @@ def plan_cartesian_cmd(
     )
     console.print("end configuration: [" + ", ".join(f"{v:.5f}" for v in plan.q[-1]) + "]")
     out.report(console)
+
+
+from modman.cli.plan_path import plan_path_cmd  # noqa: E402 (issue 14: `modman plan path`)
+
+plan_group.add_command(plan_path_cmd)

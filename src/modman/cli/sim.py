@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from pathlib import Path
@@ -11,6 +12,7 @@ import click
 
 from modman.cli._common import emit_json, get_model, parse_q, rich_console
 from modman.cli._options import (
+    calibration_option,
     catalog_option,
     codes_argument,
     json_option,
@@ -31,6 +33,7 @@ from modman.errors import ConfigurationError, ModmanError
 @click.option("--no-visuals", is_flag=True, help="Leave out all geometry (meshes and capsules).")
 @click.option("--no-meshes", is_flag=True, help="Leave out the visual meshes (the capsules are drawn).")
 @catalog_option
+@calibration_option
 def mjcf_cmd(
     codes: str,
     output: str,
@@ -39,6 +42,7 @@ def mjcf_cmd(
     no_visuals: bool,
     no_meshes: bool,
     catalog_path: str | None,
+    calibration_path: str | None,
 ) -> None:
     """Export the model of CODES as a MuJoCo MJCF file (joint names as in `modman model`).
 
@@ -47,7 +51,7 @@ def mjcf_cmd(
     """
     from modman.export.mjcf import to_mjcf
 
-    model = get_model(codes, catalog_path)
+    model = get_model(codes, catalog_path, calibration_path)
     text = to_mjcf(model, name=name, timestep=timestep, visuals=not no_visuals, meshes=not no_meshes)
     try:
         Path(output).write_text(text, encoding="utf-8")
@@ -95,6 +99,9 @@ def _plot_and_emit(
     "plan_path",
     help="Joint trajectory to follow: JSON {t, q[, qd, joints]} or .npz with t and q.",
 )
+@path_option(
+    "--scene", "scene_path", help="Obstacles (modman-scene/1) added to the MuJoCo world as static bodies."
+)
 @click.option("--from", "q_from", default=None, help="Start configuration (comma-separated; default zeros).")
 @click.option("--to", "q_to", default=None, help="Plan a trapezoidal move from --from to this configuration.")
 @click.option("--deg", is_flag=True, help="--from/--to revolute values are in degrees.")
@@ -109,10 +116,12 @@ def _plot_and_emit(
 @click.option("--rigid", is_flag=True, help="Rigid transmissions (no compliance, no backlash).")
 @plot_option("Write a plot of positions, velocities, tracking error and PWM (PNG).")
 @catalog_option
+@calibration_option
 @json_option
 def simulate_cmd(
     codes: str,
     plan_path: str | None,
+    scene_path: str | None,
     q_from: str | None,
     q_to: str | None,
     deg: bool,
@@ -122,6 +131,7 @@ def simulate_cmd(
     rigid: bool,
     plot_path: str | None,
     catalog_path: str | None,
+    calibration_path: str | None,
     as_json: bool,
 ) -> None:
     """Simulate CODES under joint PID at 1 kHz in MuJoCo and report tracking error, torque, saturation.
@@ -138,7 +148,7 @@ def simulate_cmd(
     from modman.sim.runner import run
     from modman.sim.simulated import SimulatedHardware
 
-    model = get_model(codes, catalog_path)
+    model = get_model(codes, catalog_path, calibration_path)
     if plan_path is not None and q_to is not None:
         raise ConfigurationError("give --plan or --to, not both")
     if duration is not None and not (math.isfinite(duration) and duration > 0):
@@ -153,7 +163,13 @@ def simulate_cmd(
         trajectory = plan_joint_move(start, parse_q(q_to, model, deg=deg, option="--to"), model=model)
     if duration is None and trajectory is None:
         duration = 1.0
-    hw = SimulatedHardware(model, config=_sim_config(noise, rigid), q0=start, seed=seed)
+    from modman.sim.scene import scene_editor  # issue 14: --scene
+
+    editor = scene_editor(scene_path)
+    config = _sim_config(noise, rigid)
+    if editor is not None:  # the obstacles are bodies the robot's geoms touch
+        config = dataclasses.replace(config, contacts=True)
+    hw = SimulatedHardware(model, config=config, q0=start, seed=seed, edit_spec=editor)
     log = run(hw, JointController.for_model(model), trajectory, duration=duration)
     summary = log.summary()
     assert log.q is not None and log.tau is not None

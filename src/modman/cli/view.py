@@ -36,6 +36,9 @@ from modman.errors import ConfigurationError
     "https://robots.example.org); every other page is refused at the handshake. Repeatable.",
 )
 @click.option("--duration", type=click.FloatRange(0.0, None), default=None, help="Stop after S seconds.")
+@click.option(
+    "--scene", "scene_path", default=None, help="Obstacles to draw, with a tool gizmo that plans around them."
+)
 @catalog_option
 def view_cmd(
     codes: str | None,
@@ -45,6 +48,7 @@ def view_cmd(
     fps: float,
     allow_origins: tuple[str, ...],
     duration: float | None,
+    scene_path: str | None,
     catalog_path: str | None,
 ) -> None:
     """Serve the 3D viewer of CODES (default: the paper's 6-DOF arm) at http://127.0.0.1:8080.
@@ -65,12 +69,21 @@ def view_cmd(
         raise ConfigurationError("view: give CODES or --connect HOST:PORT, not both")
     if address is not None:
         parse_address(address, option="--connect")
+    if scene_path is not None and address is not None:
+        raise ConfigurationError("view: --scene applies to a standalone viewer, not with --connect")
+    from modman.scene import read_scene  # issue 14: obstacles and the tool gizmo
+
+    scene = None if scene_path is None else read_scene(scene_path)
     catalog = get_catalog(catalog_path)
     asm = None if codes is None else get_assembly(codes, catalog_path)
     stop = _stop_on_signals()
     with Viewer(
         asm, connect=address, catalog=catalog, host=host, port=port, fps=fps, allow_origins=allow_origins
     ) as viewer:
+        if scene is not None:
+            from modman.viz.obstacles import ObstacleView
+
+            ObstacleView(viewer, scene)
         what = f"following {address}" if address else (viewer.model.codes if viewer.model else "")
         moved = f" (port {port} was taken)" if port and viewer.port != port else ""
         click.echo(f"modman view: {what} at {viewer.url}{moved} (Ctrl-C stops)")

@@ -1,8 +1,11 @@
-"""Compiled (numba) GJK distance between solid cylinders and capsules.
+"""Compiled (numba) GJK distance between solid cylinders, capsules, boxes and triangles.
 
 Gilbert-Johnson-Keerthi on the Minkowski difference of two convex shapes given by their support
 maps. A shape is a segment ``a-b`` with radius ``r`` and a kind: 0 a solid cylinder (flat ends),
-1 a capsule (a sphere when ``a == b``). The closest point of the simplex to the origin uses the
+1 a capsule (a sphere when ``a == b``); the general form (:func:`shape_distance3`) adds a third
+point ``c`` and two kinds for obstacles: 2 an axis-aligned box with corners ``a`` (min) and ``b``
+(max), 3 a triangle ``a b c`` (a thin plate); both grown by ``r`` (Minkowski sum with a ball,
+``r = 0`` for the plain solid). The closest point of the simplex to the origin uses the
 region tests of Ericson, Real-Time Collision Detection (5.1.2, 5.1.5, 5.1.6). Distances are exact to
 ``TOL**2`` (relative) when the shapes are apart, and 0 when they touch or overlap.
 """
@@ -12,10 +15,22 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-__all__ = ["TOL", "pair_distances", "pair_distances_parallel", "shape_distance"]
+__all__ = [
+    "BOX",
+    "CAPSULE",
+    "CYLINDER",
+    "TOL",
+    "TRIANGLE",
+    "pair_distances",
+    "pair_distances_parallel",
+    "shape_distance",
+    "shape_distance3",
+]
 
 TOL = 1e-4
 _MAX_ITER = 64
+CYLINDER, CAPSULE, BOX, TRIANGLE = 0, 1, 2, 3
+"""The shape kinds."""
 
 
 @njit(cache=True, inline="always")
@@ -45,6 +60,93 @@ def _support(a, b, r, kind, dx, dy, dz, out):  # type: ignore[no-untyped-def]
         py += s * ey
         pz += s * ez
     out[0], out[1], out[2] = px, py, pz
+
+
+@njit(cache=True, inline="always")
+def _support3(a, b, c, r, kind, dx, dy, dz, out):  # type: ignore[no-untyped-def]
+    """:func:`_support` of any kind (``c`` is used by triangles only)."""
+    if kind <= 1:
+        _support(a, b, r, kind, dx, dy, dz, out)
+        return
+    if kind == 2:  # box: the corner on d's side, per axis
+        px = b[0] if dx > 0.0 else a[0]
+        py = b[1] if dy > 0.0 else a[1]
+        pz = b[2] if dz > 0.0 else a[2]
+    else:  # triangle: the vertex farthest along d
+        sa = a[0] * dx + a[1] * dy + a[2] * dz
+        sb = b[0] * dx + b[1] * dy + b[2] * dz
+        sc = c[0] * dx + c[1] * dy + c[2] * dz
+        if sa >= sb and sa >= sc:
+            px, py, pz = a[0], a[1], a[2]
+        elif sb >= sc:
+            px, py, pz = b[0], b[1], b[2]
+        else:
+            px, py, pz = c[0], c[1], c[2]
+    if r > 0.0:
+        n = np.sqrt(dx * dx + dy * dy + dz * dz)
+        if n > 0.0:
+            px += r * dx / n
+            py += r * dy / n
+            pz += r * dz / n
+    out[0], out[1], out[2] = px, py, pz
+
+
+@njit(cache=True, inline="always")
+def _bounding_sphere(a, b, c, r, kind, centre):  # type: ignore[no-untyped-def]
+    """A sphere around the shape: its centre into ``centre (3,)``; returns its radius."""
+    if kind == 3:
+        for i in range(3):
+            centre[i] = (a[i] + b[i] + c[i]) / 3.0
+        far = 0.0
+        for i in range(3):
+            p = a if i == 0 else (b if i == 1 else c)
+            dx, dy, dz = p[0] - centre[0], p[1] - centre[1], p[2] - centre[2]
+            far = max(far, dx * dx + dy * dy + dz * dz)
+        return np.sqrt(far) + r
+    # segment a-b (cylinder: sqrt((L/2)^2 + r^2) <= L/2 + r) or box diagonal a-b
+    h = 0.0
+    for i in range(3):
+        centre[i] = 0.5 * (a[i] + b[i])
+        d = 0.5 * (b[i] - a[i])
+        h += d * d
+    return np.sqrt(h) + r
+
+
+@njit(cache=True)
+def _segment_distance(a1, b1, a2, b2):  # type: ignore[no-untyped-def]
+    """Distance between the segments ``a1-b1`` and ``a2-b2`` (Ericson 5.1.9, clamped)."""
+    d1x, d1y, d1z = b1[0] - a1[0], b1[1] - a1[1], b1[2] - a1[2]
+    d2x, d2y, d2z = b2[0] - a2[0], b2[1] - a2[1], b2[2] - a2[2]
+    rx, ry, rz = a1[0] - a2[0], a1[1] - a2[1], a1[2] - a2[2]
+    A = d1x * d1x + d1y * d1y + d1z * d1z
+    E = d2x * d2x + d2y * d2y + d2z * d2z
+    F = d2x * rx + d2y * ry + d2z * rz
+    eps = 1e-18
+    if eps >= A and eps >= E:
+        s = t = 0.0
+    elif eps >= A:
+        s = 0.0
+        t = min(max(F / E, 0.0), 1.0)
+    else:
+        C = d1x * rx + d1y * ry + d1z * rz
+        if eps >= E:
+            t = 0.0
+            s = min(max(-C / A, 0.0), 1.0)
+        else:
+            B = d1x * d2x + d1y * d2y + d1z * d2z
+            den = A * E - B * B
+            s = min(max((B * F - C * E) / den, 0.0), 1.0) if den > eps * A * E else 0.0
+            t = (B * s + F) / E
+            if t < 0.0:
+                t = 0.0
+                s = min(max(-C / A, 0.0), 1.0)
+            elif t > 1.0:
+                t = 1.0
+                s = min(max((B - C) / A, 0.0), 1.0)
+    x = rx + s * d1x - t * d2x
+    y = ry + s * d1y - t * d2y
+    z = rz + s * d1z - t * d2z
+    return np.sqrt(x * x + y * y + z * z)
 
 
 @njit(cache=True, inline="always")
@@ -184,40 +286,45 @@ def _closest_simplex(W, n, v, keep, tmp, tkeep):  # type: ignore[no-untyped-def]
 
 @njit(cache=True)
 def _distance(a1, b1, r1, k1, a2, b2, r2, k2, stop, W, v, p, q, tmp, keep, tkeep):  # type: ignore[no-untyped-def]
-    """Distance between two shapes (0 when they touch or overlap), with caller's scratch arrays.
+    """Distance between two segment shapes (kinds 0, 1): :func:`_distance3` without ``c``."""
+    return _distance3(a1, b1, a1, r1, k1, a2, b2, a2, r2, k2, stop, W, v, p, q, tmp, keep, tkeep)
+
+
+@njit(cache=True)
+def _distance3(a1, b1, c1, r1, k1, a2, b2, c2, r2, k2, stop, W, v, p, q, tmp, keep, tkeep):  # type: ignore[no-untyped-def]
+    """Distance between two shapes of any kind (0 when they touch or overlap), with caller's
+    scratch arrays.
 
     Returns early with a lower bound of the distance once that bound exceeds ``stop`` (pass
     ``inf`` for the exact distance).
     """
-    # broad phase: spheres around the two shapes
-    ra = 0.0
-    rb = 0.0
-    cx = cy = cz = 0.0
-    for i in range(3):
-        ha = 0.5 * (b1[i] - a1[i])
-        hb = 0.5 * (b2[i] - a2[i])
-        ra += ha * ha
-        rb += hb * hb
-        c = 0.5 * (a1[i] + b1[i]) - 0.5 * (a2[i] + b2[i])
-        if i == 0:
-            cx = c
-        elif i == 1:
-            cy = c
-        else:
-            cz = c
-    bound = np.sqrt(cx * cx + cy * cy + cz * cz) - np.sqrt(ra) - r1 - np.sqrt(rb) - r2
+    if k1 != 0 and k2 != 0 and (r1 > 0.0 or r2 > 0.0):
+        # both are a polytope core (segment, box, triangle) grown by a ball: GJK on the cores,
+        # which ends after a few steps (on the grown shapes, curved, it converges only linearly)
+        d = _distance3(a1, b1, c1, 0.0, k1, a2, b2, c2, 0.0, k2, stop + r1 + r2, W, v, p, q, tmp, keep, tkeep)
+        return max(d - r1 - r2, 0.0)
+    if k1 <= 1 and k2 <= 1:
+        # segment shapes: the capsules around them contain them, so the capsules' distance (closed
+        # form) bounds theirs from below, and settles every pair farther apart than stop
+        lower = _segment_distance(a1, b1, a2, b2) - r1 - r2
+        if lower > stop:
+            return lower
+    # broad phase: spheres around the two shapes (p and q are scratch here)
+    ra = _bounding_sphere(a1, b1, c1, r1, k1, p)
+    rb = _bounding_sphere(a2, b2, c2, r2, k2, q)
+    cx, cy, cz = p[0] - q[0], p[1] - q[1], p[2] - q[2]
+    bound = np.sqrt(cx * cx + cy * cy + cz * cz) - ra - rb
     if bound > stop:
         return bound
-    # start from the difference of the segment midpoints
-    for i in range(3):
-        v[i] = 0.5 * (a1[i] + b1[i]) - 0.5 * (a2[i] + b2[i])
+    # start from the difference of the centres
+    v[0], v[1], v[2] = cx, cy, cz
     if v[0] == 0.0 and v[1] == 0.0 and v[2] == 0.0:
         v[0] = 1.0
     n = 0
     dist2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
     for _ in range(_MAX_ITER):
-        _support(a1, b1, r1, k1, -v[0], -v[1], -v[2], p)
-        _support(a2, b2, r2, k2, v[0], v[1], v[2], q)
+        _support3(a1, b1, c1, r1, k1, -v[0], -v[1], -v[2], p)
+        _support3(a2, b2, c2, r2, k2, v[0], v[1], v[2], q)
         wx, wy, wz = p[0] - q[0], p[1] - q[1], p[2] - q[2]
         vv = v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
         vw = v[0] * wx + v[1] * wy + v[2] * wz
@@ -246,6 +353,13 @@ def shape_distance(a1, b1, r1, k1, a2, b2, r2, k2):  # type: ignore[no-untyped-d
     """Distance between two shapes ``(a, b, radius, kind)`` (0 when they touch or overlap)."""
     W, v, p, q, tmp, keep, tkeep = _scratch()
     return _distance(a1, b1, r1, k1, a2, b2, r2, k2, np.inf, W, v, p, q, tmp, keep, tkeep)
+
+
+@njit(cache=True)
+def shape_distance3(a1, b1, c1, r1, k1, a2, b2, c2, r2, k2):  # type: ignore[no-untyped-def]
+    """Distance between two shapes ``(a, b, c, radius, kind)`` of any kind (0: touch or overlap)."""
+    W, v, p, q, tmp, keep, tkeep = _scratch()
+    return _distance3(a1, b1, c1, r1, k1, a2, b2, c2, r2, k2, np.inf, W, v, p, q, tmp, keep, tkeep)
 
 
 @njit(cache=True, inline="always")
