@@ -34,7 +34,8 @@ def test_the_story_loops_through_the_hot_plug_and_keeps_the_lines_straight() -> 
     from modman.demo import Pace, Story
     from modman.demo.story import LINE6_DIRECTION, LINE7_DIRECTION, Q6_LINE, Q7_LINE
 
-    story = Story(pace=Pace.quick(), realtime=False)
+    notes: list[str] = []
+    story = Story(pace=Pace.quick(), realtime=False, on_note=notes.append)
     label: list[str] = [""]
     lines: dict[str, list[tuple[object, np.ndarray]]] = {}
     wait = story.bus.wait
@@ -61,6 +62,11 @@ def test_the_story_loops_through_the_hot_plug_and_keeps_the_lines_straight() -> 
     ]
     assert events == plug + plug  # two loops, the same story
     assert codes[6] == PAPER_7DOF and story.master.codes == PAPER_6DOF  # as each step starts
+    # the pick-and-place step of each loop: one trial each, its outcome reported in one line
+    assert len(story.picks) == 2 and all(getattr(r, "success", False) for r in story.picks), story.picks
+    assert len(notes) == 2 and all(n.startswith("pick-and-place: done: detected within") for n in notes), (
+        notes
+    )
     # the Cartesian lines under PID: the tool stays on the straight line, its orientation constant
     assert len(lines) == 2
     for rows in lines.values():

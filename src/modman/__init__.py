@@ -8,6 +8,13 @@ Quick start::
     J = modman.jacobian(model, q, frame="body")        # (..., n_ee, 6, n)
 """
 
+import os as _os
+
+# MuJoCo picks its OpenGL backend when it is first imported: without a display, offscreen
+# rendering (the wrist camera, modman.perception) needs Mesa's EGL. An explicit MUJOCO_GL wins.
+if not _os.environ.get("DISPLAY"):
+    _os.environ.setdefault("MUJOCO_GL", "egl")
+
 from modman.assembly import Assembly, ChainEnd, Instance, assemble
 from modman.catalog import Catalog, ModuleSpec, builtin_catalog, load_catalog
 from modman.errors import (

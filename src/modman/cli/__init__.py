@@ -43,6 +43,10 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "stream-check": ("modman.cli.stream", "stream_check_cmd", "Measure the stream timing and losses."),
     # --- assembly search (issue 6) ---
     "design": ("modman.cli.design", "design_cmd", "Find the assemblies of an inventory that best do a task."),
+    # --- gripper, camera and pick-and-place (issue 11) ---
+    "pick-and-place": ("modman.cli.pickplace", "pick_and_place_cmd", "Pick what the wrist camera sees."),
+    # --- calibration (issue 12) ---
+    "calibrate": ("modman.cli.calibrate", "calibrate_cmd", "Identify the robot's geometry from poses."),
 }
 
 

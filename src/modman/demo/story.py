@@ -9,6 +9,8 @@ One loop (:meth:`Story.steps`), on the simulated bus under its master (PID at 1 
    codes, 6 -> 7 DOF (paper Fig. 11, ``PAPER_7DOF``);
 4. the 7-DOF arm on a joint move and the Fig. 12 line (the 6 x 7 Jacobian's Moore-Penrose
    pseudo-inverse);
+4b. a pick-and-place trial of the 6-DOF arm with the gripper (:mod:`modman.pickplace`, its own
+   simulation: camera, perception, grasp, force-controlled grip, tray) while this arm holds;
 5. the 1-DOF module unplugged again, so the next loop starts where this one did.
 
 The poses are ours (the paper gives none), chosen with the tool pointing down and clear of
@@ -22,14 +24,14 @@ import math
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from modman import PAPER_6DOF, PAPER_7DOF
 from modman.bus import BusEvent, Master, Motion, SimulatedBus
-from modman.errors import ConfigurationError
+from modman.errors import ConfigurationError, ModmanError
 from modman.kinematics import forward_kinematics
 from modman.model import Model, build_model
 
@@ -118,8 +120,10 @@ class Story:
         realtime: bool = True,
         cancel: threading.Event | None = None,
         on_event: Callable[[BusEvent], None] | None = None,
+        on_note: Callable[[str], None] | None = None,
     ) -> None:
         self.pace = pace or Pace()
+        self._on_note = on_note  # one-line outcomes of steps whose result is not on the stream
         self._realtime = realtime
         self._cancel = cancel or threading.Event()
         self._on_event = on_event
@@ -128,6 +132,7 @@ class Story:
         self.master.hold(0.5)  # the integrals take the load before anyone watches
         self.bus.new_module("111", serial=JOINT_SERIAL)  # in the box until step 3
         self.failures: list[str] = []
+        self.picks: list[object] = []  # the pick-and-place steps' TrialResults (or error lines)
         p = self.pace
         m6, m7 = build_model(PAPER_6DOF), build_model(PAPER_7DOF)
         self._line6 = _line(m6, Q6_LINE, LINE6_DIRECTION * p.line_length, p.line_speed)
@@ -162,6 +167,11 @@ class Story:
                 Q7_LINE,
                 (self._line7, f"{d6} up and down, constant orientation, 6x7 pseudo-inverse"),
                 q7_plug,
+            ),
+            Step(
+                "pick-and-place: the 6-DOF arm with the gripper picks what its wrist camera sees"
+                " (its own simulation, modman.pickplace; this arm holds)",
+                self._pick_and_place,
             ),
             Step("hot plug: unplug the arm from the 1-DOF module", self._unplug_arm),
             Step("hot plug: unplug the 1-DOF module", self._unplug_joint),
@@ -246,6 +256,32 @@ class Story:
             self._check(motion)
             self._hold(p.hold)
 
+    def _pick_and_place(self) -> None:
+        """The paper's use case (section II-C): one trial of :mod:`modman.pickplace` in a worker
+        thread, in its own simulation, while this arm holds (the stream goes on); its result is
+        appended to :attr:`picks`."""
+        from modman.pickplace.task import DEFAULT_CODES, run_trials
+
+        out: list[object] = []
+
+        def trial() -> None:
+            try:
+                out.append(run_trials(build_model(DEFAULT_CODES), trials=1, seed=len(self.picks)).trials[0])
+            except ModmanError as exc:  # never expected: the demo goes on
+                out.append(str(exc))
+
+        worker = threading.Thread(target=trial, name="modman-demo-pickplace", daemon=True)
+        worker.start()
+        while worker.is_alive():
+            if self._realtime and not self.cancelled:
+                self._hold(0.1)
+            else:
+                worker.join(0.1)
+        self.picks.extend(out)
+        if self._on_note is not None:
+            self._on_note(_pick_summary(out[0]) if out else "pick-and-place: cancelled")
+        self._hold(self.pace.hold)
+
     def _unplug_arm(self) -> None:
         self.bus.detach("S2")
         self._hold(self.pace.plug_hold)
@@ -277,3 +313,18 @@ def _line(model: Model, q: Array, offset: Array, speed: float) -> tuple[Cartesia
     end = np.asarray(out.trajectory.sample(np.array([out.duration]))[0][0])
     back = plan_cartesian(model, end, [start], options=options)
     return out, back
+
+
+def _pick_summary(result: object) -> str:
+    """One line for the demo's output: a trial's outcome (the viewer does not show that world)."""
+    if isinstance(result, str):
+        return f"pick-and-place: error: {result}"
+    r: Any = result
+    if not r.success:
+        return f"pick-and-place: failed: {r.failure}"
+    parts = [
+        f"detected within {r.detection_error_mm:.2f} mm" if r.detection_error_mm is not None else None,
+        f"held at {r.grip_force_n:.1f} N" if r.grip_force_n is not None else None,
+        f"placed {r.place_error_mm:.2f} mm from the tray's centre" if r.place_error_mm is not None else None,
+    ]
+    return "pick-and-place: done: " + ", ".join(p for p in parts if p)

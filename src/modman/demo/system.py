@@ -100,7 +100,14 @@ class Demo:
         from modman.stream import StreamServer
 
         out = self._out
-        story = Story(pace=self.pace, seed=self.seed, realtime=True, cancel=stop, on_event=self._event)
+        story = Story(
+            pace=self.pace,
+            seed=self.seed,
+            realtime=True,
+            cancel=stop,
+            on_event=self._event,
+            on_note=lambda text: out(f"[{time.monotonic() - self._t0:7.1f} s]   {text}"),
+        )
         out(
             f"modman demo: simulated ModMan, {len(story.bus.connected())} slaves, master at "
             f"{1 / story.bus.period:g} Hz (PID, MuJoCo physics); model {story.master.codes}"
