@@ -13,6 +13,16 @@ Candidates are fixed before timing, so every row measures the same work:
   processes (the 1-worker run is the "peer": ratio = speed-up), and on a Dask LocalCluster of 2
   workers (127.0.0.1, no dashboard); every backend is warmed up first (Dask workers are fresh
   interpreters that load the compiled kernels). ``same``: every evaluation equals the 1-worker one.
+- **enumeration**: the compiled orderly walk (:mod:`modman.design.canonical`, each class decided
+  locally) against the breadth-first merge over a global set of step digests that it replaced
+  (kept here as the peer), over the pick-and-place inventory up to 5 modules; ``same``: identical
+  candidates and multiplicities.
+- **exhaustive pipeline**: the whole exhaustive search (enumerate, prune, evaluate on the
+  workers, rank) end to end, local pool of 2 against 1 worker, and a Dask LocalCluster of 2
+  against the local pool of 2 (each backend opened and warmed up before timing); ``same``: the
+  counts, the full ranking and every evaluation agree. ``python benchmarks/bench_design.py
+  --exhaustive N`` runs the pipeline rows for ``N`` modules (the 6- and 7-module rows of
+  docs/design.md).
 - **simulated cluster**: the seeded genetic search of the pick-and-place task on a 3-worker
   LocalCluster against the local pool of 2: ``same`` says whether the rankings and every
   evaluation agree (the time per assembly includes the generations' round trips).
@@ -81,7 +91,7 @@ def _timed(fn: Any, repeats: int) -> tuple[float, Any]:
 def _cheap_row(task: Task, quick: bool) -> dict[str, Any]:
     limit = 4000 if quick else 20000
     e = enumerate_assemblies(
-        task.inventory, task.catalog, max_modules=5, T_world_base=task.T_world_base, limit=limit
+        task.inventory, task.catalog, max_modules=5, T_world_base=task.T_world_base, limit=limit, keys=False
     )
     genes = [c.genes for c in e.candidates]
     cheap_bounds(genes[:10], task)  # compile / load the kernel
@@ -213,9 +223,142 @@ def _cluster_search_row(task: Task, quick: bool) -> dict[str, Any]:
     )
 
 
+def _breadth_first(task: Task, max_modules: int) -> list[tuple[Any, int]]:
+    """The enumeration before the orderly walk: layer by layer, prefixes merged in a global dict
+    keyed by their step digest and port frame, complete assemblies by their signature."""
+    from modman.design.enumerate import moves
+    from modman.design.skeleton import apply_piece, pieces_of, state_key
+
+    cat, inv = task.catalog, task.inventory
+    ids = tuple(sorted(inv))
+    pieces, choice = pieces_of(cat), moves(cat, ids)
+    layer: dict[bytes, list[Any]] = {}
+    finals: dict[bytes, list[Any]] = {}
+
+    def merge(table: dict[bytes, list[Any]], key: bytes, new: list[Any]) -> None:
+        old = table.get(key)
+        if old is None:
+            table[key] = new
+        elif new[0] < old[0]:
+            new[3] += old[3]
+            table[key] = new
+        else:
+            old[3] += new[3]
+
+    start = tuple(inv[m] for m in ids)
+    for k, mid in enumerate(ids):
+        if cat[mid].kind == "base":
+            left = tuple(c - (i == k) for i, c in enumerate(start))
+            for b in cat[mid].branches:
+                gene = (mid, b.index, 0)
+                step = apply_piece(pieces[(mid, b.index)], gene, task.T_world_base, 0, b"")
+                merge(layer, state_key(step), [(gene,), step, left, 1])
+    for depth in range(2, max_modules + 1):
+        nxt: dict[bytes, list[Any]] = {}
+        for genes, last, left, mult in layer.values():
+            seg0 = last.seg0 + pieces[(last.gene[0], last.gene[1])].dof
+            for k, mid in enumerate(ids):
+                if left[k] == 0 or mid not in choice:
+                    continue
+                terminal = cat[mid].is_terminal
+                if not terminal and depth == max_modules:
+                    continue
+                rest = tuple(c - (i == k) for i, c in enumerate(left))
+                for s, d in choice[mid]:
+                    step = apply_piece(pieces[(mid, s)], (mid, s, d), last.out, seg0, last.digest)
+                    new = [(*genes, (mid, s, d)), step, rest, mult]
+                    if terminal:
+                        end = step.out_keys
+                        sig = step.digest + (end[:, 3] if task.position_only else end).tobytes()
+                        merge(finals, sig, new)
+                    else:
+                        merge(nxt, state_key(step), new)
+        layer = nxt
+    return sorted((v[0], v[3]) for v in finals.values())
+
+
+def _enumeration_row(task: Task, quick: bool) -> dict[str, Any]:
+    n = 4 if quick else 5
+    walk_s, walked = _timed(
+        lambda: enumerate_assemblies(
+            task.inventory, task.catalog, max_modules=n, T_world_base=task.T_world_base,
+            position_only=task.position_only, keys=False,
+        ),
+        3,
+    )  # fmt: skip
+    peer_s, peer = _timed(lambda: _breadth_first(task, n), 1 if quick else 3)
+    same = [(c.genes, c.multiplicity) for c in walked.candidates] == peer
+    return row(
+        f"design enumeration with pruning, pick and place up to {n} modules, per distinct assembly, 1 core",
+        len(peer),
+        walk_s / len(peer) * 1e6,
+        "breadth-first merge over a global set (before)",
+        peer_s / len(peer) * 1e6,
+        raw=walked.raw_count,
+        same=same,
+    )
+
+
+def _timed_search(spec: ExecutorSpec, task: Task) -> tuple[float, Any]:
+    with open_pool(spec) as pool:
+        pool.warm_up()
+        search(task.with_search(max_modules=3), pool=pool)  # every worker loads the kernels
+        t0 = time.perf_counter()
+        result = search(task, pool=pool)
+        return time.perf_counter() - t0, result
+
+
+def exhaustive_rows(max_modules: int, *, dask: bool = True) -> list[dict[str, Any]]:
+    """The exhaustive pick-and-place search up to ``max_modules``, end to end on each backend."""
+    task = load_task(PICK).with_search(max_modules=max_modules, method="exhaustive")
+
+    def summary(r: Any) -> list[Any]:
+        return [(r.raw_count, r.distinct, r.evaluated, r.feasible)] + [
+            (f, e.summary()) for f, e in r.ranked
+        ] + [(e.codes, e.failed) for e in r.evaluations]  # fmt: skip
+
+    load = round(os.getloadavg()[0], 2)
+    one = _timed_search(ExecutorSpec(kind="local", workers=1), task)
+    two = _timed_search(ExecutorSpec(kind="local", workers=2), task)
+    r = two[1]
+    counts = {"raw": r.raw_count, "distinct": r.distinct, "feasible": r.feasible,
+              "best": r.ranked[0][1].codes if r.ranked else None}  # fmt: skip
+    rows = [
+        row(
+            f"design exhaustive search, pick and place up to {max_modules} modules, end to end, "
+            "local pool of 2 (peer: 1 worker), per distinct assembly",
+            r.evaluated,
+            two[0] / r.evaluated * 1e6,
+            "1 local worker",
+            one[0] / r.evaluated * 1e6,
+            seconds={"1 worker": round(one[0], 2), "2 workers": round(two[0], 2)},
+            same=summary(one[1]) == summary(r),
+            load_average=[load, round(os.getloadavg()[0], 2)],
+            **counts,
+        )
+    ]
+    if dask:
+        d = _timed_search(ExecutorSpec(kind="dask", workers=2, timeout=60), task)
+        rows.append(
+            row(
+                f"design exhaustive search, pick and place up to {max_modules} modules, end to end, "
+                "Dask LocalCluster of 2 (peer: local pool of 2), per distinct assembly",
+                r.evaluated,
+                d[0] / r.evaluated * 1e6,
+                "local pool, 2 workers",
+                two[0] / r.evaluated * 1e6,
+                seconds=round(d[0], 2),
+                same=summary(d[1]) == summary(r),
+                load_average=round(os.getloadavg()[0], 2),
+            )
+        )
+    return rows
+
+
 def run(quick: bool = False) -> list[dict[str, Any]]:
     pick, shelf = load_task(PICK), load_task(SHELF)
-    rows = [_cheap_row(pick, quick)]
+    rows = [_cheap_row(pick, quick), _enumeration_row(pick, quick)]
+    rows += exhaustive_rows(4 if quick else 5)
     rows += _full_rows("pick and place", pick, quick)
     rows += _full_rows("shelf and bin", shelf, quick)
     rows += _backend_rows(pick, quick)
@@ -225,5 +368,9 @@ def run(quick: bool = False) -> list[dict[str, Any]]:
 
 if __name__ == "__main__":
     import json
+    import sys
 
-    print(json.dumps(run(quick=False), indent=1, default=str))
+    if len(sys.argv) == 3 and sys.argv[1] == "--exhaustive":
+        print(json.dumps(exhaustive_rows(int(sys.argv[2])), indent=1, default=str))
+    else:
+        print(json.dumps(run(quick=False), indent=1, default=str))

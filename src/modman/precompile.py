@@ -21,6 +21,7 @@ changes. ``modman compile --fresh`` deletes modman's cached kernels first, for a
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import sys
 import tempfile
@@ -111,6 +112,25 @@ def _inputs(tmp: Path) -> None:
     (tmp / "task.yaml").write_text(_DESIGN_TASK)
 
 
+def _obstacles(tmp: Path) -> None:
+    """``modman plan path`` around a scene with every obstacle kind, and the other queries."""
+    from modman import PAPER_6DOF, build_model
+    from modman.planning.scene_collision import SceneCollision
+    from modman.scene import Mesh, parse_scene
+
+    doc = {"schema": "modman-scene/1", "obstacles": [
+        {"name": "table", "type": "box", "min": [0.3, -0.6, -0.05], "max": [0.9, 0.6, 0.1]},
+        {"name": "post", "type": "capsule", "from": [0, 0.5, 0], "to": [0, 0.5, 0.9], "radius": 0.04},
+        {"name": "ball", "type": "sphere", "center": [0.0, -0.5, 1.0], "radius": 0.08}]}  # fmt: skip
+    scene = parse_scene(doc, source="precompile")
+    tri = Mesh("plate", "-", np.array([[1.0, 0, 0], [1.0, 1, 0], [1.0, 0, 1]]), np.array([[0, 1, 2]]))
+    checker = SceneCollision.for_model(build_model(PAPER_6DOF), type(scene)((*scene.obstacles, tri)))
+    q = np.zeros((2, 6))
+    checker.distances(q), checker.min_distance(q), checker.in_collision(q), checker.motion_free(q, q + 0.1)
+    (tmp / "scene.json").write_text(json.dumps(doc))
+
+
+_PATH = ("--from", "-1.2,0.9,0,0,0,0", "--to", "1.2,0.9,0,0,0,0", "--json")
 _Q6 = "0.5,0.2,0.3,0.1,0.2,0.3"
 _Q7 = "0.67,0.34,0.44,1.66,-0.41,-0.30,-1.27"
 STEPS: tuple[Step, ...] = (
@@ -124,6 +144,8 @@ STEPS: tuple[Step, ...] = (
         "Cartesian line",
         _command("plan", "cartesian", "{7dof}", "--waypoints", "{dir}/line.json", "--from", _Q7, "--json"),
     ),
+    Step("obstacle checks", _obstacles),
+    Step("path around obstacles", _command("plan", "path", "{6dof}", *_PATH, "--scene", "{dir}/scene.json")),
     Step("statics", _command("loads", "{6dof}", "--json")),
     Step("simulation", _command("simulate", "{6dof}", "--duration", "0.2", "--json")),
     Step("repeatability", _command("repeatability", "--trials", "2", "--json")),
@@ -143,6 +165,10 @@ STEPS: tuple[Step, ...] = (
         ),
     ),
     Step("design search", _command("design", "{dir}/task.yaml", "--workers", "1", "--json")),
+    Step(
+        "design enumeration",
+        _command("design", "{dir}/task.yaml", "--workers", "1", "--method", "exhaustive", "--max-modules=3"),
+    ),
 )
 
 

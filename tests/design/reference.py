@@ -374,3 +374,21 @@ def keep_out_clearance(sk: Skeleton, q: Array, boxes: tuple[KeepOutBox, ...]) ->
         value,
         f"box {boxes[worst[0]].name!r} at goal {int(worst[1])}, capsule {int(worst[2]) + sk.base_caps}",
     )
+
+
+def pareto_fronts_by_peeling(points: np.ndarray) -> np.ndarray:
+    """Front of each row (all minimised) by peeling the non-dominated set with pairwise tables:
+    the readable reference of :func:`modman.design.ranking.pareto_fronts`."""
+    N = len(points)
+    front = np.full(N, -1, dtype=np.int64)
+    left = np.arange(N)
+    level = 0
+    while len(left):
+        P = points[left]
+        le = np.all(P[:, None, :] <= P[None, :, :], axis=2)
+        lt = np.any(P[:, None, :] < P[None, :, :], axis=2)
+        dominated = np.any(le & lt, axis=0)  # column j is dominated by some row
+        front[left[~dominated]] = level
+        left = left[dominated]
+        level += 1
+    return front

@@ -53,6 +53,22 @@ from modman.design.errors import DesignError
 @click.option(
     "--timeout", type=float, default=10.0, show_default=True, help="Seconds to wait for a Dask scheduler."
 )
+@click.option(
+    "--checkpoint",
+    "checkpoint_path",
+    default=None,
+    metavar="FILE",
+    type=click.Path(dir_okay=False),
+    help="Exhaustive search: append finished partitions to this SQLite file (must not exist).",
+)
+@click.option(
+    "--resume",
+    "resume_path",
+    default=None,
+    metavar="FILE",
+    type=click.Path(dir_okay=False),
+    help="Continue the exhaustive search checkpointed in FILE (started there when missing).",
+)
 @click.option("--view", is_flag=True, help="Open the best assembly in the viewer (modman view).")
 @port_option(
     "--view-port",
@@ -75,6 +91,8 @@ def design_cmd(
     method: str | None,
     seed: int | None,
     timeout: float,
+    checkpoint_path: str | None,
+    resume_path: str | None,
     view: bool,
     view_port: int,
     view_duration: float | None,
@@ -91,7 +109,7 @@ def design_cmd(
     Exit status 0 when the search found feasible assemblies, 1 when none is feasible or some
     candidates could not be evaluated, 2 on bad input.
     """
-    from modman.design import ExecutorSpec, load_task, search
+    from modman.design import ExecutorSpec, load_task
     from modman.design.executor import default_workers
 
     if top < 1:
@@ -104,6 +122,8 @@ def design_cmd(
         raise DesignError(f"--workers must be positive, got {workers}")
     if workers is not None and (scheduler is not None or dask_local is not None):
         raise DesignError("--workers sets the local pool; with Dask give --dask-local N instead")
+    if checkpoint_path is not None and resume_path is not None:
+        raise DesignError("give either --checkpoint FILE (a new search) or --resume FILE, not both")
     task = load_task(task_file, catalog_path=catalog_path)
     if max_modules is not None and max_modules < 2:
         raise DesignError(f"--max-modules must be at least 2 (a base and an end effector), got {max_modules}")
@@ -116,7 +136,9 @@ def design_cmd(
 
     with open_pool(spec) as pool:
         pool.warm_up()  # workers fork before the progress display starts its thread
-        result = search(task, pool=pool) if as_json else _search_with_progress(task, pool)
+        result = _search_with_progress(
+            task, pool, checkpoint=checkpoint_path or resume_path, resume=resume_path is not None
+        )
     if plot_path is not None:
         from modman.design.plot import plot_front
 
@@ -137,9 +159,17 @@ def design_cmd(
         sys.exit(1)  # as `modman ik` for "not solved": searched, and found nothing (or not all)
 
 
-def _search_with_progress(task: Any, pool: Any) -> Any:
+def _search_with_progress(task: Any, pool: Any, *, checkpoint: str | None, resume: bool) -> Any:
+    """The search with a progress bar on stderr (rate and ETA); stdout stays for the result."""
     from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+    from rich.progress import (
+        BarColumn,
+        Progress,
+        TaskProgressColumn,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
 
     from modman.design import search
 
@@ -147,23 +177,33 @@ def _search_with_progress(task: Any, pool: Any) -> Any:
     columns = (
         TextColumn("[bold]{task.description}"),
         BarColumn(),
-        MofNCompleteColumn(),
-        TextColumn("{task.fields[rate]:>8.0f} assemblies/s"),
+        TaskProgressColumn(),
+        TextColumn("{task.fields[what]}"),
+        TextColumn("{task.fields[rate]:>10,.0f}/s"),
         TimeElapsedColumn(),
+        TextColumn("ETA"),
+        TimeRemainingColumn(),
     )
     with Progress(*columns, console=console, transient=True) as progress:
-        bar = progress.add_task("enumerating", total=None, rate=0.0)
+        bar = progress.add_task("starting", total=None, rate=0.0, what="")
+        start = [0.0, -1]
 
         def on_method(method: str, raw: int, distinct: int | None) -> None:
-            after = f", {distinct:,} after pruning" if distinct is not None else ""
-            console.print(f"{task.name}: {raw:,} assemblies before pruning{after}; method {method}")
-            progress.update(bar, description="evaluating")
+            console.print(f"{task.name}: {raw:,} assemblies before pruning; method {method}")
+            what = "raw assemblies" if method == "exhaustive" else "evaluations"
+            progress.update(bar, description=method, what=what)
 
         def on_progress(done: int, total: int) -> None:
             elapsed = progress.tasks[0].elapsed or 0.0
-            progress.update(bar, completed=done, total=total, rate=done / elapsed if elapsed > 0 else 0.0)
+            if start[1] < 0:  # a resumed search starts part done: rate and ETA from what is new
+                start[0], start[1] = elapsed, done
+            dt = elapsed - start[0]
+            rate = (done - start[1]) / dt if dt > 0 else 0.0
+            progress.update(bar, completed=done, total=total, rate=rate)
 
-        return search(task, pool=pool, progress=on_progress, on_method=on_method)
+        return search(
+            task, pool=pool, progress=on_progress, on_method=on_method, checkpoint=checkpoint, resume=resume
+        )
 
 
 def _print(result: Any, top: int, plot_path: str | None) -> None:

@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from modman.catalog import Catalog
-from modman.design.skeleton import Gene, Step, apply_piece, pieces_of, signature, state_key
+from modman.design.skeleton import Gene, build_steps, signature
 
 __all__ = [
     "Candidate",
@@ -94,18 +94,6 @@ def moves(catalog: Catalog, module_ids: tuple[str, ...]) -> dict[str, list[tuple
     return out
 
 
-@dataclass
-class _State:
-    genes: tuple[Gene, ...]
-    steps: tuple[Step, ...]
-    remaining: tuple[int, ...]
-    multiplicity: int
-
-
-class _LimitReachedError(Exception):
-    pass
-
-
 def enumerate_assemblies(
     inventory: Mapping[str, int],
     catalog: Catalog,
@@ -114,8 +102,13 @@ def enumerate_assemblies(
     T_world_base: NDArray[np.float64] | None = None,
     position_only: bool = False,
     limit: int | None = None,
+    keys: bool = True,
 ) -> Enumeration:
-    """All distinct serial assemblies of an inventory (see the module docstring).
+    """All distinct serial assemblies of an inventory (see the module docstring), in code order.
+
+    The compiled orderly walk (:mod:`modman.design.canonical`) emits each class once, as its
+    smallest code, with its multiplicity; no set of classes is kept. The search runs the same
+    walk partitioned on its workers (:mod:`modman.design.partition`).
 
     Args:
         inventory: Module ID -> count owned.
@@ -124,72 +117,32 @@ def enumerate_assemblies(
         T_world_base: ``(4, 4)`` base pose (the skeletons are in world coordinates).
         position_only: Merge assemblies that differ only in the tool frame's orientation.
         limit: Stop (``complete=False``) once more than this many distinct assemblies are found.
+        keys: Compute each candidate's :func:`~modman.design.skeleton.signature` (``key``; about
+            30 us each).
     """
+    from modman.design.canonical import space_of, walk
+
     base_pose = np.eye(4) if T_world_base is None else np.asarray(T_world_base, dtype=np.float64)
-    ids = tuple(sorted(inventory))
-    pieces = pieces_of(catalog)
-    choice = moves(catalog, ids)
-    finals: dict[bytes, _State] = {}
+    space = space_of(
+        inventory, catalog, max_modules=max_modules, T_world_base=base_pose, position_only=position_only
+    )
+    out: list[Candidate] = []
     raw = 0
-    layer: dict[bytes, _State] = {}
-    start = tuple(inventory[m] for m in ids)
-    for k, mid in enumerate(ids):
-        spec = catalog[mid]
-        if spec.kind != "base":
-            continue
-        remaining = tuple(c - (i == k) for i, c in enumerate(start))
-        for b in spec.branches:
-            gene: Gene = (mid, b.index, 0)
-            step = apply_piece(pieces[(mid, b.index)], gene, base_pose, 0, b"")
-            _merge(layer, state_key(step), _State((gene,), (step,), remaining, 1))
-    try:
-        for depth in range(2, max_modules + 1):
-            nxt: dict[bytes, _State] = {}
-            for state in layer.values():
-                last = state.steps[-1]
-                seg0 = last.seg0 + pieces[(last.gene[0], last.gene[1])].dof
-                for k, mid in enumerate(ids):
-                    if state.remaining[k] == 0 or mid not in choice:
-                        continue
-                    terminal = catalog[mid].is_terminal
-                    if not terminal and depth == max_modules:
-                        continue  # no room left for an end effector
-                    remaining = tuple(c - (i == k) for i, c in enumerate(state.remaining))
-                    for s, d in choice[mid]:
-                        gene = (mid, s, d)
-                        step = apply_piece(pieces[(mid, s)], gene, last.out, seg0, last.digest)
-                        new = _State(
-                            (*state.genes, gene), (*state.steps, step), remaining, state.multiplicity
-                        )
-                        if terminal:
-                            raw += state.multiplicity
-                            _merge(finals, signature(new.steps, position_only=position_only), new)
-                            if limit is not None and len(finals) > limit:
-                                raise _LimitReachedError
-                        else:
-                            _merge(nxt, state_key(step), new)
-            layer = nxt
-    except _LimitReachedError:
-        complete = False
-    else:
-        complete = True
-    out = [Candidate(st.genes, st.multiplicity, key) for key, st in finals.items()]
-    out.sort(key=lambda c: c.genes)
+    complete = True
+    for ch, ln, mu in walk(space):
+        for row, n, m in zip(ch, ln, mu, strict=True):
+            genes = space.genes(row[:n])
+            key = b""
+            if keys:
+                key = signature(build_steps(genes, catalog, base_pose), position_only=position_only)
+            out.append(Candidate(genes, int(m), key))
+            raw += int(m)
+            if limit is not None and len(out) > limit:
+                complete = False
+                break
+        if not complete:
+            break
     return Enumeration(candidates=tuple(out), raw_count=raw, complete=complete)
-
-
-def _merge(table: dict[bytes, _State], key: bytes, new: _State) -> None:
-    old = table.get(key)
-    if old is None:
-        table[key] = new
-        return
-    # keep the smallest code as the representative: rankings break ties by code, so the pruned
-    # and the unpruned search name the same assembly
-    if new.genes < old.genes:
-        new.multiplicity += old.multiplicity
-        table[key] = new
-    else:
-        old.multiplicity += new.multiplicity
 
 
 def enumerate_raw(

@@ -435,11 +435,12 @@ def solve_batch_goals(
 
 def why_missed(task: Task, reached: NDArray[np.bool_], err: Array) -> str:
     """The line naming one assembly's first missed goal (``reached (n_goals,)``, ``err (n_goals, 2)``)."""
-    i = int(np.flatnonzero(~reached)[0])
+    i = reached.tolist().index(False)  # plain Python: this runs for most candidates
     g = task.goals[i]
-    why = f"IK misses goal {g.name!r}: position error {err[i, 0]:.2e} m"
+    pos, ori = err[i].tolist()
+    why = f"IK misses goal {g.name!r}: position error {pos:.2e} m"
     if not g.position_only:
-        why += f", orientation error {err[i, 1]:.2e} rad"
+        why += f", orientation error {ori:.2e} rad"
     return why
 
 

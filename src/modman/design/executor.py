@@ -123,13 +123,21 @@ class Pool:
 
     def __init__(self, spec: ExecutorSpec) -> None:
         self.spec = spec
+        # multiprocessing children that exist before the pool are not its workers
+        self._other_children = {c.pid for c in multiprocessing.active_children()}
         self.executor: cf.Executor = self._start()
         self.description = self._describe()
 
     @property
     def capacity(self) -> int:
-        """Batches that can run at once."""
-        return 1 if self.spec.kind == "serial" else self.spec.workers
+        """Batches that can run at once: a running scheduler's worker threads when it was
+        opened, else the spec's workers."""
+        if self.spec.kind == "serial":
+            return 1
+        if self.spec.kind == "dask" and self.spec.scheduler is not None:
+            workers = self._client.scheduler_info().get("workers", {})
+            return max(1, sum(int(w.get("nthreads", 1)) for w in workers.values()))
+        return self.spec.workers
 
     def _start(self) -> cf.Executor:
         if self.spec.kind == "serial":
@@ -156,14 +164,12 @@ class Pool:
         self._cluster: Any = None
         try:
             if self.spec.scheduler is None:
-                self._cluster = LocalCluster(
-                    n_workers=self.spec.workers,
-                    threads_per_worker=1,
-                    processes=True,
-                    host="127.0.0.1",
-                    dashboard_address=self.spec.dashboard,
-                    silence_logs=logging.ERROR,
-                )
+                import dask
+
+                # the workers' statistical profiler samples every thread's stack every 10 ms:
+                # a few per cent of a CPU-bound task, for a profile nobody reads here
+                with dask.config.set({"distributed.worker.profile.enabled": False}):
+                    self._cluster = self._local_cluster(LocalCluster)
                 self._client = Client(self._cluster, timeout=self.spec.timeout)
             else:
                 self._client = Client(self.spec.scheduler, timeout=self.spec.timeout)
@@ -173,6 +179,16 @@ class Pool:
             first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
             raise SchedulerError(f"cannot reach the Dask scheduler at {where}: {first}") from None
         return self._client.get_executor(pure=False)
+
+    def _local_cluster(self, LocalCluster: Any) -> Any:
+        return LocalCluster(
+            n_workers=self.spec.workers,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=self.spec.dashboard,
+            silence_logs=logging.ERROR,
+        )
 
     def _describe(self) -> str:
         if self.spec.kind == "serial":
@@ -195,10 +211,18 @@ class Pool:
             self.executor.shutdown(wait=False, cancel_futures=True)
             self.executor = self._start()
 
-    def close(self) -> None:
-        """Shut the backend down (a LocalCluster too)."""
+    def close(self, *, abort: bool = False) -> None:
+        """Shut the backend down (a LocalCluster too). ``abort``: a process pool's workers are
+        terminated instead of finishing their tasks (an interrupted search: a task of the
+        exhaustive search may run for many seconds)."""
         executor = getattr(self, "executor", None)
-        if isinstance(executor, cf.ProcessPoolExecutor):
+        if isinstance(executor, cf.ProcessPoolExecutor) and abort:
+            executor.shutdown(wait=False, cancel_futures=True)
+            for child in multiprocessing.active_children():
+                if child.pid not in self._other_children:  # ours: started with the pool
+                    child.terminate()
+                    child.join(5)
+        elif isinstance(executor, cf.ProcessPoolExecutor):
             executor.shutdown(wait=True, cancel_futures=True)
         elif executor is not None:
             executor.shutdown(wait=True)
@@ -240,8 +264,10 @@ def open_pool(spec: ExecutorSpec) -> Iterator[Pool]:
     pool = Pool(spec)
     try:
         yield pool
-    finally:
-        pool.close()
+    except BaseException:
+        pool.close(abort=True)  # Ctrl-C, an error: do not wait for the tasks in flight
+        raise
+    pool.close()
 
 
 def default_workers() -> int:
@@ -276,7 +302,8 @@ class BatchOutcome:
 
 
 def _is_worker_death(exc: BaseException) -> bool:
-    if isinstance(exc, cf.process.BrokenProcessPool):
+    # Dask cancels a task whose inputs died with a worker (seen when a worker is killed mid-run)
+    if isinstance(exc, cf.process.BrokenProcessPool | cf.CancelledError):
         return True
     return type(exc).__name__ == "KilledWorker"
 

@@ -15,6 +15,7 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
 from modman.design.evaluate import Evaluation
@@ -47,23 +48,46 @@ def objectives(e: Evaluation) -> tuple[float, ...]:
 
 
 def pareto_fronts(points: NDArray[np.float64]) -> NDArray[np.int64]:
-    """Front index ``(N,)`` of each row of ``points (N, k)`` (all minimised); 0 is non-dominated."""
-    N = len(points)
-    front = np.full(N, -1, dtype=np.int64)
-    left = np.arange(N)
-    level = 0
-    while len(left):
-        P = points[left]
-        dominated = np.zeros(len(P), dtype=bool)
-        for s in range(0, len(P), 256):  # chunks keep the pairwise table small
-            A = P[s : s + 256, None, :]
-            le = np.all(P[None, :, :] >= A, axis=2)
-            lt = np.any(P[None, :, :] > A, axis=2)
-            dominated |= np.any(le & lt, axis=0)  # column j is dominated by some row of A
-        front[left[~dominated]] = level
-        left = left[dominated]
-        level += 1
+    """Front index ``(N,)`` of each row of ``points (N, k)`` (all minimised); 0 is non-dominated.
+
+    A point's front is 0 without dominators, else one more than its dominators' highest front
+    (which is what peeling the non-dominated set front by front gives). A dominator is smaller in
+    lexicographic order, so one pass in that order over the earlier points settles each point:
+    ``O(k N^2 / 2)`` comparisons in compiled code and no ``N^2`` table (peeling by pairwise tables
+    took minutes on 9,000 points with hundreds of fronts).
+    """
+    P = np.ascontiguousarray(points, dtype=np.float64)
+    P = P.reshape(len(P), 1) if P.ndim == 1 else P
+    order = np.lexsort(P.T[::-1]) if len(P) else np.zeros(0, dtype=np.int64)
+    front = np.full(len(P), -1, dtype=np.int64)
+    _fronts(np.ascontiguousarray(P[order]), order.astype(np.int64), front)
     return front
+
+
+@njit(cache=True, boundscheck=False)
+def _fronts(
+    P: NDArray[np.float64], order: NDArray[np.int64], front: NDArray[np.int64]
+) -> None:  # pragma: no cover
+    """``P`` in lexicographic order; ``front[order[j]]`` for each row ``j``."""
+    N, k = P.shape
+    f = np.zeros(N, dtype=np.int64)
+    for j in range(N):
+        best = 0
+        for i in range(j):
+            if f[i] < best:
+                continue  # cannot raise j's front
+            strict = False
+            dominated = True
+            for c in range(k):
+                if P[i, c] > P[j, c]:
+                    dominated = False
+                    break
+                if P[i, c] < P[j, c]:
+                    strict = True
+            if dominated and strict:
+                best = f[i] + 1
+        f[j] = best
+        front[order[j]] = best
 
 
 def rank(evaluations: Sequence[Evaluation]) -> list[tuple[int, Evaluation]]:

@@ -1,16 +1,20 @@
 """The assembly search: enumerate (or evolve) candidates, evaluate them on a backend, rank them.
 
 ``search(task)`` picks the method from ``task.search.method``: ``exhaustive`` enumerates every
-distinct serial assembly (:mod:`modman.design.enumerate`); ``genetic`` runs the seeded genetic
-search (:mod:`modman.design.genetic`); ``auto`` enumerates unless the space holds more than
-``max_candidates`` distinct assemblies. The ranking (:mod:`modman.design.ranking`) depends only on
-the evaluations, which depend only on the candidate and the task (IK seeds come from the task's
-seed), so every backend gives the same result.
+distinct serial assembly, partition by partition on the workers, each worker evaluating what it
+enumerates (:mod:`modman.design.partition`, optionally checkpointed:
+:mod:`modman.design.checkpoint`); ``genetic`` runs the seeded genetic search
+(:mod:`modman.design.genetic`); ``auto`` enumerates unless the space holds more than
+``max_candidates`` distinct assemblies (counted by the compiled walk, without evaluating). The
+ranking (:mod:`modman.design.ranking`) depends only on the evaluations, which depend only on the
+candidate and the task (IK seeds come from the task's seed), so every backend gives the same
+result.
 """
 
 from __future__ import annotations
 
 import math
+import os
 import time
 from collections import Counter
 from collections.abc import Callable, Generator, Sequence
@@ -21,11 +25,14 @@ from typing import Any
 import numpy as np
 
 from modman.design.bounds import dof_needed
-from modman.design.enumerate import Candidate, count_raw, enumerate_assemblies
+from modman.design.canonical import walk
+from modman.design.checkpoint import Checkpoint
+from modman.design.enumerate import Candidate, count_raw
 from modman.design.errors import DesignError
 from modman.design.evaluate import FILTERS, Evaluation, evaluate_batch, ref_of
 from modman.design.executor import ExecutorSpec, Pool, check_retries, default_workers, open_pool, run_batches
 from modman.design.genetic import evolve
+from modman.design.partition import catalog_digest, group, plan, plan_digest, run_parts, space_for_task
 from modman.design.ranking import rank
 from modman.design.task import Task
 from modman.validate import shown
@@ -215,6 +222,63 @@ def _drive(
         return done.value, failed
 
 
+def _exhaustive(
+    task: Task,
+    pool: Pool,
+    *,
+    cheap_only: bool,
+    retries: int,
+    progress: Progress | None,
+    checkpoint: str | os.PathLike[str] | None,
+    resume: bool,
+) -> tuple[list[Evaluation], list[tuple[str, str]]]:
+    """Enumerate, prune and evaluate on the workers, partition by partition
+    (:mod:`modman.design.partition`), appending finished partitions to ``checkpoint``."""
+    space = space_for_task(task)
+    parts = plan(space)
+    total = sum(p.cost for p in parts)
+    ref = ref_of(task)
+    store = None
+    finished: dict[str, list[Evaluation]] = {}
+    if checkpoint is not None:
+        identity = {
+            "task": ref.data_json,
+            "catalog": catalog_digest(space),
+            "plan": plan_digest(parts),
+            "cheap_only": cheap_only,
+        }
+        store = Checkpoint(checkpoint, identity, resume=resume)
+        finished = store.done()
+    todo = [p for p in parts if p.key not in finished]
+    done_cost = total - sum(p.cost for p in todo)
+    if progress is not None:
+        progress(done_cost, total)
+    tasks = group(todo, pool.capacity)
+
+    def on_done(i: int, result: list[tuple[str, list[Evaluation]]]) -> None:
+        nonlocal done_cost
+        if store is not None:
+            store.add(result)
+        done_cost += sum(p.cost for p in tasks[i])
+        if progress is not None:
+            progress(done_cost, total)
+
+    try:
+        outcome = run_batches(
+            pool, run_parts, tasks, args=(ref, cheap_only), retries=retries, on_done=on_done
+        )
+    finally:
+        if store is not None:
+            store.close()
+    for result in outcome.results.values():
+        finished.update(result)
+    failed = [
+        (f"{p.key}*", f"partition {p.key}: {outcome.failed[i]}") for i in outcome.failed for p in tasks[i]
+    ]
+    evaluations = [e for p in parts if p.key in finished for e in finished[p.key]]
+    return evaluations, failed
+
+
 def search(
     task: Task,
     *,
@@ -225,6 +289,8 @@ def search(
     retries: int = 2,
     progress: Progress | None = None,
     on_method: Callable[[str, int, int | None], None] | None = None,
+    checkpoint: str | os.PathLike[str] | None = None,
+    resume: bool = False,
 ) -> SearchResult:
     """Search the task's inventory for the best assemblies (see the module docstring).
 
@@ -235,8 +301,13 @@ def search(
         cheap_only: Run only the model-free filters (for benchmarks).
         batch_size: Candidates per submitted batch (default: from the count and the workers).
         retries: Attempts after the first for a batch whose worker died.
-        progress: ``progress(done, total)`` as candidates finish.
-        on_method: ``on_method(method, raw_count, distinct)`` once the method is chosen.
+        progress: ``progress(done, total)`` as candidates finish (exhaustive: in raw assemblies
+            of the finished partitions, :mod:`modman.design.partition`).
+        on_method: ``on_method(method, raw_count, distinct)`` once the method is chosen
+            (``distinct`` is ``None`` until the exhaustive search has run).
+        checkpoint: Exhaustive search: append every finished partition to this SQLite file
+            (:mod:`modman.design.checkpoint`).
+        resume: Continue the search in ``checkpoint`` (a missing file starts it).
 
     Raises:
         DesignError: ``task`` is not a :class:`Task`, ``executor`` not an :class:`ExecutorSpec`,
@@ -264,41 +335,32 @@ def search(
             f"{task.source}: the inventory allows no serial assembly of at most {opts.max_modules} modules"
         )
     method = opts.method
-    enumeration = None
     if method in ("auto", "exhaustive"):
         if method == "auto" and raw > PRUNING_HEADROOM * opts.max_candidates:
             method = "genetic"
+        elif method == "auto":
+            # count the distinct assemblies (the compiled walk, no evaluation) up to the limit
+            space = space_for_task(task)
+            seen = 0
+            for rows in walk(space, batch=65536):
+                seen += len(rows[1])
+                if seen > opts.max_candidates:
+                    break
+            method = "exhaustive" if seen <= opts.max_candidates else "genetic"
         else:
-            limit = opts.max_candidates if method == "auto" else None
-            enumeration = enumerate_assemblies(
-                task.inventory,
-                task.catalog,
-                max_modules=opts.max_modules,
-                T_world_base=task.T_world_base,
-                position_only=task.position_only,
-                limit=limit,
-            )
-            method = "exhaustive" if enumeration.complete else "genetic"
+            method = "exhaustive"
+    if checkpoint is not None and method != "exhaustive":
+        raise DesignError("a checkpoint is kept for the exhaustive search only (method exhaustive)")
     if on_method is not None:
-        on_method(
-            method,
-            raw,
-            None if enumeration is None or method != "exhaustive" else len(enumeration.candidates),
-        )
+        on_method(method, raw, None)
     start = time.perf_counter()
     with nullcontext(pool) if pool is not None else open_pool(executor) as pool:
         if method == "exhaustive":
-            assert enumeration is not None
-            evaluations, failed = evaluate_candidates(
-                task,
-                enumeration.candidates,
-                pool,
-                cheap_only=cheap_only,
-                batch_size=batch_size,
-                retries=retries,
-                progress=progress,
-            )
-            distinct: int | None = len(enumeration.candidates)
+            evaluations, failed = _exhaustive(
+                task, pool, cheap_only=cheap_only, retries=retries, progress=progress,
+                checkpoint=checkpoint, resume=resume,
+            )  # fmt: skip
+            distinct: int | None = len(evaluations)
         else:
             evaluations, failed = _drive(
                 evolve(task),

@@ -75,7 +75,7 @@ def _q(a: Array) -> NDArray[np.int64]:
 
 
 @lru_cache(maxsize=1024)
-def _constant_bytes(piece: Piece) -> bytes:
+def constant_bytes(piece: Piece) -> bytes:
     """What a piece adds to a digest that no placement changes: ID, limits, masses, radii."""
     parts = [piece.lower, piece.upper, piece.rated, piece.node_mass, piece.cap_r]
     return (
@@ -112,7 +112,7 @@ def apply_piece(
     if not digest:
         return Step(gene, seg0, W, attach_port, out, screws, node_com, cap_a, cap_b, b"", out_keys)
     h = hashlib.blake2b(prev_digest, digest_size=16)
-    h.update(_constant_bytes(piece))
+    h.update(constant_bytes(piece))
     h.update(seg0.to_bytes(2, "little"))
     h.update(keys.tobytes())
     return Step(gene, seg0, W, attach_port, out, screws, node_com, cap_a, cap_b, h.digest(), out_keys)

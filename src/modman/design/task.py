@@ -69,7 +69,6 @@ MIN_TOLERANCE = 1e-9
 
 _TOP_KEYS = ("schema", "name", "base", "payload_kg", "inventory", "goals", "keep_out", "search", "ik")
 _GOAL_KEYS = ("name", "xyz", "quat_wxyz", "rpy", "axis", "tol_position", "tol_orientation")
-_BOX_KEYS = ("name", "min", "max")
 MAX_SEARCH_MODULES = 16
 """Most modules of a searched assembly (our bound; the paper's arms have 7 to 8, and exhaustive
 enumeration past 8 modules means billions of raw assemblies)."""
@@ -448,18 +447,12 @@ def _boxes(data: Any, source: str) -> tuple[KeepOutBox, ...]:
         return ()
     if not isinstance(data, list):
         raise TaskError(f"{source}: 'keep_out' must be a list of boxes with 'min' and 'max'")
+    from modman.scene import parse_box  # the one box rule (modman-scene/1), `type: box` optional
+
     out = []
     for i, entry in enumerate(data):
-        where = f"{source}, keep_out[{i}]"
-        if not isinstance(entry, Mapping) or "min" not in entry or "max" not in entry:
-            raise TaskError(f"{where}: a box is a mapping with 'min' and 'max' corners (m)")
-        _known_keys(entry, _BOX_KEYS, where)
-        lo, hi = _vec3(entry["min"], where, "min"), _vec3(entry["max"], where, "max")
-        if not np.all(lo < hi):
-            raise TaskError(
-                f"{where}: 'min' must be below 'max' on every axis, got {lo.tolist()} and {hi.tolist()}"
-            )
-        out.append(KeepOutBox(name=str(entry.get("name", f"box{i}")), lower=_ro(lo), upper=_ro(hi)))
+        box = parse_box(entry, where=f"{source}, keep_out[{i}]", default_name=f"box{i}", error=TaskError)
+        out.append(KeepOutBox(name=box.name, lower=box.lower, upper=box.upper))
     return tuple(out)
 
 
