@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 from modman import se3
 from modman.catalog.geometry import Shape
 from modman.errors import CatalogError, CodeError, UnknownModuleError, one_of
+from modman.validate import frozen
 
 __all__ = [
     "FALLBACK_PEAK_RATIO",
@@ -41,12 +42,6 @@ __all__ = [
 
 ModuleKind = Literal["base", "link", "joint", "end_effector"]
 JointType = Literal["revolute", "prismatic"]
-
-
-def _frozen(a: NDArray[np.float64]) -> NDArray[np.float64]:
-    a = np.array(a, dtype=np.float64)
-    a.setflags(write=False)
-    return a
 
 
 @dataclass(frozen=True, slots=True)
@@ -180,7 +175,7 @@ class JointSpec:
             assert self.point is not None
             px, py, pz = self.point
             A = (wx, wy, wz, -(wy * pz - wz * py), -(wz * px - wx * pz), -(wx * py - wy * px))
-        object.__setattr__(self, "screw", _frozen(np.array(A)))
+        object.__setattr__(self, "screw", frozen(np.array(A)))
 
 
 @dataclass(frozen=True, slots=True)
@@ -318,8 +313,8 @@ class GripperSpec:
         finger[:3, 3] = c + (2.0 * hy + 0.5 * ft) * a
         finger[2, 3] = 0.5 * (self.finger_base + top)
         return (
-            ("pad", _frozen(pad), (hx, hy, hz)),
-            ("finger", _frozen(finger), (hx, 0.5 * ft, 0.5 * (top - self.finger_base))),
+            ("pad", frozen(pad), (hx, hy, hz)),
+            ("finger", frozen(finger), (hx, 0.5 * ft, 0.5 * (top - self.finger_base))),
         )
 
     def pad_contacts(self, jaw: int) -> NDArray[np.float64]:
@@ -336,7 +331,7 @@ class GripperSpec:
         T = self.jaw_boxes(jaw)[0][1]
         hx, _, hz = self.pad_half_size
         grid = np.array([[sx * 0.7 * hx, 0.0, sz * 0.7 * hz] for sz in (0, -1, 1) for sx in (-1, 1)])
-        return _frozen(grid @ T[:3, :3].T + T[:3, 3])
+        return frozen(grid @ T[:3, :3].T + T[:3, 3])
 
     @property
     def jaw_inertia(self) -> float:
@@ -378,8 +373,8 @@ class Frame:
 
     def __post_init__(self) -> None:
         T = se3.from_xyz_rpy(self.xyz, self.rpy)
-        object.__setattr__(self, "T", _frozen(T))
-        object.__setattr__(self, "T_inv", _frozen(se3.inverse(T)))
+        object.__setattr__(self, "T", frozen(T))
+        object.__setattr__(self, "T_inv", frozen(se3.inverse(T)))
 
 
 @dataclass(frozen=True, slots=True)

@@ -32,7 +32,6 @@ from __future__ import annotations
 
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from numba import njit
@@ -42,6 +41,7 @@ from modman.catalog import Catalog
 from modman.design.errors import DesignError
 from modman.design.skeleton import QUANTUM, constant_bytes
 from modman.placement import CONNECTIONS, Gene, Packed, packed, pieces_of, place_step
+from modman.validate import frozen
 
 __all__ = ["Space", "Walk", "genes_of_choices", "prefixes", "space_of", "walk"]
 
@@ -51,12 +51,6 @@ IntArray = NDArray[np.int64]
 ALTERNATIVES = 64
 """First capacity of a class-member set per depth (OUR CHOICE); a walk that needs more restarts
 with four times as many (:func:`walk`)."""
-
-
-def _ro(a: object, dtype: type = np.float64) -> Any:
-    out: NDArray[Any] = np.ascontiguousarray(a, dtype=dtype)
-    out.setflags(write=False)
-    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -147,18 +141,18 @@ def space_of(
     base = np.eye(4) if T_world_base is None else np.asarray(T_world_base, dtype=np.float64)
     return Space(
         ids=ids,
-        counts=_ro([min(int(inventory[m]), max_modules) for m in ids], np.int64),
-        is_base=_ro([catalog[m].kind == "base" for m in ids], np.bool_),
-        is_term=_ro([catalog[m].kind != "base" and catalog[m].is_terminal for m in ids], np.bool_),
-        mod_lo=_ro(lo, np.int64),
-        mod_hi=_ro(hi, np.int64),
-        ch_mod=_ro(ch_mod, np.int64),
-        ch_piece=_ro(ch_piece, np.int64),
-        ch_branch=_ro(ch_branch, np.int64),
-        ch_off=_ro(ch_off, np.int64),
-        pconst=_ro(pconst, np.int64),
+        counts=frozen([min(int(inventory[m]), max_modules) for m in ids], np.int64),
+        is_base=frozen([catalog[m].kind == "base" for m in ids], np.bool_),
+        is_term=frozen([catalog[m].kind != "base" and catalog[m].is_terminal for m in ids], np.bool_),
+        mod_lo=frozen(lo, np.int64),
+        mod_hi=frozen(hi, np.int64),
+        ch_mod=frozen(ch_mod, np.int64),
+        ch_piece=frozen(ch_piece, np.int64),
+        ch_branch=frozen(ch_branch, np.int64),
+        ch_off=frozen(ch_off, np.int64),
+        pconst=frozen(pconst, np.int64),
         max_modules=int(max_modules),
-        base=_ro(base),
+        base=frozen(base),
         position_only=bool(position_only),
         pk=pk,
     )

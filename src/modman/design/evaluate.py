@@ -71,6 +71,7 @@ from modman.kinematics.compiled import attach, moved_frames, one_config
 from modman.placement import pieces_of
 from modman.statics import CONNECTOR_BENDING_NM, CONNECTOR_TENSILE_N, CONNECTOR_TORSION_NM, GRAVITY_ARRAY
 from modman.statics._kernel import joint_torque, transform_point
+from modman.validate import frozen
 
 __all__ = [
     "FILTERS",
@@ -105,12 +106,6 @@ _LOAD_NAMES = ("force", "bending", "torsion")
 _INV_PHI = (math.sqrt(5.0) - 1.0) / 2.0
 _RATINGS = np.array([CONNECTOR_TENSILE_N, CONNECTOR_BENDING_NM, CONNECTOR_TORSION_NM])
 _RATINGS.setflags(write=False)
-
-
-def _ro(a: Any, dtype: Any = np.float64) -> Any:
-    out = np.ascontiguousarray(a, dtype=dtype)
-    out.setflags(write=False)
-    return out
 
 
 @dataclass(frozen=True)
@@ -393,13 +388,13 @@ def _goals(task: Task) -> _Goals:
             task.search.seed,
         )
         code = {"pose": POSE, "position": POSITION, "axis": AXIS}[kind]
-        frame = _ro(TaskMask(kind).frame().reshape(1, 3, 3))  # type: ignore[arg-type]
-        T = _ro(targets[members].reshape(len(members), 1, 16))
-        groups.append((_ro(members, np.int64), T, code, frame, opts))
+        frame = frozen(TaskMask(kind).frame().reshape(1, 3, 3))  # type: ignore[arg-type]
+        T = frozen(targets[members].reshape(len(members), 1, 16))
+        groups.append((frozen(members, np.int64), T, code, frame, opts))
     return _Goals(
         groups=tuple(groups),
-        tol_position=_ro([g.tol_position for g in task.goals]),
-        tol_orientation=_ro([math.inf if g.position_only else g.tol_orientation for g in task.goals]),
+        tol_position=frozen([g.tol_position for g in task.goals]),
+        tol_orientation=frozen([math.inf if g.position_only else g.tol_orientation for g in task.goals]),
     )
 
 

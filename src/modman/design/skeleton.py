@@ -31,6 +31,7 @@ from modman.catalog import Catalog
 from modman.design.task import Task
 from modman.ik.layout import KernelTree
 from modman.placement import CONNECTIONS, Gene, Piece, gene_arrays, packed, pieces_of, place_batch, place_step
+from modman.validate import frozen
 
 __all__ = ["Chain", "Gene", "Placed", "Skeleton", "Step", "apply_piece", "place", "signature", "skeleton_of"]
 
@@ -39,12 +40,6 @@ IntArray = NDArray[np.int64]
 
 QUANTUM = 1e-8
 """Grid (m, rad, kg) on which skeletons are compared: far above rounding, far below any real size."""
-
-
-def _ro(a: Array) -> Array:
-    a = np.ascontiguousarray(a, dtype=np.float64)
-    a.setflags(write=False)
-    return a
 
 
 @dataclass(frozen=True, eq=False)
@@ -212,14 +207,14 @@ def skeleton_of(steps: tuple[Step, ...], catalog: Catalog) -> Skeleton:
     def cat(arrs: list[Array], width: int | None = None) -> Array:
         if not arrs:
             return np.zeros((0,) if width is None else (0, width))
-        return _ro(np.concatenate(arrs))
+        return frozen(np.concatenate(arrs))
 
     first_node = np.cumsum([0] + [len(p.node_mass) for p in ps])
     conns = [(s.seg0, s.attach, first_node[i]) for i, s in enumerate(steps) if s.attach is not None]
     return Skeleton(
         genes=tuple(s.gene for s in steps),
         screws=cat([s.screws for s in steps], 6),
-        M=_ro(steps[-1].out),
+        M=frozen(steps[-1].out),
         lower=cat([p.lower for p in ps]),
         upper=cat([p.upper for p in ps]),
         rated=cat([p.rated for p in ps]),
@@ -231,7 +226,7 @@ def skeleton_of(steps: tuple[Step, ...], catalog: Catalog) -> Skeleton:
         cap_b=cat([s.cap_b for s in steps], 3),
         cap_r=cat([p.cap_r for p in ps]),
         conn_seg=np.array([c[0] for c in conns], dtype=np.int64),
-        conn_T=_ro(np.array([c[1] for c in conns]).reshape(-1, 4, 4)),
+        conn_T=frozen(np.array([c[1] for c in conns]).reshape(-1, 4, 4)),
         conn_node=np.array([c[2] for c in conns], dtype=np.int64),
         base_nodes=len(ps[0].node_mass),
         base_caps=len(ps[0].cap_r),

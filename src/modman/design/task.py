@@ -48,7 +48,7 @@ from modman.design.errors import TaskError
 from modman.errors import CatalogError, one_of
 from modman.fileschema import read_text
 from modman.ik.options import MAX_ITERATIONS, MAX_RESTARTS
-from modman.validate import is_finite_real, pose_from_mapping, shown
+from modman.validate import frozen, is_finite_real, pose_from_mapping, shown
 
 __all__ = [
     "SCHEMA",
@@ -83,12 +83,6 @@ _IK_KEYS = ("restarts", "max_iterations")
 _ID = re.compile(r"^[0-9]{3}$")
 
 Array = NDArray[np.float64]
-
-
-def _ro(a: Any) -> Array:
-    out = np.array(a, dtype=np.float64)
-    out.setflags(write=False)
-    return out
 
 
 @dataclass(frozen=True)
@@ -217,7 +211,7 @@ class Task:
 
     def targets(self) -> Array:
         """``(n_goals, 4, 4)`` goal poses (read-only)."""
-        return self.derived("targets", lambda: _ro(np.stack([g.T for g in self.goals])))  # type: ignore[no-any-return]
+        return self.derived("targets", lambda: frozen(np.stack([g.T for g in self.goals])))  # type: ignore[no-any-return]
 
     def derived(self, key: str, make: Callable[[], Any]) -> Any:
         """Data derived from the task alone (goal poses, packed solver inputs), made by ``make()``
@@ -306,7 +300,7 @@ def task_from_dict(
     return Task(
         name=name,
         goals=goals,
-        T_world_base=_ro(base),
+        T_world_base=frozen(base),
         inventory=MappingProxyType(inventory),
         catalog=catalog,
         payload_kg=payload,
@@ -410,8 +404,8 @@ def _goals(data: Any, source: str) -> tuple[Goal, ...]:
         goals.append(
             Goal(
                 name=name,
-                position=_ro(T[:3, 3]),
-                rotation=None if rotation is None else _ro(rotation),
+                position=frozen(T[:3, 3]),
+                rotation=None if rotation is None else frozen(rotation),
                 tol_position=tol_p,
                 tol_orientation=tol_o,
                 axis_only=axis_only,
