@@ -100,6 +100,7 @@ def test_calibration_option_on_the_commands(capsys: pytest.CaptureFixture[str], 
         ["mjcf", CODES, "-o", str(d / "r.xml")],
         ["workspace", CODES, "--samples", "2000", "--json"],
         ["plan", "joint", CODES, "--to", "0.1,0.1,0.1,0.1,0.1,0.1", "--json"],
+        ["loads", CODES, "--q", "0,0,0,0,0,0", "--json"],
     ):
         code, _, err = run(capsys, *args, "--calibration", str(cal))
         assert code == 0, (args, err)

@@ -17,7 +17,7 @@ import click
 import numpy as np
 
 from modman.cli._common import emit_json, get_model, load_q_batch, parse_q, rich_console
-from modman.cli._options import catalog_option, codes_argument, json_option, seed_option
+from modman.cli._options import calibration_option, catalog_option, codes_argument, json_option, seed_option
 from modman.errors import ConfigurationError
 from modman.validate import number
 
@@ -42,6 +42,7 @@ def _fmt_q(q: np.ndarray) -> str:
     "--include-colliding", is_flag=True, help="Keep self-colliding samples in the workspace sample."
 )
 @catalog_option
+@calibration_option
 @json_option
 def loads_cmd(
     codes: str,
@@ -53,6 +54,7 @@ def loads_cmd(
     seed: int,
     include_colliding: bool,
     catalog_path: str | None,
+    calibration_path: str | None,
     as_json: bool,
 ) -> None:
     """Static joint torques and connector loads of CODES holding --payload, against the ratings.
@@ -62,7 +64,7 @@ def loads_cmd(
     from modman.statics import MAX_PAYLOAD_KG, check_loads
     from modman.statics.report import load_report
 
-    model = get_model(codes, catalog_path)
+    model = get_model(codes, catalog_path, calibration_path)
     number(payload, "--payload", low=0.0, high=MAX_PAYLOAD_KG)
     if q_text is not None and q_file is not None:
         raise ConfigurationError("give either --q or --q-file, not both")

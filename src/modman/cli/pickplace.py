@@ -8,7 +8,14 @@ from typing import Any
 import click
 
 from modman.cli._common import emit_json, get_model, rich_console
-from modman.cli._options import catalog_option, json_option, path_option, port_option, seed_option
+from modman.cli._options import (
+    calibration_option,
+    catalog_option,
+    json_option,
+    path_option,
+    port_option,
+    seed_option,
+)
 
 
 @click.command("pick-and-place")
@@ -36,6 +43,7 @@ from modman.cli._options import catalog_option, json_option, path_option, port_o
 )
 @port_option("--port", default=8080, help="The viewer's port, with --view.")
 @catalog_option
+@calibration_option
 @json_option
 def pick_and_place_cmd(
     codes: str | None,
@@ -47,6 +55,7 @@ def pick_and_place_cmd(
     view: bool,
     port: int,
     catalog_path: str | None,
+    calibration_path: str | None,
     as_json: bool,
 ) -> None:
     """Pick objects the wrist RGB-D camera sees on a table and place them in a tray.
@@ -58,7 +67,7 @@ def pick_and_place_cmd(
     """
     from modman.pickplace.task import DEFAULT_CODES, run_trials
 
-    model = get_model(codes or DEFAULT_CODES, catalog_path)
+    model = get_model(codes or DEFAULT_CODES, catalog_path, calibration_path)
     scene = None
     if scene_path is not None:
         from modman.scene import read_scene
