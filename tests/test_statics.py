@@ -62,7 +62,10 @@ def pin_gravity(model: Model, q: np.ndarray, payload: float = 0.0) -> np.ndarray
     return out
 
 
-@pytest.mark.parametrize("codes", [PAPER_6DOF, PAPER_7DOF, DUAL])
+GRIPPER_ARM = "00010-21114-00212-22214-00512-23112-00401"  # the jaws are links of the URDF
+
+
+@pytest.mark.parametrize("codes", [PAPER_6DOF, PAPER_7DOF, DUAL, GRIPPER_ARM])
 @pytest.mark.parametrize("payload", [0.0, 2.5])
 def test_gravity_torques_match_pinocchio(codes: str, payload: float) -> None:
     model = build_model(codes)

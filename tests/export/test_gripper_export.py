@@ -141,3 +141,20 @@ def test_a_general_coupling_rule_in_both_exports() -> None:
             assert abs(d.qpos[right] - (0.5 * d.qpos[left] + 0.002)) < 1e-6
         assert d.qpos[left] == pytest.approx(target, abs=1e-4)
     assert builtin_catalog()["004"].gripper is not None
+
+
+def test_the_gripper_weighs_its_catalog_mass_in_both_exports() -> None:
+    # the jaws (and the MJCF's drive) are bodies of their own; the palm keeps the rest
+    model = build_model(HAND)
+    catalog_mass = model.assembly.module(1).mass
+    urdf = ET.fromstring(to_urdf(model, visuals=False))
+    masses = {
+        link.get("name"): float(link.find("inertial/mass").get("value"))  # type: ignore[union-attr]
+        for link in urdf.iter("link")
+        if link.find("inertial") is not None
+    }
+    base = model.links[0].name
+    assert sum(m for name, m in masses.items() if name != base) == pytest.approx(catalog_mass, rel=1e-12)
+    m = compile_mjcf(model)
+    palm = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, model.links[1].name)
+    assert m.body_subtreemass[palm] == pytest.approx(catalog_mass, rel=1e-12)

@@ -289,6 +289,15 @@ class GripperSpec:
         """Every jaw's travel when the driven jaw is at ``q`` (the mimic rule)."""
         return tuple(q if j.mimic is None else j.mimic.multiplier * q + j.mimic.offset for j in self.jaws)
 
+    def jaw_masses(self) -> tuple[tuple[float, NDArray[np.float64]], ...]:
+        """Each jaw's mass and centre of mass (module frame, zero travel: the pad's centre).
+
+        The module's ``mass`` includes them: the exports give the jaws bodies of their own and the
+        palm the rest (:func:`modman.export._files.remaining_mass`), so the module weighs the same
+        everywhere.
+        """
+        return tuple((self.jaw_mass, self.jaw_boxes(i)[0][1][:3, 3].copy()) for i in range(len(self.jaws)))
+
     def jaw_boxes(self, jaw: int) -> tuple[tuple[str, NDArray[np.float64], tuple[float, float, float]], ...]:
         """The boxes of jaw ``jaw`` in its frame (the module frame moved by ``q * axis``).
 

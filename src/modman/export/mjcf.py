@@ -38,7 +38,7 @@ from modman import se3, so3
 from modman.catalog import joint_rating
 from modman.catalog.geometry import Cylinder
 from modman.errors import ConfigurationError, UnknownNameError, one_of
-from modman.export._files import check_name, write_document
+from modman.export._files import check_name, remaining_mass, write_document
 from modman.export.urdf import link_offsets
 from modman.inertia import link_mass_properties
 from modman.meshes import link_color
@@ -197,10 +197,14 @@ def to_mjcf(
         T_parent_body = (model.T_world_base if p < 0 else D_inv[p] @ model.node_X[k]) @ D[k]
         lines.append(f"{pad}<body name={quoteattr(link.name)}{_pose(T_parent_body)}>")
         mp = mass_props[link.instance][link.module_link]
-        com = D_inv[k, :3, :3] @ mp.com + D_inv[k, :3, 3]
+        mass, com_module = mp.mass, mp.com
+        for grip in grippers.get(k, ()):  # the jaws' and the drive's share is in their own bodies
+            parts = (*grip.spec.jaw_masses(), (DRIVE_MASS, np.zeros(3)))
+            mass, com_module = remaining_mass(mass, com_module, parts, f"gripper module {link.name}")
+        com = D_inv[k, :3, :3] @ com_module + D_inv[k, :3, 3]
         I = D_inv[k, :3, :3] @ mp.inertia @ D_inv[k, :3, :3].T
         lines.append(
-            f'{pad}  <inertial pos="{_vec(com)}" mass="{_f(mp.mass)}" fullinertia="'
+            f'{pad}  <inertial pos="{_vec(com)}" mass="{_f(mass)}" fullinertia="'
             f'{_vec([I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]])}"/>'
         )
         j = int(model.node_joint[k])

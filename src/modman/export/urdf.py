@@ -33,7 +33,7 @@ from numpy.typing import NDArray
 
 from modman import se3
 from modman.catalog.geometry import Cylinder, Shape
-from modman.export._files import check_name, write_document
+from modman.export._files import check_name, remaining_mass, write_document
 from modman.inertia import link_mass_properties
 from modman.meshes import link_color
 from modman.model import GripperInfo, Model
@@ -162,18 +162,23 @@ def to_urdf(model: Model, *, name: str = "modman", visuals: bool = True, mesh_di
     if has_world:
         lines.append('  <link name="world"/>')
 
+    palms = {grip.node: grip for grip in model.grippers}
     for k, link in enumerate(model.links):
         spec = asm.module(link.instance)
         mp = mass_props[link.instance][link.module_link]
+        mass, com = mp.mass, mp.com
+        if k in palms:  # the jaws' share of the module's mass is in their own links
+            jaws = palms[k].spec.jaw_masses()
+            mass, com = remaining_mass(mass, com, jaws, f"gripper module {spec.id} ({link.name})")
         Dk = D_inv[k]
         com_T = np.eye(4)
-        com_T[:3, 3] = mp.com
+        com_T[:3, 3] = com
         inertial_T = Dk @ com_T
         I = mp.inertia
         lines.append(f"  <link name={quoteattr(link.name)}>")
         lines.append("    <inertial>")
         lines.append(f"      {_origin(inertial_T)}")
-        lines.append(f'      <mass value="{_f(mp.mass)}"/>')
+        lines.append(f'      <mass value="{_f(mass)}"/>')
         lines.append(
             f'      <inertia ixx="{_f(I[0, 0])}" ixy="{_f(I[0, 1])}" ixz="{_f(I[0, 2])}" '
             f'iyy="{_f(I[1, 1])}" iyz="{_f(I[1, 2])}" izz="{_f(I[2, 2])}"/>'
