@@ -7,8 +7,9 @@ Run by hand (it takes the whole duration; `benchmarks/run.py` does not run it)::
 It starts ``modman demo --no-viewer --quick`` (free ports, the story looping: hot plugs, moves,
 Cartesian lines) as a separate process, reads its resident set size (``VmRSS`` of
 ``/proc/PID/status``) every second, and prints one JSON document: the RSS at ``--from`` seconds and
-at the end, the growth between them, and the demo's exit status. The target is less than 3 MB of
-growth between 60 s and 200 s. Linux only (``/proc``).
+at the end, the growth between them, the lowest RSS of each half of that window and its change
+(the trend: RSS swings within a loop of the story), and the demo's exit status. The target is less
+than 3 MB of growth between 60 s and 200 s. Linux only (``/proc``).
 """
 
 from __future__ import annotations
@@ -55,6 +56,10 @@ def main() -> int:
         proc.terminate()
         _, err = proc.communicate(timeout=30)
     counted = [rss for t, rss in samples if t >= args.start]
+    # The story's steps allocate and free (a pick-and-place trial builds and drops a MuJoCo world
+    # with a renderer): RSS swings within a loop, so the trend is read from each half's floor.
+    half = len(counted) // 2
+    first, second = counted[:half], counted[half:]
     doc = {
         "seconds": args.seconds,
         "from_s": args.start,
@@ -62,6 +67,9 @@ def main() -> int:
         "rss_end_mb": counted[-1] if counted else None,
         "growth_mb": counted[-1] - counted[0] if counted else None,
         "rss_max_mb": max(counted) if counted else None,
+        "floor_first_half_mb": min(first) if first else None,
+        "floor_second_half_mb": min(second) if second else None,
+        "floor_growth_mb": min(second) - min(first) if first and second else None,
         "samples": len(samples),
         "demo_exit": proc.returncode,
         "demo_stderr_tail": err.decode(errors="replace").strip().splitlines()[-1:],

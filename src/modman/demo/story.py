@@ -22,8 +22,9 @@ from __future__ import annotations
 
 import math
 import threading
+from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -38,9 +39,11 @@ from modman.model import Model, build_model
 if TYPE_CHECKING:
     from modman.planning import CartesianPlan
 
-__all__ = ["Q6_LINE", "Q6_PLUG", "Q7_LINE", "Pace", "Step", "Story"]
+__all__ = ["PICKS_KEPT", "Q6_LINE", "Q6_PLUG", "Q7_LINE", "Pace", "Step", "Story"]
 
 Array = NDArray[np.float64]
+PICKS_KEPT = 8
+"""Pick-and-place results the story keeps (:attr:`Story.picks`), the newest (our choice)."""
 
 Q6_PLUG = np.array([0.0, 0.3, 0.6, 0.6, 0.0, 0.6])
 """6-DOF pose where modules are plugged and unplugged (rad)."""
@@ -132,7 +135,10 @@ class Story:
         self.master.hold(0.5)  # the integrals take the load before anyone watches
         self.bus.new_module("111", serial=JOINT_SERIAL)  # in the box until step 3
         self.failures: list[str] = []
-        self.picks: list[object] = []  # the pick-and-place steps' TrialResults (or error lines)
+        # the last pick-and-place steps' TrialResults (without their images) or error lines: a
+        # bounded record, so that a demo left running does not keep every trial's pictures
+        self.picks: deque[object] = deque(maxlen=PICKS_KEPT)
+        self._picks_run = 0
         p = self.pace
         m6, m7 = build_model(PAPER_6DOF), build_model(PAPER_7DOF)
         self._line6 = _line(m6, Q6_LINE, LINE6_DIRECTION * p.line_length, p.line_speed)
@@ -266,7 +272,8 @@ class Story:
 
         def trial() -> None:
             try:
-                out.append(run_trials(build_model(DEFAULT_CODES), trials=1, seed=len(self.picks)).trials[0])
+                result = run_trials(build_model(DEFAULT_CODES), trials=1, seed=self._picks_run).trials[0]
+                out.append(replace(result, image=None))
             except ModmanError as exc:  # never expected: the demo goes on
                 out.append(str(exc))
 
@@ -277,7 +284,13 @@ class Story:
                 self._hold(0.1)
             else:
                 worker.join(0.1)
+        self._picks_run += 1
         self.picks.extend(out)
+        # the trial's world (MuJoCo model, renderer, images) was freed in the worker thread's
+        # arena: hand its pages back, as after a hot plug
+        from modman.sim.physics import return_freed_memory
+
+        return_freed_memory()
         if self._on_note is not None:
             self._on_note(_pick_summary(out[0]) if out else "pick-and-place: cancelled")
         self._hold(self.pace.hold)
