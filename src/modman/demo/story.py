@@ -35,6 +35,7 @@ from modman.bus import BusEvent, Master, Motion, SimulatedBus
 from modman.errors import ConfigurationError, ModmanError
 from modman.kinematics import forward_kinematics
 from modman.model import Model, build_model
+from modman.validate import shown
 
 if TYPE_CHECKING:
     from modman.planning import CartesianPlan
@@ -263,34 +264,38 @@ class Story:
             self._hold(p.hold)
 
     def _pick_and_place(self) -> None:
-        """The paper's use case (section II-C): one trial of :mod:`modman.pickplace` in a worker
-        thread, in its own simulation, while this arm holds (the stream goes on); its result is
-        appended to :attr:`picks`."""
-        from modman.pickplace.task import DEFAULT_CODES, run_trials
+        """The paper's use case (section II-C): one trial of :mod:`modman.pickplace` in a child
+        process, in its own simulation, while this arm holds (the stream goes on); its result is
+        appended to :attr:`picks`.
+
+        A child process, not a thread: the trial builds and frees a MuJoCo world with a renderer
+        (swings of about 100 MB), and in this long-running process the freed pages crept up
+        (about 0.16 MB per trial in threads); a child's memory goes back with it. Spawned, not
+        forked: a fork would copy the stream's and the bus's threads' locks mid-use.
+        """
+        import concurrent.futures as cf
+        import multiprocessing
+        import os
+
+        from modman.design.executor import die_with_parent
 
         out: list[object] = []
-
-        def trial() -> None:
+        ctx = multiprocessing.get_context("spawn")
+        with cf.ProcessPoolExecutor(
+            max_workers=1, mp_context=ctx, initializer=die_with_parent, initargs=(os.getpid(),)
+        ) as pool:
+            future = pool.submit(_one_trial, self._picks_run)
+            while not future.done():
+                if self._realtime and not self.cancelled:
+                    self._hold(0.1)
+                else:
+                    cf.wait([future], timeout=0.1)
             try:
-                result = run_trials(build_model(DEFAULT_CODES), trials=1, seed=self._picks_run).trials[0]
-                out.append(replace(result, image=None))
-            except ModmanError as exc:  # never expected: the demo goes on
-                out.append(str(exc))
-
-        worker = threading.Thread(target=trial, name="modman-demo-pickplace", daemon=True)
-        worker.start()
-        while worker.is_alive():
-            if self._realtime and not self.cancelled:
-                self._hold(0.1)
-            else:
-                worker.join(0.1)
+                out.append(future.result())
+            except Exception as exc:  # the child died or could not start: the demo goes on
+                out.append(f"the trial's process failed: {shown(exc, 200)}")
         self._picks_run += 1
         self.picks.extend(out)
-        # the trial's world (MuJoCo model, renderer, images) was freed in the worker thread's
-        # arena: hand its pages back, as after a hot plug
-        from modman.sim.physics import return_freed_memory
-
-        return_freed_memory()
         if self._on_note is not None:
             self._on_note(_pick_summary(out[0]) if out else "pick-and-place: cancelled")
         self._hold(self.pace.hold)
@@ -341,3 +346,15 @@ def _pick_summary(result: object) -> str:
         f"placed {r.place_error_mm:.2f} mm from the tray's centre" if r.place_error_mm is not None else None,
     ]
     return "pick-and-place: done: " + ", ".join(p for p in parts if p)
+
+
+def _one_trial(seed: int) -> object:
+    """One pick-and-place trial (in the child process of :meth:`Story._pick_and_place`): its
+    result without its images, or the error's line."""
+    from modman.pickplace.task import DEFAULT_CODES, run_trials
+
+    try:
+        result = run_trials(build_model(DEFAULT_CODES), trials=1, seed=seed).trials[0]
+    except ModmanError as exc:  # never expected: the demo goes on
+        return str(exc)
+    return replace(result, image=None)

@@ -38,6 +38,7 @@ __all__ = [
     "ExecutorSpec",
     "Pool",
     "check_retries",
+    "die_with_parent",
     "open_pool",
     "run_batches",
 ]
@@ -151,7 +152,7 @@ class Pool:
             return cf.ProcessPoolExecutor(
                 max_workers=self.spec.workers,
                 mp_context=ctx,
-                initializer=_die_with_parent,
+                initializer=die_with_parent,
                 initargs=(os.getpid(),),
             )
         return self._start_dask()
@@ -239,8 +240,8 @@ def _ready() -> bool:
     return True
 
 
-def _die_with_parent(parent: int) -> None:
-    """In a pool worker: end when the search process ends, however it ends.
+def die_with_parent(parent: int) -> None:
+    """In a pool worker: end when the process that started it ends, however it ends.
 
     A worker outlives a parent killed by SIGKILL (or one whose SIGTERM skips the pool's shutdown),
     reparented to PID 1 and holding the parent's stdout open. On Linux the kernel sends the worker
