@@ -3,8 +3,8 @@
 # - chromium and chromium-driver for the viewer's browser test;
 # - Mesa's EGL (libegl1, libegl-mesa0, libgl1-mesa-dri, libgbm1) for MuJoCo's offscreen
 #   rendering on the CPU (MUJOCO_GL=egl), which the wrist camera of pick-and-place uses.
-# If they cannot be installed (no root, no network), the tests that need them skip with a message
-# saying so and everything else still runs.
+# If they cannot be installed (no root, no network), this says so: the browser test then skips;
+# the camera's tests need the EGL libraries.
 set -u
 PACKAGES=""
 if ! command -v chromium >/dev/null 2>&1 || ! command -v chromedriver >/dev/null 2>&1; then
@@ -19,13 +19,13 @@ if command -v dpkg-query >/dev/null 2>&1; then
 fi
 [ -z "$PACKAGES" ] && exit 0
 if ! command -v apt-get >/dev/null 2>&1; then
-    echo "system-deps: apt-get not found; the tests needing$PACKAGES will be skipped" >&2
+    echo "system-deps: apt-get not found; tests needing$PACKAGES cannot run" >&2
     exit 0
 fi
 SUDO=""
 if [ "$(id -u)" != "0" ]; then
     if command -v sudo >/dev/null 2>&1; then SUDO="sudo -n"; else
-        echo "system-deps: not root and no sudo; the tests needing$PACKAGES will be skipped" >&2
+        echo "system-deps: not root and no sudo; tests needing$PACKAGES cannot run" >&2
         exit 0
     fi
 fi
@@ -33,6 +33,6 @@ echo "system-deps: installing$PACKAGES with apt-get" >&2
 export DEBIAN_FRONTEND=noninteractive
 # shellcheck disable=SC2086  # the package list is meant to split
 if ! { $SUDO apt-get update -qq && $SUDO apt-get install -y -qq --no-install-recommends $PACKAGES; } >/tmp/modman-apt.log 2>&1; then
-    echo "system-deps: apt-get failed (see /tmp/modman-apt.log); the tests needing them will be skipped" >&2
+    echo "system-deps: apt-get failed (see /tmp/modman-apt.log); tests needing them cannot run" >&2
 fi
 exit 0
