@@ -64,7 +64,7 @@ def test_the_story_loops_through_the_hot_plug_and_keeps_the_lines_straight() -> 
     assert codes[6] == PAPER_7DOF and story.master.codes == PAPER_6DOF  # as each step starts
     # the pick-and-place step of each loop: one trial each, its outcome reported in one line
     assert len(story.picks) == 2 and all(getattr(r, "success", False) for r in story.picks), story.picks
-    assert all(getattr(r, "image", 0) is None for r in story.picks)  # kept without their pictures
+    assert all(getattr(r, "image", 0) is None and getattr(r, "scan", 0) is None for r in story.picks)
     assert len(notes) == 2 and all(n.startswith("pick-and-place: done: detected within") for n in notes), (
         notes
     )

@@ -136,8 +136,8 @@ class Story:
         self.master.hold(0.5)  # the integrals take the load before anyone watches
         self.bus.new_module("111", serial=JOINT_SERIAL)  # in the box until step 3
         self.failures: list[str] = []
-        # the last pick-and-place steps' TrialResults (without their images) or error lines: a
-        # bounded record, so that a demo left running does not keep every trial's pictures
+        # the last pick-and-place steps' TrialResults (without their images and scans) or error
+        # lines: a small bounded record, so that a demo left running does not keep the pictures
         self.picks: deque[object] = deque(maxlen=PICKS_KEPT)
         self._picks_run = 0
         p = self.pace
@@ -357,4 +357,4 @@ def _one_trial(seed: int) -> object:
         result = run_trials(build_model(DEFAULT_CODES), trials=1, seed=seed).trials[0]
     except ModmanError as exc:  # never expected: the demo goes on
         return str(exc)
-    return replace(result, image=None)
+    return replace(result, image=None, scan=None)  # the pictures and what perception made of them
