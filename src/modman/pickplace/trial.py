@@ -380,6 +380,11 @@ class _Trial:
 
     # --- ground truth, for scoring ---------------------------------------------------------------
 
+    def forward(self) -> None:
+        """Bring the MuJoCo data's derived quantities (poses) up to date with its state, for a
+        picture taken now."""
+        self._mujoco.mj_forward(self.hw.physics.mj_model, self.hw.physics.mj_data)
+
     def object_pose(self, k: int) -> Array:
         """Object ``k``'s pose in the world: its body's frame, and its centre as position.
 
@@ -614,7 +619,7 @@ def _execute(t: _Trial, state: dict[str, Any], wall0: float) -> TrialResult:
     with Camera(
         t.hw.physics.mj_model, CAMERA_NAME, intrinsics=opts.intrinsics, noise=opts.noise, seed=t.seed
     ) as cam:
-        t._mujoco.mj_forward(t.hw.physics.mj_model, t.hw.physics.mj_data)
+        t.forward()
         image = cam.capture(t.hw.physics.mj_data)
     state["image"] = image
     T_cam = forward_kinematics(model, t.hw.read_encoders())[0] @ CAMERA_MOUNT
