@@ -29,16 +29,15 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from modman import validate
 from modman.errors import ModmanError
 from modman.model import Model
 from modman.perception.segment import Detection
+from modman.typing import Array
 
 __all__ = ["Grasp", "GraspError", "GraspOptions", "grasp_candidates", "solve_pair", "tool_down"]
-
-Array = NDArray[np.float64]
 
 
 class GraspError(ModmanError):

@@ -31,6 +31,7 @@ from modman import se3
 from modman.assembly import Assembly, assemble
 from modman.catalog import Catalog, GripperSpec, JointLimits
 from modman.errors import ConfigurationError, UnknownNameError, one_of
+from modman.typing import Array, IntArray
 from modman.validate import array, frozen, is_finite_real, real_array, shown
 
 if TYPE_CHECKING:  # modman.placement imports numba: a model build does not need it
@@ -48,8 +49,6 @@ __all__ = [
     "build_model",
 ]
 
-Array = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 T = TypeVar("T")
 
 

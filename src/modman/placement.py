@@ -30,6 +30,7 @@ from modman import se3
 from modman.catalog import Catalog, ModuleSpec, joint_rating
 from modman.catalog.geometry import Cylinder
 from modman.inertia import link_mass_properties
+from modman.typing import Array, IntArray
 
 __all__ = [
     "CONNECTIONS",
@@ -50,8 +51,6 @@ __all__ = [
     "rated_torques",
 ]
 
-Array = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 Gene = tuple[str, int, int]
 """One module of a serial assembly: ``(module ID, branch digit s, offset digit d)``."""
 

@@ -37,6 +37,7 @@ from numpy.typing import NDArray
 
 from modman.errors import ModmanError, UnknownNameError, one_of
 from modman.fileschema import Finite, Name, NonEmpty, Positive, Schema, Vec3, convert, open_file, read_text
+from modman.typing import Array
 from modman.validate import pose_from_mapping, shown
 
 __all__ = [
@@ -54,7 +55,6 @@ __all__ = [
     "read_scene",
 ]
 
-Array = NDArray[np.float64]
 
 SCENE_SCHEMA = "modman-scene/1"
 """The format's name and version: the ``schema`` key's one value."""

@@ -7,9 +7,10 @@ Transforms are ``(..., 4, 4)`` arrays (eq. 1); twists and screws are ``(..., 6)`
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from modman import so3
+from modman.typing import Array
 
 __all__ = [
     "adjoint",
@@ -22,8 +23,6 @@ __all__ = [
     "log",
     "to_xyz_rpy",
 ]
-
-Array = NDArray[np.float64]
 
 
 def identity(shape: tuple[int, ...] = ()) -> Array:

@@ -8,7 +8,9 @@ Quaternions are scalar-first ``(w, x, y, z)``.
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
+
+from modman.typing import Array
 
 __all__ = [
     "complete_z",
@@ -20,8 +22,6 @@ __all__ = [
     "to_quaternion",
     "to_rpy",
 ]
-
-Array = NDArray[np.float64]
 
 
 def complete_z(z: ArrayLike) -> Array:

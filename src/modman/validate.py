@@ -33,6 +33,7 @@ import numpy as np
 from numpy.typing import ArrayLike, DTypeLike, NDArray
 
 from modman.errors import ConfigurationError, ModmanError, UnknownNameError, one_of
+from modman.typing import Array
 
 __all__ = [
     "QUAT_TOL",
@@ -54,7 +55,6 @@ __all__ = [
     "unit_quaternion",
 ]
 
-Array = NDArray[np.float64]
 E = TypeVar("E", bound=ModmanError)
 
 QUAT_TOL = 1e-3

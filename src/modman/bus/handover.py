@@ -27,14 +27,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
 from modman.control import ActuatorModel, JointController, Motion
 from modman.model import Model
+from modman.typing import Array
 
 __all__ = ["Handover"]
 
-Array = NDArray[np.float64]
 Key = tuple[str, int]
 
 

@@ -55,10 +55,10 @@ from modman.errors import ConfigurationError, ModmanError, one_of
 from modman.model import Model
 from modman.sim.runner import Trajectory
 from modman.stream.source import Snapshot
+from modman.typing import Array
 
 __all__ = ["MAX_FOLLOW_CYCLES", "MAX_HOLD_CYCLES", "BusEvent", "EventKind", "Master", "Motion"]
 
-Array = NDArray[np.float64]
 EventKind = Literal["scan", "attached", "detached", "lost", "rejected", "aborted", "reset"]
 
 MAX_FOLLOW_CYCLES = 600_000

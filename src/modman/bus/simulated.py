@@ -52,10 +52,10 @@ from modman.model import Model, build_model
 from modman.sim.gripper import SimulatedGripper
 from modman.sim.physics import JointState, return_freed_memory
 from modman.sim.simulated import SimConfig, SimulatedHardware
+from modman.typing import Array
 
 __all__ = ["Mating", "SimulatedBus"]
 
-Array = NDArray[np.float64]
 Key = tuple[str, int]  # (serial, module joint)
 
 

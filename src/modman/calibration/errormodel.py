@@ -44,6 +44,7 @@ from numpy.typing import NDArray
 
 from modman import so3
 from modman.errors import ModmanError
+from modman.typing import Array
 
 if TYPE_CHECKING:
     from modman.assembly import Assembly
@@ -57,7 +58,6 @@ __all__ = [
     "right_jacobian",
 ]
 
-Array = NDArray[np.float64]
 ToolKind = Literal["point", "frame"]
 
 BLOCK = ("rx", "ry", "rz", "tx", "ty", "tz")

@@ -35,6 +35,7 @@ from numpy.typing import NDArray
 from modman import so3
 from modman.calibration.errormodel import Calibration, CalibrationError
 from modman.fileschema import Schema, convert, read_text
+from modman.typing import Array
 from modman.validate import pose_from_mapping
 
 __all__ = [
@@ -48,7 +49,6 @@ __all__ = [
     "write_poses",
 ]
 
-Array = NDArray[np.float64]
 SCHEMA = "modman-calibration/1"
 MAX_ROWS = 20_000
 """Most measurement rows a file may hold (OUR CHOICE: a calibration uses tens to hundreds; the

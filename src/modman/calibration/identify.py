@@ -42,10 +42,10 @@ from modman import validate
 from modman.calibration.errormodel import Calibration, CalibrationError, ErrorModel
 from modman.calibration.files import Measurements
 from modman.model import Model, build_model
+from modman.typing import Array
 
 __all__ = ["CalibrationOptions", "CalibrationResult", "ErrorStats", "errors_of", "identify"]
 
-Array = NDArray[np.float64]
 
 CHI3_MEDIAN = 1.5382
 """Median of a chi distribution with 3 degrees of freedom: |e| of 3-D Gaussian noise of unit sigma."""

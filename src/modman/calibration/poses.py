@@ -18,15 +18,14 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
 from modman.calibration.errormodel import CalibrationError, ErrorModel
 from modman.calibration.files import Measurements
 from modman.model import Model, build_model
+from modman.typing import Array
 
 __all__ = ["PoseProposal", "observability", "propose_poses", "random_configurations"]
 
-Array = NDArray[np.float64]
 
 MAX_POSES = 1_000
 """Most poses proposed (OUR CHOICE: bounds the work, about 15 s at the bound)."""

@@ -27,16 +27,14 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
 from modman.calibration.files import Measurements
 from modman.catalog import Catalog
 from modman.model import Model, build_model
+from modman.typing import Array
 
 __all__ = ["Perturbation", "SyntheticRobot", "builtin_catalog_data", "perturbed_catalog", "synthetic_robot"]
-
-Array = NDArray[np.float64]
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -7,7 +7,6 @@ from typing import Any, get_args
 
 import click
 import numpy as np
-from numpy.typing import NDArray
 
 from modman.cli._common import emit_json, get_model, load_npy, parse_floats, parse_q, rich_console, save_npy
 from modman.cli._options import (
@@ -22,9 +21,8 @@ from modman.cli._options import (
 from modman.errors import ConfigurationError
 from modman.ik.task import MaskKind
 from modman.model import Model
+from modman.typing import Array
 from modman.validate import number, pose_from_xyz_quat
-
-Array = NDArray[np.float64]
 
 
 def _target(text: str, k: int, position_only: bool) -> Array:

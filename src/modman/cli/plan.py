@@ -21,7 +21,6 @@ from typing import Any
 
 import click
 import numpy as np
-from numpy.typing import NDArray
 
 from modman.cli._common import emit_json, get_model, parse_floats, parse_q, rich_console
 from modman.cli._options import (
@@ -36,10 +35,10 @@ from modman.cli._options import (
 from modman.errors import ConfigurationError, ModmanError
 from modman.model import Model
 from modman.planning.cartesian import CartesianOptions
+from modman.typing import Array
 
 __all__ = ["plan_group"]
 
-Array = NDArray[np.float64]
 _DEFAULTS = CartesianOptions()  # the planner's defaults, shown in the help texts
 
 

@@ -5,10 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any, overload
 
-import numpy as np
-from numpy.typing import NDArray
-
-Array = NDArray[np.float64]
+from modman.typing import Array
 
 
 class ArrayAttribute:

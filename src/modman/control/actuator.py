@@ -38,17 +38,17 @@ from types import ModuleType
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from modman.catalog import ActuatorSpec, joint_rating
 from modman.control._attributes import ArrayAttribute
 from modman.errors import CatalogError, ConfigurationError
 from modman.model import Model
+from modman.typing import Array
 from modman.validate import is_finite_real, shown
 
 __all__ = ["ROTOR_INERTIA", "ActuatorModel", "ActuatorParams"]
 
-Array = NDArray[np.float64]
 
 ROTOR_INERTIA = {"large": 1.2e-4, "medium": 0.5e-4, "small": 0.15e-4}
 """kg m^2, motor side: rotor and wave generator, estimated per size (the paper gives none)."""

@@ -33,7 +33,7 @@ from dataclasses import dataclass
 from typing import Literal, NamedTuple, TypeGuard
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from modman import validate
 from modman.control import _layout as lay
@@ -42,10 +42,10 @@ from modman.control.actuator import ActuatorModel
 from modman.control.pid import JointPID, PIDGains, PIDState, joint_vector
 from modman.errors import ConfigurationError
 from modman.model import Model
+from modman.typing import Array
 
 __all__ = ["ControllerParams", "ControllerState", "Feedforward", "JointController", "LoopState"]
 
-Array = NDArray[np.float64]
 ControllerState = Literal["idle", "tracking", "hold", "estop", "fault"]
 """The controller's mode (:attr:`JointController.state`); its whole memory is a :class:`LoopState`."""
 Feedforward = Callable[[Array, Array], Array]

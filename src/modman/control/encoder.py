@@ -19,11 +19,11 @@ from numpy.typing import ArrayLike, NDArray
 from modman.control.actuator import compiled
 from modman.errors import ConfigurationError, UnknownNameError, one_of
 from modman.model import Model
+from modman.typing import Array
 from modman.validate import real_array, shown
 
 __all__ = ["DEFAULT_RESOLUTION_DEG", "PRISMATIC_RESOLUTION", "Encoder"]
 
-Array = NDArray[np.float64]
 DEFAULT_RESOLUTION_DEG = 0.002
 """Table 2's stated resolution, used for revolute joints without actuator data too."""
 PRISMATIC_RESOLUTION = 1e-6

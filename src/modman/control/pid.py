@@ -24,17 +24,17 @@ from dataclasses import dataclass, fields
 from typing import NamedTuple
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from modman import validate
 from modman.control.actuator import ActuatorModel, ActuatorParams
 from modman.errors import ConfigurationError
 from modman.model import Model
+from modman.typing import Array
 from modman.validate import is_finite_real, real_array, shown
 
 __all__ = ["JointPID", "PIDGains", "PIDState", "design_gains", "joint_vector"]
 
-Array = NDArray[np.float64]
 _KEYS = ("kp", "ki", "kd", "i_limit", "d_cutoff_hz")
 
 

@@ -43,6 +43,7 @@ from modman.export.urdf import link_offsets
 from modman.inertia import link_mass_properties
 from modman.meshes import link_color
 from modman.model import GripperInfo, Model
+from modman.typing import Array
 from modman.validate import is_finite_real
 
 if TYPE_CHECKING:
@@ -51,7 +52,6 @@ if TYPE_CHECKING:
 
 __all__ = ["INTEGRATORS", "compile_mjcf", "joint_addresses", "to_mjcf", "write_mjcf"]
 
-Array = NDArray[np.float64]
 INTEGRATORS = ("Euler", "implicitfast", "implicit", "RK4")
 GRAVITY = (0.0, 0.0, -9.81)
 

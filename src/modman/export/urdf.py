@@ -29,7 +29,6 @@ from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
-from numpy.typing import NDArray
 
 from modman import se3
 from modman.catalog.geometry import Cylinder, Shape
@@ -37,10 +36,9 @@ from modman.export._files import check_name, remaining_mass, write_document
 from modman.inertia import link_mass_properties
 from modman.meshes import link_color
 from modman.model import GripperInfo, Model
+from modman.typing import Array
 
 __all__ = ["link_offsets", "mesh_file_name", "to_urdf", "write_link_meshes", "write_urdf"]
-
-Array = NDArray[np.float64]
 
 
 def _f(x: float) -> str:

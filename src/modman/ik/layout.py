@@ -28,6 +28,7 @@ from numpy.typing import ArrayLike, NDArray
 
 import modman.kinematics as kinematics
 from modman.errors import ConfigurationError
+from modman.typing import Array, BoolArray, IntArray
 from modman.validate import array, shown
 
 if TYPE_CHECKING:
@@ -37,9 +38,6 @@ if TYPE_CHECKING:
 
 __all__ = ["KernelInputs", "KernelTree", "pack", "pack_tree", "pack_trees", "run"]
 
-Array = NDArray[np.float64]
-IntArray = NDArray[np.int64]
-BoolArray = NDArray[np.bool_]
 
 # task kinds (TaskMask.kind)
 POSE, POSITION, AXIS = 0, 1, 2

@@ -20,16 +20,14 @@ import weakref
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
 from modman.ik.layout import CELL_BITS, SEED_WEIGHT
 from modman.kinematics import forward_kinematics
 from modman.model import Model
+from modman.typing import Array, IntArray
 
 __all__ = ["ORIENTATION_WEIGHT", "SeedTable", "cell_keys", "empty_table", "seed_table"]
 
-Array = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 TABLE_SIZE = 4096
 PER_CELL = 8
 ORIENTATION_WEIGHT = SEED_WEIGHT

@@ -23,11 +23,11 @@ from modman.ik.result import IKResult
 from modman.ik.seeds import SeedTable, seed_table
 from modman.ik.task import TaskMask, TaskSpec, task_parts
 from modman.model import Model, as_model
+from modman.typing import Array
 from modman.validate import shown
 
 __all__ = ["kernel_tree", "solve"]
 
-Array = NDArray[np.float64]
 _DEFAULT = SolverOptions()
 _TEMPLATES_MAX = 64  # packed calls kept per model (distinct end effectors, masks and options)
 

@@ -26,11 +26,11 @@ from numpy.typing import ArrayLike, NDArray
 from modman import so3
 from modman.errors import ConfigurationError, UnknownNameError, one_of
 from modman.model import Model
+from modman.typing import Array
 from modman.validate import shown
 
 __all__ = ["MaskKind", "Task", "TaskMask", "TaskSpec", "build_task", "task_parts"]
 
-Array = NDArray[np.float64]
 MaskKind = Literal["pose", "position", "axis"]
 _KINDS: dict[str, int] = {"pose": 0, "position": 1, "axis": 2}
 _ALIASES: dict[str, str] = {"pose": "pose", "full": "pose", "position": "position", "axis": "axis"}

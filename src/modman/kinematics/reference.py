@@ -8,14 +8,12 @@ compute the same quantities faster and are tested against this module.
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import NDArray
 
 from modman import se3
 from modman.model import Model
+from modman.typing import Array
 
 __all__ = ["ee_poses", "jacobians", "link_poses"]
-
-Array = NDArray[np.float64]
 
 
 def link_poses(model: Model, q: Array) -> Array:

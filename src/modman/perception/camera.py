@@ -39,13 +39,13 @@ from numpy.typing import ArrayLike, NDArray
 
 from modman import validate
 from modman.errors import ModmanError
+from modman.typing import Array
 
 __all__ = ["SR300", "Camera", "CameraIntrinsics", "DepthNoise", "PerceptionError", "RGBDImage", "add_camera"]
 
 if not os.environ.get("DISPLAY"):  # as modman/__init__.py: EGL when there is no display
     os.environ.setdefault("MUJOCO_GL", "egl")
 
-Array = NDArray[np.float64]
 
 # optical frame (x right, y down, z forward) -> MuJoCo camera frame (x right, y up, z backward)
 _OPTICAL_TO_MUJOCO = np.diag([1.0, -1.0, -1.0])

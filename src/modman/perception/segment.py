@@ -37,10 +37,10 @@ from numpy.typing import ArrayLike, NDArray
 
 from modman import validate
 from modman.perception.camera import PerceptionError, RGBDImage
+from modman.typing import Array
 
 __all__ = ["Detection", "PerceptionOptions", "Plane", "Scan", "detect"]
 
-Array = NDArray[np.float64]
 Kind = Literal["box", "cylinder"]
 
 

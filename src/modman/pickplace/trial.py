@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from modman import validate
 from modman.errors import ConfigurationError, ModmanError
@@ -51,10 +51,9 @@ from modman.pickplace.world import (
     add_objects,
     random_objects,
 )
+from modman.typing import Array
 
 __all__ = ["Observer", "PickPlaceOptions", "TrialResult", "check_gripper", "run_trial"]
-
-Array = NDArray[np.float64]
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

@@ -28,12 +28,13 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from modman import so3, validate
 from modman.errors import ConfigurationError
 from modman.perception.camera import SR300, CameraIntrinsics, add_camera
 from modman.scene import Box, Scene
+from modman.typing import Array
 from modman.validate import frozen
 
 __all__ = [
@@ -47,7 +48,6 @@ __all__ = [
     "random_objects",
 ]
 
-Array = NDArray[np.float64]
 Kind = Literal["box", "cylinder"]
 
 CAMERA_NAME = "wrist"

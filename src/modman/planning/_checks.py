@@ -12,9 +12,10 @@ import math
 from typing import Any, TypeAlias
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from modman.errors import ConfigurationError
+from modman.typing import Array
 from modman.validate import positive_number, real_array, shown
 
 __all__ = [
@@ -28,7 +29,6 @@ __all__ = [
     "time_grid",
 ]
 
-Array = NDArray[np.float64]
 RealNumber: TypeAlias = float | np.floating[Any] | np.integer[Any]
 """What the planners take as a number: Python and numpy reals (checked by :func:`positive_number`)."""
 

@@ -11,14 +11,12 @@ from __future__ import annotations
 
 from typing import Protocol
 
-import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from modman.planning._checks import RealNumber, time_grid
+from modman.typing import Array
 
 __all__ = ["GridSampling", "KnotArrays"]
-
-Array = NDArray[np.float64]
 
 
 class _Sampler(Protocol):

@@ -37,7 +37,7 @@ from dataclasses import dataclass
 from typing import Any, Literal, cast
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from modman import so3
 from modman.errors import ConfigurationError
@@ -47,6 +47,7 @@ from modman.planning._checks import MAX_DURATION, RealNumber, limit_array, real_
 from modman.planning.errors import CollisionError, PlanningError
 from modman.planning.hermite import HermiteTrajectory
 from modman.planning.trapezoid import check_within_limits, joint_limits
+from modman.typing import Array
 from modman.validate import array, boolean, choice, is_integer, number, shown, unit_quaternion
 
 __all__ = [
@@ -61,7 +62,6 @@ __all__ = [
     "plan_cartesian",
 ]
 
-Array = NDArray[np.float64]
 OrientationMode = Literal["constant", "slerp"]
 Task = Literal["pose", "position"]
 

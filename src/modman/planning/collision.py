@@ -34,10 +34,10 @@ from modman.kinematics import link_poses
 from modman.model import Model, node_ancestors
 from modman.planning._checks import RealNumber, positive_number
 from modman.planning.errors import CollisionError
+from modman.typing import Array
 
 __all__ = ["DEFAULT_RESOLUTION", "CollisionModel", "check_configurations", "collision_model"]
 
-Array = NDArray[np.float64]
 DEFAULT_RESOLUTION = math.radians(0.5)
 """Largest joint step between the configurations a path check looks at (rad, or m)."""
 _PARALLEL_PAIRS = 20_000  # pair evaluations below which threads cost more than they save

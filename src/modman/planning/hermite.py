@@ -9,15 +9,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from modman.errors import ConfigurationError
 from modman.planning._checks import real_array, sample_times
 from modman.planning._trajectory import GridSampling, KnotArrays
+from modman.typing import Array
 
 __all__ = ["HermiteTrajectory"]
-
-Array = NDArray[np.float64]
 
 
 @dataclass(frozen=True, eq=False)

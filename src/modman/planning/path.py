@@ -29,6 +29,7 @@ from numpy.typing import ArrayLike, NDArray
 from modman.errors import ConfigurationError, UnknownNameError, one_of
 from modman.planning.errors import CollisionError, PlanningError
 from modman.planning.scene_collision import SceneCollision
+from modman.typing import Array
 from modman.validate import array, choice, frozen, integer, number, shown
 
 __all__ = [
@@ -45,7 +46,6 @@ __all__ = [
     "plan_path",
 ]
 
-Array = NDArray[np.float64]
 
 PLANNERS = (
     "AORRTC",

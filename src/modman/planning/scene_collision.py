@@ -49,12 +49,11 @@ from modman.planning._checks import RealNumber, positive_number
 from modman.planning.collision import collision_model
 from modman.planning.errors import CollisionError
 from modman.scene import Box, Capsule, Mesh, Scene, Sphere
+from modman.typing import Array, IntArray
 from modman.validate import frozen
 
 __all__ = ["DEFAULT_PADDING", "SceneCollision", "scene_collision"]
 
-Array = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 DEFAULT_PADDING = 0.005
 """Smallest distance between checked shapes (m) of a free configuration (OUR CHOICE)."""

@@ -20,13 +20,12 @@ Every point on a free segment is free, so the new waypoints (points on old segme
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import NDArray
 
 from modman.planning.scene_collision import SceneCollision
+from modman.typing import Array
 
 __all__ = ["drop_corners", "reduce_vertices", "shortcut"]
 
-Array = NDArray[np.float64]
 _BATCH = 16  # shortcut candidates per round (OUR CHOICE: one kernel call's worth of work)
 _MIN_GAIN = 1e-9  # rad: a shortcut must save more than this
 _PATIENCE = 5  # rounds without a shortcut after which the path counts as short enough (OUR CHOICE)

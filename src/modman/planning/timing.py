@@ -37,17 +37,17 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from modman.errors import ConfigurationError
 from modman.planning._checks import RealNumber, positive_number, sample_times, time_grid
 from modman.planning._trajectory import GridSampling
 from modman.planning.errors import PlanningError
+from modman.typing import Array
 from modman.validate import frozen
 
 __all__ = ["MAX_SAMPLE_STEP", "TimedPath", "time_path"]
 
-Array = NDArray[np.float64]
 
 MAX_SAMPLE_STEP = math.radians(2.0)
 """Largest joint change between consecutive samples (rad): the issue's 2 degrees."""

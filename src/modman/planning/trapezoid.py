@@ -26,7 +26,7 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from modman.errors import ConfigurationError, UnknownNameError, one_of
 from modman.model import Model
@@ -38,11 +38,11 @@ from modman.planning._checks import (
 )
 from modman.planning._trajectory import GridSampling
 from modman.planning.errors import PlanningError
+from modman.typing import Array
 from modman.validate import array, number
 
 __all__ = ["DEFAULT_RAMP_TIME", "JointTrajectory", "Sync", "joint_limits", "plan_joint_move"]
 
-Array = NDArray[np.float64]
 Sync = Literal["time", "phase"]
 
 DEFAULT_RAMP_TIME = 1.0

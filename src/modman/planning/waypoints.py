@@ -35,18 +35,18 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from modman.errors import ConfigurationError, ModmanError
 from modman.fileschema import read_text
 from modman.kinematics import forward_kinematics
 from modman.model import Model
 from modman.planning.cartesian import CartesianOptions, CartesianPlan, OrientationMode, plan_cartesian
+from modman.typing import Array
 from modman.validate import array, boolean, choice, is_integer, mapping, number, pose_from_mapping, shown
 
 __all__ = ["WAYPOINT_KEYS", "WAYPOINT_SCHEMA", "WaypointFile", "load_waypoints", "read_waypoints"]
 
-Array = NDArray[np.float64]
 
 WAYPOINT_SCHEMA = "modman-waypoints/1"
 """The format's name and version, the optional ``schema`` key's one value."""

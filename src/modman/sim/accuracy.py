@@ -27,7 +27,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from modman import validate
 from modman.calibration import CalibrationResult, Measurements, identify
@@ -37,10 +37,9 @@ from modman.control.encoder import Encoder
 from modman.kinematics import forward_kinematics
 from modman.model import Model, build_model
 from modman.sim.simulated import SimConfig, SimulatedHardware
+from modman.typing import Array
 
 __all__ = ["AccuracyOptions", "AccuracyResult", "OffsetEncoder", "PoseAccuracy", "iso9283", "run_accuracy"]
-
-Array = NDArray[np.float64]
 
 
 @dataclass(frozen=True, eq=False)

@@ -21,16 +21,16 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from modman.control.actuator import ActuatorModel
 from modman.errors import ConfigurationError
 from modman.model import Model
+from modman.typing import Array
 from modman.validate import shown
 
 __all__ = ["SIZE_DEFAULTS", "Drivetrain", "Transmission"]
 
-Array = NDArray[np.float64]
 
 ARCMIN = math.pi / (180.0 * 60.0)
 

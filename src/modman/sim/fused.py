@@ -23,7 +23,6 @@ import time
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from modman import validate
 from modman.control._layout import VEL
@@ -32,10 +31,10 @@ from modman.control.controller import JointController, LoopState
 from modman.control.encoder import Encoder
 from modman.errors import ConfigurationError
 from modman.sim.simulated import SimulatedHardware
+from modman.typing import Array
 
 __all__ = ["NOISE_BLOCK", "hardware_rows", "run_fused", "supports"]
 
-Array = NDArray[np.float64]
 
 NOISE_BLOCK = 4096
 """Periods of encoder noise drawn at once (a generator's normal stream does not depend on how it

@@ -13,14 +13,12 @@ from __future__ import annotations
 
 from typing import Protocol, runtime_checkable
 
-import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from modman.model import Model
+from modman.typing import Array
 
 __all__ = ["Hardware", "Instrumented"]
-
-Array = NDArray[np.float64]
 
 
 @runtime_checkable

@@ -29,12 +29,11 @@ from modman.errors import ConfigurationError
 from modman.export.mjcf import GRAVITY, to_mjcf
 from modman.model import Model
 from modman.sim.drivetrain import Drivetrain
+from modman.typing import Array, IntArray
 from modman.validate import shown
 
 __all__ = ["JointState", "Physics"]
 
-Array = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 _ROTOR_MASS = 1e-6  # kg: the rotor's inertia is its armature; the body only needs to exist
 LIMIT_TIMECONST_FACTOR = 2.0

@@ -14,16 +14,15 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from modman.errors import ConfigurationError
 from modman.fileschema import read_text
 from modman.model import Model
 from modman.planning._trajectory import KnotArrays
+from modman.typing import Array
 
 __all__ = ["SampledTrajectory", "load_plan"]
-
-Array = NDArray[np.float64]
 
 
 @dataclass(frozen=True, eq=False)

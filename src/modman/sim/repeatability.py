@@ -28,7 +28,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from modman import validate
 from modman.catalog import Catalog
@@ -37,6 +37,7 @@ from modman.kinematics import forward_kinematics
 from modman.model import Model, build_model
 from modman.sim.runner import run
 from modman.sim.simulated import SimConfig, SimulatedHardware
+from modman.typing import Array
 from modman.validate import real_array, shown
 
 __all__ = [
@@ -53,7 +54,6 @@ __all__ = [
     "run_repeatability",
 ]
 
-Array = NDArray[np.float64]
 
 LEFT_ARM = "00010-21214-00212-22114-00512-23212-00101"
 """The left 6-DOF arm: base-LargeB-LinkA-MedA-LinkB-SmallB-Dummy (see the module docstring)."""

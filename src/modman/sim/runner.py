@@ -22,11 +22,11 @@ from numpy.typing import ArrayLike, NDArray
 from modman.errors import ConfigurationError
 from modman.planning import MAX_SAMPLES
 from modman.sim.hardware import Hardware, Instrumented
+from modman.typing import Array
 from modman.validate import is_finite_real, real_array, shown
 
 __all__ = ["MAX_PERIODS", "Controller", "JointSummary", "RunLog", "Trajectory", "run"]
 
-Array = NDArray[np.float64]
 
 MAX_PERIODS = MAX_SAMPLES
 """The most control periods one :func:`run` covers (the planners' sample limit: 33 min at 1 kHz).

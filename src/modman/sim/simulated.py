@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from modman import validate
 from modman.assembly import Assembly
@@ -35,11 +35,11 @@ from modman.export.mjcf import GRAVITY
 from modman.model import Model, as_model
 from modman.sim.drivetrain import Drivetrain
 from modman.sim.physics import JointState, Physics
+from modman.typing import Array
 from modman.validate import shown
 
 __all__ = ["DEFAULT_ENCODER_NOISE", "LIMIT_SLACK", "SimConfig", "SimulatedHardware"]
 
-Array = NDArray[np.float64]
 
 DEFAULT_ENCODER_NOISE = 1.0e-5
 """rad: standard deviation of the encoder noise, about 0.3 of the 0.002 deg step (our estimate:

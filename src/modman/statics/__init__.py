@@ -35,6 +35,7 @@ from modman.errors import ConfigurationError
 from modman.inertia import link_mass_properties
 from modman.kinematics import link_poses
 from modman.model import Model, node_ancestors
+from modman.typing import Array
 from modman.validate import is_finite_real, real_array, shown
 
 __all__ = [
@@ -53,7 +54,6 @@ __all__ = [
     "torque_ratings",
 ]
 
-Array = NDArray[np.float64]
 
 GRAVITY = (0.0, 0.0, -9.81)
 """m/s^2 in the world frame (pinocchio's and MuJoCo's default magnitude)."""

@@ -23,16 +23,15 @@ import time
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from modman import so3
 from modman.errors import ModmanError
 from modman.kinematics import forward_kinematics
 from modman.scene import Box, Capsule, Mesh, Scene, Sphere
+from modman.typing import Array
 
 __all__ = ["OBSTACLE_COLOR", "PATH_COLOR", "ObstacleView"]
 
-Array = NDArray[np.float64]
 OBSTACLE_COLOR = (150, 120, 90)
 """The obstacles' colour (OUR CHOICE, as :data:`modman.sim.scene.OBSTACLE_RGBA`)."""
 PATH_COLOR = (30, 160, 60)

@@ -15,13 +15,14 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from modman import so3
 from modman.errors import ConfigurationError
 from modman.kinematics import link_poses
 from modman.meshes import link_color, model_meshes
 from modman.model import Model
+from modman.typing import Array
 from modman.viz.configurator import Slot, slots
 
 if TYPE_CHECKING:
@@ -29,7 +30,6 @@ if TYPE_CHECKING:
 
 __all__ = ["RobotScene"]
 
-Array = NDArray[np.float64]
 FREE_PORT_COLOR = (40, 190, 90)
 
 

@@ -7,13 +7,11 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from modman.model import Model
+from modman.typing import Array
 
 __all__ = ["JointSliders"]
-
-Array = NDArray[np.float64]
 
 
 class JointSliders:

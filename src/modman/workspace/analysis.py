@@ -18,11 +18,11 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
 import numpy as np
-from numpy.typing import NDArray
 
 from modman.assembly import Assembly
 from modman.errors import ConfigurationError
 from modman.model import Model, as_model
+from modman.typing import Array
 from modman.validate import integer, number
 from modman.workspace.grid import VoxelAccumulator
 from modman.workspace.metrics import AXES, Axes, sample_metrics
@@ -30,7 +30,6 @@ from modman.workspace.result import ReachProfile, Workspace
 
 __all__ = ["DEFAULT_SAMPLES", "DEFAULT_VOXEL", "MAX_SAMPLES", "MAX_VOXEL", "MIN_VOXEL", "analyze"]
 
-Array = NDArray[np.float64]
 DEFAULT_SAMPLES = 1 << 21
 """Samples of :func:`analyze` (2,097,152). With :data:`DEFAULT_VOXEL`, the last doubling changes the
 volume of the paper's 6-DOF arm by 1.7% and of the 7-DOF arm by 1.8% (measured, see

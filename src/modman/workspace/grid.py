@@ -17,12 +17,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from modman.errors import ConfigurationError
+from modman.typing import Array, IntArray
 from modman.validate import is_finite_real, shown
 
 __all__ = ["N_DIRECTIONS", "VoxelAccumulator", "VoxelGrid", "approach_cell"]
 
-Array = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 _BITS = 21  # per axis in a packed key: +-2^20 voxels (a kilometre at 1 mm)
 _OFFSET = 1 << (_BITS - 1)
 _MASK = (1 << _BITS) - 1

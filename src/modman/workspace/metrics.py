@@ -19,16 +19,16 @@ import os
 from typing import Any, Literal
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from modman.errors import ConfigurationError, UnknownNameError, one_of
 from modman.kinematics import fk_and_jacobian
 from modman.model import Model
+from modman.typing import Array
 from modman.validate import shown
 
 __all__ = ["AXES", "Axes", "condition_number", "manipulability", "sample_metrics", "singular_values"]
 
-Array = NDArray[np.float64]
 Axes = Literal["all", "translation", "rotation"]
 AXES: dict[str, tuple[int, int]] = {"all": (0, 6), "translation": (3, 6), "rotation": (0, 3)}
 """Body-Jacobian rows ``r0 .. r1-1`` of each choice of axes (rows are ``(w, v)``)."""

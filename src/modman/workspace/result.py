@@ -6,13 +6,11 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
+from modman.typing import Array
 from modman.workspace.grid import VoxelGrid
 
 __all__ = ["ReachProfile", "Workspace"]
-
-Array = NDArray[np.float64]
 
 
 @dataclass(frozen=True, eq=False)
