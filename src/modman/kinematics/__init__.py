@@ -28,10 +28,11 @@ import threading
 from typing import Any, Literal
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from modman.errors import ConfigurationError, UnknownNameError, one_of
 from modman.model import Model
+from modman.typing import Array
 
 __all__ = [
     "PARALLEL_LOCK",
@@ -44,7 +45,6 @@ __all__ = [
     "parallel_allowed",
 ]
 
-Array = NDArray[np.float64]
 Backend = Literal["auto", "numba", "numpy"]
 Frame = Literal["space", "body"]
 _MODES = {"space": 1, "body": 2}
@@ -78,6 +78,10 @@ def _no_parallel_after_fork() -> None:
 os.register_at_fork(after_in_child=_no_parallel_after_fork)
 _kernels: Any = None  # modman.kinematics.compiled, imported on first use (numba is slow to import)
 _one: Any = None  # modman.kinematics.single, likewise
+# its dispatcher-less entry points, set with _one: the fast paths below test these globals first
+_fk_direct: Any = None
+_fk_jac_direct: Any = None
+_empty = np.empty
 
 
 def _compiled() -> Any:
@@ -90,11 +94,12 @@ def _compiled() -> Any:
 
 
 def _single() -> Any:
-    global _one
+    global _one, _fk_direct, _fk_jac_direct
     if _one is None:
         from modman.kinematics import single
 
         _one = single
+        _fk_direct, _fk_jac_direct = single.fk_one_direct, single.fk_jac_one_direct
     return _one
 
 
@@ -164,6 +169,23 @@ def forward_kinematics(
             return) instead of a new one.
         backend: ``"auto"``, ``"numba"`` or ``"numpy"``.
     """
+    direct = _fk_direct
+    if (
+        out is None
+        and direct is not None
+        and type(q) is _NDARRAY
+        and q.dtype is _F64
+        and q.ndim == 1
+        and backend == "auto"
+    ):
+        # The control loop's call, every test on a local or an argument (each global or attribute
+        # looked up costs a few percent of the call): a new float64 array for one float64
+        # configuration, straight to the kernel's entry point. A status (non-finite, wrong size)
+        # is explained by the path below.
+        t = model.tree
+        T0 = _empty(t.pose_shape)
+        if not direct(q, t.idx, t.Cs, T0):
+            return T0
     if ((backend == "auto" and _HAVE_NUMBA) or backend == "numba") and type(q) is _NDARRAY and q.ndim == 1:
         # One configuration: the eagerly compiled kernel checks its types (TypeError for anything
         # but float64), sizes and finiteness itself; everything else takes the path below. (The
@@ -218,6 +240,21 @@ def fk_and_jacobian(
         backend: ``"auto"``, ``"numba"`` or ``"numpy"``.
     """
     mode = _MODES.get(frame)
+    direct = _fk_jac_direct
+    if (
+        out is None
+        and direct is not None
+        and mode is not None
+        and type(q) is _NDARRAY
+        and q.dtype is _F64
+        and q.ndim == 1
+        and backend == "auto"
+    ):
+        # the control loop's call, as in forward_kinematics
+        t = model.tree
+        T0, J0 = _empty(t.pose_shape), _empty(t.jacobian_shape)
+        if not direct(q, t.idx, t.Cs, mode, T0, J0):
+            return T0, J0
     if mode is None:
         raise UnknownNameError(f"unknown Jacobian frame {frame!r}, {one_of(_MODES)}")
     if ((backend == "auto" and _HAVE_NUMBA) or backend == "numba") and type(q) is _NDARRAY and q.ndim == 1:
