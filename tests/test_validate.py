@@ -208,3 +208,33 @@ def test_frozen_is_a_read_only_contiguous_copy() -> None:
     assert out[0, 0] == 0.0 and source.flags.writeable
     ints = frozen([1, 2, 3], np.int64)
     assert ints.dtype == np.int64 and not ints.flags.writeable
+
+
+from dataclasses import dataclass as _dataclass  # noqa: E402
+
+from modman.validate import check_fields, integer_field, number_field  # noqa: E402
+
+
+@_dataclass(frozen=True, slots=True, kw_only=True)
+class _Options:
+    step: float = number_field(1.0, low=0.0, low_open=True, high=10.0)
+    count: int = integer_field(3, low=1, high=5, label="the count")
+    free: object = "not declared"
+
+    def __post_init__(self) -> None:
+        check_fields(self, error=CatalogError)
+
+
+def test_declared_fields_are_checked_once_and_stored_as_plain_values() -> None:
+    o = _Options(step=np.float32(0.5), count=np.int16(4))
+    assert type(o.step) is float and o.step == 0.5
+    assert type(o.count) is int and o.count == 4
+    assert _Options().step == 1.0 and _Options(free=True).free is True  # undeclared: untouched
+    with pytest.raises(CatalogError, match=r"step must be a number in \(0, 10\], got 0"):
+        _Options(step=0)
+    with pytest.raises(CatalogError, match=r"the count must be an integer in \[1, 5\], got True"):
+        _Options(count=True)
+    with pytest.raises(CatalogError, match="the count must be"):
+        _Options(count=2.0)
+    with pytest.raises(CatalogError, match="step must be"):
+        _Options(step="1")

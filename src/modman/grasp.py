@@ -66,27 +66,18 @@ class GraspOptions:
             nearest, then random ones.
     """
 
-    max_opening: float = 0.08
-    clearance: float = 0.012
-    pad_half_height: float = 0.025
-    floor_gap: float = 0.004
-    max_depth: float = 0.025
-    approach: float = 0.10
-    candidates_cylinder: int = 8
-    self_clearance: float = 0.01
-    ik_attempts: int = 4
+    max_opening: float = validate.number_field(0.08, low=0.0, low_open=True, high=1.0)
+    clearance: float = validate.number_field(0.012, low=0.0, high=0.5)
+    pad_half_height: float = validate.number_field(0.025, low=0.0, high=0.5)
+    floor_gap: float = validate.number_field(0.004, low=0.0, high=0.5)
+    max_depth: float = validate.number_field(0.025, low=0.0, high=1.0)
+    approach: float = validate.number_field(0.10, low=0.0, low_open=True, high=1.0)
+    candidates_cylinder: int = validate.integer_field(8, low=1, high=360)
+    self_clearance: float = validate.number_field(0.01, low=0.0, high=0.5)
+    ik_attempts: int = validate.integer_field(4, low=1, high=100)
 
     def __post_init__(self) -> None:
-        e = GraspError
-        validate.number(self.max_opening, "max_opening", low=0.0, low_open=True, high=1.0, error=e)
-        validate.number(self.clearance, "clearance", low=0.0, high=0.5, error=e)
-        validate.number(self.pad_half_height, "pad_half_height", low=0.0, high=0.5, error=e)
-        validate.number(self.floor_gap, "floor_gap", low=0.0, high=0.5, error=e)
-        validate.number(self.max_depth, "max_depth", low=0.0, high=1.0, error=e)
-        validate.number(self.approach, "approach", low=0.0, low_open=True, high=1.0, error=e)
-        validate.integer(self.candidates_cylinder, "candidates_cylinder", low=1, high=360, error=e)
-        validate.number(self.self_clearance, "self_clearance", low=0.0, high=0.5, error=e)
-        validate.integer(self.ik_attempts, "ik_attempts", low=1, high=100, error=e)
+        validate.check_fields(self, error=GraspError)
 
     @property
     def min_tcp_height(self) -> float:

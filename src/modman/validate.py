@@ -23,9 +23,11 @@ message that names the value and where it came from.
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import math
 import numbers
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from types import EllipsisType
 from typing import Any, TypeGuard, TypeVar
 
@@ -40,13 +42,16 @@ __all__ = [
     "Shape",
     "array",
     "boolean",
+    "check_fields",
     "choice",
     "frozen",
     "integer",
+    "integer_field",
     "is_finite_real",
     "is_integer",
     "mapping",
     "number",
+    "number_field",
     "pose_from_mapping",
     "pose_from_xyz_quat",
     "positive_number",
@@ -204,6 +209,66 @@ def choice(
     if not isinstance(value, str) or value not in options:
         raise error(f"unknown {name} {shown(value)}, {one_of(options)}")
     return value
+
+
+# --- declared fields of options values -----------------------------------------------------
+
+_RULE = "modman.validate.rule"
+_LABEL = "modman.validate.label"
+
+
+def number_field(
+    default: float,
+    *,
+    low: float | None = None,
+    high: float | None = None,
+    low_open: bool = False,
+    label: str | None = None,
+) -> Any:
+    """A dataclass field holding a number in ``[low, high]``, checked by :func:`check_fields`.
+
+    The range is declared beside the field, as pydantic's ``Field(ge=..., le=...)``, so that an
+    options value states its rules once::
+
+        @dataclass(frozen=True, kw_only=True)
+        class Options:
+            step: float = number_field(1.0, low=0.0, low_open=True, high=100.0)
+
+            def __post_init__(self) -> None:
+                check_fields(self, error=MyError)
+
+    Args:
+        default: The field's default.
+        low: Smallest allowed value (none by default).
+        high: Largest allowed value (none by default).
+        low_open: ``low`` itself is not allowed.
+        label: The name in messages (default: the field's name).
+    """
+    rule = functools.partial(number, low=low, high=high, low_open=low_open)
+    return dataclasses.field(default=default, metadata={_RULE: rule, _LABEL: label})
+
+
+def integer_field(
+    default: int, *, low: int | None = None, high: int | None = None, label: str | None = None
+) -> Any:
+    """A dataclass field holding an integer in ``[low, high]``, checked by :func:`check_fields`."""
+    rule = functools.partial(integer, low=low, high=high)
+    return dataclasses.field(default=default, metadata={_RULE: rule, _LABEL: label})
+
+
+def check_fields(obj: object, *, error: type[E] | type[ConfigurationError] = ConfigurationError) -> None:
+    """Check every field of the dataclass ``obj`` declared by :func:`number_field` or
+    :func:`integer_field`, and store its value as a plain ``float`` or ``int`` (frozen records
+    too: this is meant for their ``__post_init__``).
+
+    Raises:
+        ConfigurationError: (or ``error``) the first field out of its declared range.
+    """
+    for f in dataclasses.fields(obj):  # type: ignore[arg-type]
+        rule: Callable[..., object] | None = f.metadata.get(_RULE)
+        if rule is not None:
+            value = rule(getattr(obj, f.name), f.metadata[_LABEL] or f.name, error=error)
+            object.__setattr__(obj, f.name, value)
 
 
 def _bound(v: float) -> str:

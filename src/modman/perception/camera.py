@@ -72,21 +72,18 @@ class CameraIntrinsics:
         PerceptionError: A value of the wrong type or out of range.
     """
 
-    width: int = 640
-    height: int = 480
-    fovy_deg: float = 54.0
-    z_min: float = 0.2
+    width: int = validate.integer_field(640, low=8, high=4096, label="camera width")
+    height: int = validate.integer_field(480, low=8, high=4096, label="camera height")
+    fovy_deg: float = validate.number_field(54.0, low=1.0, high=170.0, label="camera fovy_deg")
+    z_min: float = validate.number_field(0.2, low=_NEAR_PLANE, label="camera z_min")
     z_max: float = 1.5
-    depth_unit: float = 0.000125
+    depth_unit: float = validate.number_field(0.000125, low=0.0, high=0.1, label="camera depth_unit")
 
     def __post_init__(self) -> None:
-        err = PerceptionError
-        validate.integer(self.width, "camera width", low=8, high=4096, error=err)
-        validate.integer(self.height, "camera height", low=8, high=4096, error=err)
-        validate.number(self.fovy_deg, "camera fovy_deg", low=1.0, high=170.0, error=err)
-        validate.number(self.z_min, "camera z_min", low=_NEAR_PLANE, error=err)
-        validate.number(self.z_max, "camera z_max", low=self.z_min, low_open=True, high=100.0, error=err)
-        validate.number(self.depth_unit, "camera depth_unit", low=0.0, high=0.1, error=err)
+        validate.check_fields(self, error=PerceptionError)
+        validate.number(
+            self.z_max, "camera z_max", low=self.z_min, low_open=True, high=100.0, error=PerceptionError
+        )
 
     @property
     def f(self) -> float:
@@ -127,10 +124,10 @@ class DepthNoise:
         k: Noise coefficient (1/m): ``sigma`` is ``k z^2`` metres at depth ``z``; 0 disables noise.
     """
 
-    k: float = 0.004
+    k: float = validate.number_field(0.004, low=0.0, high=1.0, label="depth noise k")
 
     def __post_init__(self) -> None:
-        validate.number(self.k, "depth noise k", low=0.0, high=1.0, error=PerceptionError)
+        validate.check_fields(self, error=PerceptionError)
 
     def sigma(self, z: ArrayLike) -> Array:
         """Standard deviation (m) at depth ``z`` (m)."""

@@ -71,29 +71,19 @@ class PerceptionOptions:
         PerceptionError: A value of the wrong type or out of range.
     """
 
-    plane_threshold: float = 0.004
-    plane_samples: int = 4000
-    plane_trials: int = 100
-    min_plane_fraction: float = 0.2
-    min_height: float = 0.008
-    min_pixels: int = 200
-    top_band: float = 0.004
-    circle_fill: float = 0.9
-    max_tilt_deg: float = 60.0
-    seed: int = 0
+    plane_threshold: float = validate.number_field(0.004, low=0.0, low_open=True, high=1.0)
+    plane_samples: int = validate.integer_field(4000, low=10, high=10**6)
+    plane_trials: int = validate.integer_field(100, low=1, high=10**5)
+    min_plane_fraction: float = validate.number_field(0.2, low=0.0, high=1.0)
+    min_height: float = validate.number_field(0.008, low=0.0, low_open=True, high=1.0)
+    min_pixels: int = validate.integer_field(200, low=3)
+    top_band: float = validate.number_field(0.004, low=0.0, low_open=True, high=1.0)
+    circle_fill: float = validate.number_field(0.9, low=0.785, high=1.0)
+    max_tilt_deg: float = validate.number_field(60.0, low=0.0, high=89.0)
+    seed: int = validate.integer_field(0, low=0, high=2**32 - 1)
 
     def __post_init__(self) -> None:
-        e = PerceptionError
-        validate.number(self.plane_threshold, "plane_threshold", low=0.0, low_open=True, high=1.0, error=e)
-        validate.integer(self.plane_samples, "plane_samples", low=10, high=10**6, error=e)
-        validate.integer(self.plane_trials, "plane_trials", low=1, high=10**5, error=e)
-        validate.number(self.min_plane_fraction, "min_plane_fraction", low=0.0, high=1.0, error=e)
-        validate.number(self.min_height, "min_height", low=0.0, low_open=True, high=1.0, error=e)
-        validate.integer(self.min_pixels, "min_pixels", low=3, error=e)
-        validate.number(self.top_band, "top_band", low=0.0, low_open=True, high=1.0, error=e)
-        validate.number(self.circle_fill, "circle_fill", low=0.785, high=1.0, error=e)
-        validate.number(self.max_tilt_deg, "max_tilt_deg", low=0.0, high=89.0, error=e)
-        validate.integer(self.seed, "seed", low=0, high=2**32 - 1, error=e)
+        validate.check_fields(self, error=PerceptionError)
 
 
 @dataclass(frozen=True, slots=True)

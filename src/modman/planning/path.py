@@ -30,7 +30,7 @@ from modman.errors import ConfigurationError, UnknownNameError, one_of
 from modman.planning.errors import CollisionError, PlanningError
 from modman.planning.scene_collision import SceneCollision
 from modman.typing import Array
-from modman.validate import array, choice, frozen, integer, number, shown
+from modman.validate import array, check_fields, choice, frozen, integer_field, number, number_field, shown
 
 __all__ = [
     "BACKENDS",
@@ -101,11 +101,11 @@ class PathOptions:
 
     planner: str = "RRTConnect"
     backend: Literal["auto", "ompl", "builtin"] = "auto"
-    time_limit: float = 5.0
-    seed: int = 0
-    step: float = 1.0
-    shortcut_rounds: int = 20
-    goal_solutions: int = 8
+    time_limit: float = number_field(5.0, low=0.0, low_open=True, high=MAX_TIME_LIMIT)
+    seed: int = integer_field(0, low=0, high=2**32 - 1)
+    step: float = number_field(1.0, low=0.0, low_open=True, high=100.0)
+    shortcut_rounds: int = integer_field(20, low=0, high=100_000)
+    goal_solutions: int = integer_field(8, low=1, high=1000)
 
     def __post_init__(self) -> None:
         if self.planner not in PLANNERS:  # all 14 listed (one_of's default shows 12)
@@ -113,11 +113,7 @@ class PathOptions:
                 f"unknown planner {shown(self.planner)}, {one_of(PLANNERS, limit=len(PLANNERS))}"
             )
         choice(self.backend, "backend", BACKENDS)
-        number(self.time_limit, "time_limit", low=0.0, high=MAX_TIME_LIMIT, low_open=True)
-        integer(self.seed, "seed", low=0, high=2**32 - 1)
-        number(self.step, "step", low=0.0, high=100.0, low_open=True)
-        integer(self.shortcut_rounds, "shortcut_rounds", low=0, high=100_000)
-        integer(self.goal_solutions, "goal_solutions", low=1, high=1000)
+        check_fields(self)
 
 
 @dataclass(frozen=True, eq=False)
