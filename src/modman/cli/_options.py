@@ -13,24 +13,15 @@ F = TypeVar("F", bound=Callable[..., Any])
 
 def catalog_option(f: F) -> F:
     """``--catalog PATH``: use another catalog file instead of the built-in one."""
-    return click.option(
-        "--catalog",
-        "catalog_path",
-        type=click.Path(dir_okay=False),
-        default=None,
-        help="Catalog YAML file to use instead of the built-in ModMan catalog.",
+    return path_option(
+        "--catalog", "catalog_path", help="Catalog YAML file to use instead of the built-in ModMan catalog."
     )(f)
 
 
 def calibration_option(f: F) -> F:
     """``--calibration FILE``: apply a ``modman-calibration/1`` file (poses in the device's frame)."""
-    return click.option(
-        "--calibration",
-        "calibration_path",
-        type=click.Path(dir_okay=False),
-        default=None,
-        help="Calibration YAML (modman calibrate) to apply: identified geometry, poses in the device frame.",
-    )(f)
+    help = "Calibration YAML (modman calibrate) to apply: identified geometry, poses in the device frame."
+    return path_option("--calibration", "calibration_path", help=help)(f)
 
 
 def json_option(f: F) -> F:
@@ -75,9 +66,40 @@ def plot_option(help: str) -> Callable[[F], F]:
     )
 
 
-def path_option(*decls: str, help: str, required: bool = False) -> Callable[[F], F]:
+def path_option(
+    *decls: str, help: str, required: bool = False, metavar: str | None = None
+) -> Callable[[F], F]:
     """A file path option (not a directory); ``None`` when not given."""
-    return click.option(*decls, type=click.Path(dir_okay=False), required=required, default=None, help=help)
+    return click.option(
+        *decls, type=click.Path(dir_okay=False), required=required, default=None, metavar=metavar, help=help
+    )
+
+
+def int_option(
+    *decls: str, low: int | None = None, high: int | None = None, default: int | None = None, help: str
+) -> Callable[[F], F]:
+    """An integer in ``[low, high]``; the default, when there is one, is shown in the help."""
+    return click.option(
+        *decls, type=click.IntRange(low, high), default=default, show_default=default is not None, help=help
+    )
+
+
+def number_option(
+    *decls: str,
+    low: float | None = None,
+    high: float | None = None,
+    above: bool = False,
+    default: float | None = None,
+    help: str,
+) -> Callable[[F], F]:
+    """A number in ``[low, high]`` (``(low, high]`` with ``above``); the default is shown in the help."""
+    return click.option(
+        *decls,
+        type=click.FloatRange(low, high, min_open=above),
+        default=default,
+        show_default=default is not None,
+        help=help,
+    )
 
 
 def choice_option(*decls: str, choices: tuple[str, ...], default: str | None, help: str) -> Callable[[F], F]:

@@ -7,7 +7,16 @@ from typing import Any
 import click
 
 from modman.cli._common import emit_json, get_model, rich_console
-from modman.cli._options import catalog_option, codes_argument, json_option, plot_option, seed_option
+from modman.cli._options import (
+    catalog_option,
+    codes_argument,
+    int_option,
+    json_option,
+    number_option,
+    path_option,
+    plot_option,
+    seed_option,
+)
 
 
 def _mm(x: float) -> str:
@@ -85,32 +94,26 @@ def _plot(run: Any, path: str) -> None:
 
 @click.command("calibrate")
 @codes_argument
-@click.option(
+@path_option(
     "--measurements",
     "measurements_path",
-    type=click.Path(dir_okay=False),
-    default=None,
     help="Measurement CSV: q_1..q_n,x,y,z[,qw,qx,qy,qz] per row (rad or m; m, device frame).",
 )
-@click.option(
-    "-o",
-    "--output",
-    required=True,
-    type=click.Path(dir_okay=False),
-    help="Calibration YAML to write (with --propose-poses: the poses CSV).",
+@path_option(
+    "-o", "--output", required=True, help="Calibration YAML to write (with --propose-poses: the poses CSV)."
 )
-@click.option(
+@number_option(
     "--holdout",
-    type=click.FloatRange(0.0, 0.9),
+    low=0.0,
+    high=0.9,
     default=0.0,
-    show_default=True,
     help="Share of the measurements held out (at random, --seed) to score the calibration.",
 )
-@click.option(
+@int_option(
     "--propose-poses",
     "propose",
-    type=click.IntRange(1, 1_000),
-    default=None,
+    low=1,
+    high=1_000,
     help="Instead of calibrating: choose N poses to measure (D-optimal, O1 index).",
 )
 @click.option(
@@ -119,28 +122,22 @@ def _plot(run: Any, path: str) -> None:
     help="The whole loop in the simulator: a hidden real robot (perturbed catalog, zero offsets), a "
     "simulated tracker (--position-sigma its noise), calibration, ISO 9283 AP and RP before and after.",
 )
-@click.option(
-    "--poses",
-    type=click.IntRange(2, 10_000),
-    default=60,
-    show_default=True,
-    help="With --simulate: poses measured.",
-)
-@click.option(
+@int_option("--poses", low=2, high=10_000, default=60, help="With --simulate: poses measured.")
+@int_option(
     "--cycles",
-    type=click.IntRange(2, 1_000),
+    low=2,
+    high=1_000,
     default=10,
-    show_default=True,
     help="With --simulate: approaches of each of the 5 ISO 9283 test poses.",
 )
 @click.option(
     "--full-pose", is_flag=True, help="With --propose-poses: the device measures frames, not points."
 )
-@click.option(
+@number_option(
     "--position-sigma",
-    type=click.FloatRange(0.0, min_open=True),
+    low=0.0,
+    above=True,
     default=0.01,
-    show_default=True,
     help="Position noise of the device (mm): the weight of the residuals.",
 )
 @seed_option("Seed of the held-out split and of the pose candidates.")

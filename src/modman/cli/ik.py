@@ -8,16 +8,8 @@ from typing import Any, get_args
 import click
 import numpy as np
 
+from modman.cli import _options as opt
 from modman.cli._common import emit_json, get_model, load_npy, parse_floats, parse_q, rich_console, save_npy
-from modman.cli._options import (
-    calibration_option,
-    catalog_option,
-    choice_option,
-    codes_argument,
-    json_option,
-    path_option,
-    seed_option,
-)
 from modman.errors import ConfigurationError
 from modman.ik.task import MaskKind
 from modman.model import Model
@@ -168,7 +160,7 @@ def _print(model: Model, res: Any, names: list[str], batch: bool) -> None:
 
 
 @click.command("ik")
-@codes_argument
+@opt.codes_argument
 @click.option(
     "--target",
     "target_texts",
@@ -177,20 +169,20 @@ def _print(model: Model, res: Any, names: list[str], batch: bool) -> None:
     help="Target pose: position (m) and unit quaternion. Repeat with --ee for a tree's end effectors.",
 )
 @click.option("--ee", "ee", multiple=True, metavar="NAME", help="End effector of each --target (e.g. ee1).")
-@path_option(
+@opt.path_option(
     "--targets",
     "targets_file",
     help="Batch: CSV of x,y,z,qw,qx,qy,qz rows (no header; 7 numbers per --ee), or .npy (B, 7) / (B, 4, 4).",
 )
 @click.option("--q0", "q0_text", metavar="Q", default=None, help="First guess, one value per joint.")
-@choice_option("--method", choices=("dls", "nr"), default="dls", help="Solver.")
-@choice_option(
+@opt.choice_option("--method", choices=("dls", "nr"), default="dls", help="Solver.")
+@opt.choice_option(
     "--mask",
     choices=get_args(MaskKind),  # the solver's masks: one list of them
     default="pose",
     help="What to reach: the pose, the position only, or position + approach (z) axis.",
 )
-@seed_option("Seed of the restarts.")
+@opt.seed_option("Seed of the restarts.")
 @click.option(
     "--restarts", type=click.IntRange(0, 10_000), default=100, show_default=True, help="Random restarts."
 )
@@ -205,9 +197,9 @@ def _print(model: Model, res: Any, names: list[str], batch: bool) -> None:
 @click.option(
     "--out", type=click.Path(dir_okay=False), default=None, help="Batch: save q (B, n) to this .npy."
 )
-@catalog_option
-@calibration_option
-@json_option
+@opt.catalog_option
+@opt.calibration_option
+@opt.json_option
 def ik_cmd(
     codes: str,
     target_texts: tuple[str, ...],

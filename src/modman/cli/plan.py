@@ -22,16 +22,8 @@ from typing import Any
 import click
 import numpy as np
 
+from modman.cli import _options as opt
 from modman.cli._common import emit_json, get_model, parse_floats, parse_q, rich_console
-from modman.cli._options import (
-    calibration_option,
-    catalog_option,
-    choice_option,
-    codes_argument,
-    json_option,
-    path_option,
-    plot_option,
-)
 from modman.errors import ConfigurationError, ModmanError
 from modman.model import Model
 from modman.planning.cartesian import CartesianOptions
@@ -107,12 +99,12 @@ def _rate(rate: float) -> float:
 
 _out_options = [
     click.option("--rate", type=float, default=1000.0, show_default=True, help="Sample rate of --out (Hz)."),
-    path_option(
+    opt.path_option(
         "--out",
         "out_path",
         help="Write the sampled trajectory (.npz or .json), a plan file for `modman simulate --plan`.",
     ),
-    plot_option("Write a plot of joint positions and velocities (PNG)."),
+    opt.plot_option("Write a plot of joint positions and velocities (PNG)."),
     click.option("--no-collision-check", is_flag=True, help="Do not reject self-colliding paths."),
 ]
 
@@ -167,22 +159,22 @@ def out_options(f: Callable[..., Any]) -> Any:
 
 
 @plan_group.command("joint")
-@codes_argument
+@opt.codes_argument
 @click.option("--from", "q_from", default=None, metavar="Q", help="Start configuration (default: zeros).")
 @click.option("--to", "q_to", required=True, metavar="Q", help="Goal configuration, comma separated.")
 @click.option("--deg", is_flag=True, help="Revolute values of --from/--to in degrees.")
 @click.option("--v-max", "v_max", default=None, help="Speed limits: one value or one per joint (rad/s).")
 @click.option("--a-max", "a_max", default=None, help="Acceleration limits: one value or one per joint.")
-@choice_option(
+@opt.choice_option(
     "--sync",
     choices=("time", "phase"),
     default="time",
     help="time: time-optimal (straight when possible); phase: always a straight line in joint space.",
 )
 @out_options
-@catalog_option
-@calibration_option
-@json_option
+@opt.catalog_option
+@opt.calibration_option
+@opt.json_option
 def plan_joint_cmd(
     codes: str,
     q_from: str | None,
@@ -257,8 +249,8 @@ def plan_joint_cmd(
 
 
 @plan_group.command("cartesian")
-@codes_argument
-@path_option(
+@opt.codes_argument
+@opt.path_option(
     "--waypoints", "waypoints_path", required=True, help="Waypoint file (.yaml or .json), format above."
 )
 @click.option("--from", "q_from", default=None, metavar="Q", help="Start configuration (else the file's).")
@@ -283,9 +275,9 @@ def plan_joint_cmd(
     help="IK sample spacing along the path (m).",
 )
 @out_options
-@catalog_option
-@calibration_option
-@json_option
+@opt.catalog_option
+@opt.calibration_option
+@opt.json_option
 def plan_cartesian_cmd(
     codes: str,
     waypoints_path: str,

@@ -13,22 +13,15 @@ import sys
 import click
 import numpy as np
 
+from modman.cli import _options as opt
 from modman.cli._common import emit_json, get_model, parse_floats, parse_q, rich_console
-from modman.cli._options import (
-    calibration_option,
-    catalog_option,
-    codes_argument,
-    json_option,
-    path_option,
-    plot_option,
-)
 from modman.errors import ConfigurationError
 
 __all__ = ["plan_path_cmd"]
 
 
 @click.command("path")
-@codes_argument
+@opt.codes_argument
 @click.option("--from", "q_from", required=True, metavar="Q", help="Start configuration, comma separated.")
 @click.option("--to", "q_to", default=None, metavar="Q", help="Goal configuration, comma separated.")
 @click.option(
@@ -40,7 +33,7 @@ __all__ = ["plan_path_cmd"]
 )
 @click.option("--ee", default=None, help="End effector of --to-pose (default: the first).")
 @click.option("--deg", is_flag=True, help="Revolute values of --from/--to in degrees.")
-@path_option("--scene", "scene_path", required=True, help="Scene file (modman-scene/1, .yaml or .json).")
+@opt.path_option("--scene", "scene_path", required=True, help="Scene file (modman-scene/1, .yaml or .json).")
 @click.option("--planner", default="RRTConnect", show_default=True, help="OMPL planner (14 names).")
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the planner, IK and shortcuts.")
 @click.option(
@@ -48,13 +41,13 @@ __all__ = ["plan_path_cmd"]
 )
 @click.option("--time-limit", type=float, default=5.0, show_default=True, help="Longest search (s).")
 @click.option("--padding", type=float, default=0.005, show_default=True, help="Least distance to keep (m).")
-@path_option(
+@opt.path_option(
     "--out", "out_path", help="Write the trajectory as a plan file (.npz or .json) for `simulate --plan`."
 )
-@plot_option("Write a plot of the joint positions and velocities against time (PNG).")
-@catalog_option
-@calibration_option
-@json_option
+@opt.plot_option("Write a plot of the joint positions and velocities against time (PNG).")
+@opt.catalog_option
+@opt.calibration_option
+@opt.json_option
 def plan_path_cmd(
     codes: str,
     q_from: str,

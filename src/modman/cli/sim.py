@@ -10,21 +10,13 @@ from typing import Any
 
 import click
 
+from modman.cli import _options as opt
 from modman.cli._common import emit_json, get_model, parse_q, rich_console
-from modman.cli._options import (
-    calibration_option,
-    catalog_option,
-    codes_argument,
-    json_option,
-    path_option,
-    plot_option,
-    seed_option,
-)
 from modman.errors import ConfigurationError, ModmanError
 
 
 @click.command("mjcf")
-@codes_argument
+@opt.codes_argument
 @click.option(
     "-o", "--output", "output", type=click.Path(dir_okay=False), required=True, help="MJCF file to write."
 )
@@ -32,8 +24,8 @@ from modman.errors import ConfigurationError, ModmanError
 @click.option("--timestep", type=float, default=1e-3, show_default=True, help="Physics time step (s).")
 @click.option("--no-visuals", is_flag=True, help="Leave out all geometry (meshes and capsules).")
 @click.option("--no-meshes", is_flag=True, help="Leave out the visual meshes (the capsules are drawn).")
-@catalog_option
-@calibration_option
+@opt.catalog_option
+@opt.calibration_option
 def mjcf_cmd(
     codes: str,
     output: str,
@@ -93,13 +85,13 @@ def _plot_and_emit(
 
 
 @click.command("simulate")
-@codes_argument
-@path_option(
+@opt.codes_argument
+@opt.path_option(
     "--plan",
     "plan_path",
     help="Joint trajectory to follow: JSON {t, q[, qd, joints]} or .npz with t and q.",
 )
-@path_option(
+@opt.path_option(
     "--scene", "scene_path", help="Obstacles (modman-scene/1) added to the MuJoCo world as static bodies."
 )
 @click.option("--from", "q_from", default=None, help="Start configuration (comma-separated; default zeros).")
@@ -111,13 +103,13 @@ def _plot_and_emit(
     default=None,
     help="Seconds to simulate (default: the trajectory plus 0.5 s, or 1 s holding).",
 )
-@seed_option("Seed of the encoder noise.")
+@opt.seed_option("Seed of the encoder noise.")
 @click.option("--noise", type=float, default=None, help="Encoder noise standard deviation (rad).")
 @click.option("--rigid", is_flag=True, help="Rigid transmissions (no compliance, no backlash).")
-@plot_option("Write a plot of positions, velocities, tracking error and PWM (PNG).")
-@catalog_option
-@calibration_option
-@json_option
+@opt.plot_option("Write a plot of positions, velocities, tracking error and PWM (PNG).")
+@opt.catalog_option
+@opt.calibration_option
+@opt.json_option
 def simulate_cmd(
     codes: str,
     plan_path: str | None,
@@ -249,7 +241,7 @@ def simulate_cmd(
 @click.command("repeatability")
 @click.argument("codes", metavar="[CODES]", required=False, default=None)
 @click.option("--trials", type=int, default=20, show_default=True, help="Number of trials.")
-@seed_option("Seed of the encoder noise.")
+@opt.seed_option("Seed of the encoder noise.")
 @click.option(
     "--dwell",
     type=float,
@@ -258,9 +250,9 @@ def simulate_cmd(
     help="Seconds at the second posture before the gauge is read.",
 )
 @click.option("--rigid", is_flag=True, help="Rigid transmissions (no compliance, no backlash).")
-@plot_option("Write a plot of the readings beside the paper's (PNG).")
-@catalog_option
-@json_option
+@opt.plot_option("Write a plot of the readings beside the paper's (PNG).")
+@opt.catalog_option
+@opt.json_option
 def repeatability_cmd(
     codes: str | None,
     trials: int,
