@@ -21,7 +21,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any, Literal, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -253,10 +253,8 @@ def plan_path(
         goals = g[None]
     backend = _backend(opts.backend)
     valid, motion = checker.predicates()
-    if backend == "ompl":
-        raw, name = _plan_ompl(model.dof, model.lower, model.upper, valid, motion, start, goals, opts)
-    else:
-        raw, name = _plan_builtin(model.lower, model.upper, valid, motion, start, goals, opts)
+    problem = _Problem(model.lower, model.upper, valid, motion, start, goals, opts)
+    raw, name = (_plan_ompl if backend == "ompl" else _plan_builtin)(problem)
     t_search = time.perf_counter() - t0
     from modman.planning.shortcut import shortcut
 
@@ -295,17 +293,22 @@ Valid = Callable[[Array], bool]
 MotionCheck = Callable[[Array, Array], bool]
 
 
-def _plan_ompl(
-    n: int,
-    lower: Array,
-    upper: Array,
-    valid: Valid,
-    motion: MotionCheck,
-    start: Array,
-    goals: Array,
-    opts: PathOptions,
-) -> tuple[Array, str]:
+class _Problem(NamedTuple):
+    """What a planner is given: the joint box, the two collision predicates, start, goals, options."""
+
+    lower: Array
+    upper: Array
+    valid: Valid
+    motion: MotionCheck
+    start: Array
+    goals: Array
+    opts: PathOptions
+
+
+def _plan_ompl(problem: _Problem) -> tuple[Array, str]:
     """Run OMPL's planner ``opts.planner`` (every object local: nanobind frees them on return)."""
+    lower, upper, valid, motion, start, goals, opts = problem
+    n = len(start)
     from ompl import base as ob
     from ompl import geometric as og
     from ompl import util as ou
@@ -360,17 +363,10 @@ def _plan_ompl(
     return raw, opts.planner
 
 
-def _plan_builtin(
-    lower: Array,
-    upper: Array,
-    valid: Valid,
-    motion: MotionCheck,
-    start: Array,
-    goals: Array,
-    opts: PathOptions,
-) -> tuple[Array, str]:
+def _plan_builtin(problem: _Problem) -> tuple[Array, str]:
     """RRT-Connect (Kuffner and LaValle, ICRA 2000): a tree from the start and a forest rooted at
     the goals, each extended toward random samples and then connected greedily to the other."""
+    lower, upper, valid, motion, start, goals, opts = problem
     rng = np.random.default_rng(opts.seed)
     deadline = time.perf_counter() + opts.time_limit
     n = len(start)
