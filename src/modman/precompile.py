@@ -99,6 +99,15 @@ def _kinematics(tmp: Path) -> None:
             link_poses(model, q)
 
 
+def _pid(tmp: Path) -> None:
+    """One period of the standalone PID (the fused loops of the later steps do not call it)."""
+    from modman import PAPER_6DOF, build_model
+    from modman.control import JointPID, PIDGains
+
+    model = build_model(PAPER_6DOF)
+    JointPID(PIDGains.for_model(model)).step(np.zeros(model.dof), np.zeros(model.dof))
+
+
 def _inputs(tmp: Path) -> None:
     """The files of the later steps: reachable IK targets (FK of random configurations), a
     Cartesian line, a small design task."""
@@ -135,6 +144,7 @@ _Q6 = "0.5,0.2,0.3,0.1,0.2,0.3"
 _Q7 = "0.67,0.34,0.44,1.66,-0.41,-0.30,-1.27"
 STEPS: tuple[Step, ...] = (
     Step("kinematics", _kinematics),
+    Step("PID", _pid),
     Step("input files", _inputs),
     Step("IK, one target", _command("ik", "{6dof}", "--target", "0.4,0.1,0.5,0,1,0,0", "--json")),
     Step("IK, a batch", _command("ik", "{7dof}", "--targets", "{dir}/targets.npy", "--json")),
