@@ -274,17 +274,3 @@ def actuator_torque(pwm, qd, c, smooth, friction, out):  # type: ignore[no-untyp
         if friction:
             tau -= coulomb[j] * math.tanh(qd[j] / smooth) + viscous[j] * qd[j]
         out[j] = tau
-
-
-def warm() -> None:
-    """Compile (or load) every kernel once."""
-    z = np.zeros(1)
-    pid_period(z, z, z, np.zeros((4, 1)), z, z, z, z, z, 1e-3, np.zeros((4, 1)))
-    par = np.zeros((PARAM_ROWS, 1))
-    x = np.zeros((STATE_ROWS, 1))
-    controller_period(par, 1e-3, 0.05, x, 0, -math.inf, False, 0.0, z, z, True, z, x.copy())
-    controller_period(par, 1e-3, 0.05, x, 0, -math.inf, False, 0.0, z, z, True, z, x)
-    admit(par, 0.05, x, 0, -math.inf, False, 0.0, z, z, True, x.copy())
-    track(par, 1e-3, 0, x, z, z, x.copy())
-    quantise(z, z, True, np.ones((2, 1)), z.copy())
-    actuator_torque(z, z, np.ones((7, 1)), 1e-2, True, z.copy())
