@@ -141,6 +141,9 @@ def test_display_toggles(viewer: Viewer) -> None:
     assert all(p.visible for p in scene.port_nodes)
     viewer.display.end_effectors.value = False
     assert not any(e.visible for e in scene.ee_nodes)
+    assert scene.show_ports is True and scene.show_end_effectors is False
+    scene.show_end_effectors = True  # the property itself, as the panel sets it
+    assert all(e.visible for e in scene.ee_nodes) and scene.show_end_effectors is True
     viewer.display.workspace.value = True  # computed on the cloud thread, drawn when ready
     assert wait_until(lambda: viewer._cloud is not None)
     six = viewer._cloud.points.copy()  # type: ignore[union-attr]

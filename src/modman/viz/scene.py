@@ -12,7 +12,7 @@ Scene tree, rebuilt under a fresh group on every topology change::
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, overload
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -35,6 +35,31 @@ FREE_PORT_COLOR = (40, 190, 90)
 
 def _wxyz(T: Array) -> Array:
     return so3.to_quaternion(T[..., :3, :3])
+
+
+class _GroupVisibility:
+    """A bool property that shows or hides one group of scene handles: ``scene.show_ports = True``.
+
+    ``flag`` names the instance attribute that holds the state, ``group`` the one that holds the
+    handles (a list, or a dict of them); both belong to the class that declares the property.
+    """
+
+    def __init__(self, flag: str, group: str, doc: str) -> None:
+        self._flag, self._group, self.__doc__ = flag, group, doc
+
+    @overload
+    def __get__(self, obj: None, owner: type | None = None) -> _GroupVisibility: ...
+    @overload
+    def __get__(self, obj: object, owner: type | None = None) -> bool: ...
+    def __get__(self, obj: object | None, owner: type | None = None) -> _GroupVisibility | bool:
+        return self if obj is None else bool(getattr(obj, self._flag))
+
+    def __set__(self, obj: object, value: bool) -> None:
+        shown = bool(value)
+        setattr(obj, self._flag, shown)
+        group = getattr(obj, self._group)
+        for handle in group.values() if isinstance(group, dict) else group:
+            handle.visible = shown
 
 
 class RobotScene:
@@ -104,38 +129,11 @@ class RobotScene:
         """Scene handles of the port frames."""
         return tuple(self._ports)
 
-    @property
-    def show_ports(self) -> bool:
-        """Port frames visible."""
-        return self._show_ports
-
-    @show_ports.setter
-    def show_ports(self, value: bool) -> None:
-        self._show_ports = bool(value)
-        for handle in self._ports:
-            handle.visible = self._show_ports
-
-    @property
-    def show_end_effectors(self) -> bool:
-        """End-effector frames visible."""
-        return self._show_ee
-
-    @show_end_effectors.setter
-    def show_end_effectors(self, value: bool) -> None:
-        self._show_ee = bool(value)
-        for handle in self._ee:
-            handle.visible = self._show_ee
-
-    @property
-    def show_free_ports(self) -> bool:
-        """Clickable free-port markers visible (the configurator)."""
-        return self._show_free
-
-    @show_free_ports.setter
-    def show_free_ports(self, value: bool) -> None:
-        self._show_free = bool(value)
-        for handle in self._free.values():
-            handle.visible = self._show_free
+    show_ports = _GroupVisibility("_show_ports", "_ports", "Port frames visible.")
+    show_end_effectors = _GroupVisibility("_show_ee", "_ee", "End-effector frames visible.")
+    show_free_ports = _GroupVisibility(
+        "_show_free", "_free", "Clickable free-port markers visible (the configurator)."
+    )
 
     def on_port_click(self, callback: Callable[[Slot], None]) -> Callable[[Slot], None]:
         """Call ``callback(slot)`` (on viser's thread pool) when a free-port marker is clicked."""
