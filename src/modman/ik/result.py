@@ -3,11 +3,34 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Generic, TypeVar, overload
 
 import numpy as np
 from numpy.typing import NDArray
 
 __all__ = ["IKResult"]
+
+S = TypeVar("S", bound=np.generic)
+
+
+def _column(a: NDArray[S], c: int, lead: tuple[int, ...]) -> NDArray[S]:
+    # one target: a 0-d view (indexing with ... is cheaper than reshaping)
+    return a[0, c, ...] if not lead else a[:, c].reshape(lead)
+
+
+class _Column(Generic[S]):
+    """A read-only property of :class:`IKResult`: column ``c`` of its kernel output ``array``,
+    shaped like the targets' leading shape."""
+
+    def __init__(self, array: str, c: int, doc: str) -> None:
+        self._array, self._c, self.__doc__ = array, c, doc
+
+    @overload
+    def __get__(self, obj: None, owner: type | None = None) -> _Column[S]: ...
+    @overload
+    def __get__(self, obj: IKResult, owner: type | None = None) -> NDArray[S]: ...
+    def __get__(self, obj: IKResult | None, owner: type | None = None) -> _Column[S] | NDArray[S]:
+        return self if obj is None else _column(getattr(obj, self._array), self._c, obj.lead)
 
 
 @dataclass(frozen=True, eq=False)
@@ -47,10 +70,6 @@ class IKResult:
             if a.flags.writeable:  # read-only, so that every view of them is
                 a.setflags(write=False)
 
-    def _column(self, a: NDArray, c: int) -> NDArray:  # type: ignore[type-arg]
-        # one target: a 0-d view (indexing with ... is cheaper than reshaping)
-        return a[0, c, ...] if not self.lead else a[:, c].reshape(self.lead)
-
     @property
     def q(self) -> NDArray[np.float64]:
         """``(*lead, n)`` joint values."""
@@ -59,29 +78,14 @@ class IKResult:
     @property
     def success(self) -> NDArray[np.bool_]:
         """``lead`` True where solved (within both tolerances and the joint limits)."""
-        ok = self._column(self.out_i, 0).astype(np.bool_)
+        ok = _column(self.out_i, 0, self.lead).astype(np.bool_)
         ok.setflags(write=False)
         return ok
 
-    @property
-    def position_error(self) -> NDArray[np.float64]:
-        """``lead`` position errors, m."""
-        return self._column(self.out_f, 0)
-
-    @property
-    def orientation_error(self) -> NDArray[np.float64]:
-        """``lead`` orientation (or axis) errors, rad."""
-        return self._column(self.out_f, 1)
-
-    @property
-    def iterations(self) -> NDArray[np.int64]:
-        """``lead`` steps over all attempts."""
-        return self._column(self.out_i, 1)
-
-    @property
-    def attempts(self) -> NDArray[np.int64]:
-        """``lead`` attempts made."""
-        return self._column(self.out_i, 2)
+    position_error = _Column[np.float64]("out_f", 0, "``lead`` position errors, m.")
+    orientation_error = _Column[np.float64]("out_f", 1, "``lead`` orientation (or axis) errors, rad.")
+    iterations = _Column[np.int64]("out_i", 1, "``lead`` steps over all attempts.")
+    attempts = _Column[np.int64]("out_i", 2, "``lead`` attempts made.")
 
     @property
     def success_rate(self) -> float:
