@@ -71,22 +71,18 @@ class CalibrationOptions:
             ``"2-point"`` (for comparison: the benchmark's peer).
     """
 
-    position_sigma: float = 1e-5
-    rotation_sigma: float = 1e-4
-    rank_tol: float = 1e-6
-    outlier_sigma: float = 5.0
-    outlier_rounds: int = 3
-    max_outlier_fraction: float = 0.2
-    max_nfev: int = 200
+    position_sigma: float = validate.number_field(1e-5, low=0.0, low_open=True)
+    rotation_sigma: float = validate.number_field(1e-4, low=0.0, low_open=True)
+    rank_tol: float = validate.number_field(1e-6, low=0.0, low_open=True)
+    outlier_sigma: float = validate.number_field(5.0, low=0.0, low_open=True)
+    outlier_rounds: int = validate.integer_field(3, low=0, high=100)
+    max_outlier_fraction: float = validate.number_field(0.2, low=0.0, high=0.5)
+    max_nfev: int = validate.integer_field(200, low=1, high=100_000)
     jacobian: Literal["analytic", "2-point"] = "analytic"
 
     def __post_init__(self) -> None:
         validate.choice(self.jacobian, "jacobian", ("analytic", "2-point"))
-        for name in ("position_sigma", "rotation_sigma", "rank_tol", "outlier_sigma"):
-            validate.positive_number(getattr(self, name), name)
-        validate.integer(self.outlier_rounds, "outlier_rounds", low=0, high=100)
-        validate.integer(self.max_nfev, "max_nfev", low=1, high=100_000)
-        validate.number(self.max_outlier_fraction, "max_outlier_fraction", low=0.0, high=0.5)
+        validate.check_fields(self)
 
 
 @dataclass(frozen=True)

@@ -65,20 +65,16 @@ class GripperOptions:
     """
 
     speed: float | None = None
-    contact_force: float = 1.0
-    closed_tolerance: float = 1e-3
-    force_time_constant: float = 0.02
-    settle_tolerance: float = 0.05
-    settle_time: float = 0.02
+    contact_force: float = validate.number_field(1.0, low=0.0, low_open=True)
+    closed_tolerance: float = validate.number_field(1e-3, low=0.0)
+    force_time_constant: float = validate.number_field(0.02, low=0.0, low_open=True)
+    settle_tolerance: float = validate.number_field(0.05, low=0.0, high=1.0)
+    settle_time: float = validate.number_field(0.02, low=0.0)
 
     def __post_init__(self) -> None:
         if self.speed is not None:
             validate.number(self.speed, "gripper speed", low=0.0, low_open=True)
-        validate.number(self.contact_force, "contact_force", low=0.0, low_open=True)
-        validate.number(self.closed_tolerance, "closed_tolerance", low=0.0)
-        validate.number(self.force_time_constant, "force_time_constant", low=0.0, low_open=True)
-        validate.number(self.settle_tolerance, "settle_tolerance", low=0.0, high=1.0)
-        validate.number(self.settle_time, "settle_time", low=0.0)
+        validate.check_fields(self)
 
 
 @dataclass(frozen=True, slots=True)

@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from modman.ik import layout
-from modman.validate import choice, integer, number
+from modman.validate import check_fields, choice, integer_field, number_field
 
 __all__ = ["MAX_ITERATIONS", "MAX_RESTARTS", "Method", "SolverOptions", "Start"]
 
@@ -69,18 +69,19 @@ class SolverOptions:
     """
 
     method: Method = "dls"
-    tol_position: float = 1e-6
-    tol_orientation: float = 1e-6
-    max_iterations: int = 30
-    restarts: int = 100
+    tol_position: float = number_field(1e-6, low=0.0, low_open=True)
+    tol_orientation: float = number_field(1e-6, low=0.0, low_open=True)
+    # bounded so that a solve always ends: a compiled batch cannot be interrupted
+    max_iterations: int = integer_field(30, low=1, high=MAX_ITERATIONS)
+    restarts: int = integer_field(100, low=0, high=MAX_RESTARTS)
     start: Start = "nearest"
-    seed: int = 0
-    damping: float = 1e-9
-    damping_scale: float = 0.1
-    max_step: float = 1.0
-    nullspace_gain: float = 0.5
-    stall_iterations: int = 2
-    stall_ratio: float = 0.5
+    seed: int = integer_field(0, low=0, high=2**63 - 1)
+    damping: float = number_field(1e-9, low=0.0, low_open=True)
+    damping_scale: float = number_field(0.1, low=0.0)
+    max_step: float = number_field(1.0, low=0.0, low_open=True)
+    nullspace_gain: float = number_field(0.5, low=0.0)
+    stall_iterations: int = integer_field(2, low=1)
+    stall_ratio: float = number_field(0.5, low=0.0, low_open=True, high=1.0)
     # the kernels' option arrays, packed once here: a single solve then only picks one of them
     _fp: NDArray[np.float64] = field(init=False, repr=False, compare=False)
     _ip: tuple[NDArray[np.int64], ...] = field(init=False, repr=False, compare=False)
@@ -89,18 +90,7 @@ class SolverOptions:
         put = object.__setattr__
         put(self, "method", choice(self.method, "IK method", METHODS))
         put(self, "start", choice(self.start, "IK start", STARTS))
-        for name in ("tol_position", "tol_orientation", "damping", "max_step"):
-            put(self, name, number(getattr(self, name), name, low=0.0, low_open=True))
-        for name in ("damping_scale", "nullspace_gain"):
-            put(self, name, number(getattr(self, name), name, low=0.0))
-        put(self, "stall_ratio", number(self.stall_ratio, "stall_ratio", low=0.0, high=1.0, low_open=True))
-        # bounded so that a solve always ends: a compiled batch cannot be interrupted
-        put(
-            self, "max_iterations", integer(self.max_iterations, "max_iterations", low=1, high=MAX_ITERATIONS)
-        )
-        put(self, "restarts", integer(self.restarts, "restarts", low=0, high=MAX_RESTARTS))
-        put(self, "stall_iterations", integer(self.stall_iterations, "stall_iterations", low=1))
-        put(self, "seed", integer(self.seed, "seed", low=0, high=2**63 - 1))
+        check_fields(self)
         fp, ip = _pack(self)
         put(self, "_fp", fp)
         put(self, "_ip", ip)

@@ -83,22 +83,17 @@ class AccuracyOptions:
         config: Simulation options (default: compliance, backlash, friction, encoder noise).
     """
 
-    poses: int = 60
-    test_poses: int = 5
-    cycles: int = 10
-    noise: float = 1e-5
-    dwell: float = 2.0
-    calibration_dwell: float = 0.5
+    poses: int = validate.integer_field(60, low=2, high=10_000)
+    test_poses: int = validate.integer_field(5, low=1, high=100)
+    cycles: int = validate.integer_field(10, low=2, high=1_000)
+    noise: float = validate.number_field(1e-5, low=0.0)
+    dwell: float = validate.number_field(2.0, low=0.0, low_open=True)
+    calibration_dwell: float = validate.number_field(0.5, low=0.0, low_open=True)
     read_window: float = 0.05
     config: SimConfig | None = None
 
     def __post_init__(self) -> None:
-        validate.integer(self.poses, "poses", low=2, high=10_000)
-        validate.integer(self.test_poses, "test_poses", low=1, high=100)
-        validate.integer(self.cycles, "cycles", low=2, high=1_000)
-        validate.number(self.noise, "noise", low=0.0)
-        validate.number(self.dwell, "dwell", low=0.0, low_open=True)
-        validate.number(self.calibration_dwell, "calibration_dwell", low=0.0, low_open=True)
+        validate.check_fields(self)
         limit = min(self.dwell, self.calibration_dwell)
         validate.number(self.read_window, "read_window", low=0.0, low_open=True, high=limit)
 
