@@ -75,13 +75,20 @@ def path_option(
     )
 
 
+def _typed(
+    decls: tuple[str, ...], kind: click.ParamType, default: object, help: str, metavar: str | None = None
+) -> Callable[[F], F]:
+    """An option of the click type ``kind``; its default, when there is one, is shown in the help."""
+    return click.option(
+        *decls, type=kind, default=default, show_default=default is not None, metavar=metavar, help=help
+    )
+
+
 def int_option(
     *decls: str, low: int | None = None, high: int | None = None, default: int | None = None, help: str
 ) -> Callable[[F], F]:
-    """An integer in ``[low, high]``; the default, when there is one, is shown in the help."""
-    return click.option(
-        *decls, type=click.IntRange(low, high), default=default, show_default=default is not None, help=help
-    )
+    """An integer in ``[low, high]``."""
+    return _typed(decls, click.IntRange(low, high), default, help)
 
 
 def number_option(
@@ -92,28 +99,18 @@ def number_option(
     default: float | None = None,
     help: str,
 ) -> Callable[[F], F]:
-    """A number in ``[low, high]`` (``(low, high]`` with ``above``); the default is shown in the help."""
-    return click.option(
-        *decls,
-        type=click.FloatRange(low, high, min_open=above),
-        default=default,
-        show_default=default is not None,
-        help=help,
-    )
+    """A number in ``[low, high]`` (``(low, high]`` with ``above``)."""
+    return _typed(decls, click.FloatRange(low, high, min_open=above), default, help)
 
 
 def choice_option(*decls: str, choices: tuple[str, ...], default: str | None, help: str) -> Callable[[F], F]:
-    """One of ``choices``; the default, when there is one, is shown in the help."""
-    return click.option(
-        *decls, type=click.Choice(choices), default=default, show_default=default is not None, help=help
-    )
+    """One of ``choices``."""
+    return _typed(decls, click.Choice(choices), default, help)
 
 
 def port_option(*decls: str, default: int | None, help: str) -> Callable[[F], F]:
     """A TCP port, 0 to 65535 (0 asks the system for a free one)."""
-    return click.option(
-        *decls, type=click.IntRange(0, 65535), default=default, show_default=default is not None, help=help
-    )
+    return _typed(decls, click.IntRange(0, 65535), default, help)
 
 
 def seconds_option(
@@ -126,14 +123,7 @@ def seconds_option(
     help: str,
 ) -> Callable[[F], F]:
     """A duration in seconds, ``>= at_least`` (``> at_least`` with ``above``) and ``<= at_most``."""
-    return click.option(
-        *decls,
-        type=click.FloatRange(at_least, at_most, min_open=above),
-        default=default,
-        show_default=default is not None,
-        metavar=metavar,
-        help=help,
-    )
+    return _typed(decls, click.FloatRange(at_least, at_most, min_open=above), default, help, metavar)
 
 
 HOST_HELP = "Address to bind (default 127.0.0.1, this machine only); e.g. 0.0.0.0 for every interface."
