@@ -40,8 +40,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from modman._attributes import Attribute
 from modman.catalog import ActuatorSpec, joint_rating
-from modman.control._attributes import ArrayAttribute
 from modman.errors import CatalogError, ConfigurationError
 from modman.model import Model
 from modman.typing import Array
@@ -293,17 +293,17 @@ class ActuatorModel:
         """Number of joints."""
         return len(self.params)
 
-    gear_ratio = ArrayAttribute(lambda self: self._a("gear_ratio"), "``(n,)``.")
-    rated_torque = ArrayAttribute(
+    gear_ratio = Attribute[Array](lambda self: self._a("gear_ratio"), "``(n,)``.")
+    rated_torque = Attribute[Array](
         lambda self: self._a("rated_torque"), "``(n,)`` continuous link torque (Nm)."
     )
-    peak_torque = ArrayAttribute(lambda self: self._a("peak_torque"), "``(n,)`` peak link torque (Nm).")
-    rated_speed = ArrayAttribute(lambda self: self._a("rated_speed"), "``(n,)`` rated link speed (rad/s).")
-    coulomb_friction = ArrayAttribute(
+    peak_torque = Attribute[Array](lambda self: self._a("peak_torque"), "``(n,)`` peak link torque (Nm).")
+    rated_speed = Attribute[Array](lambda self: self._a("rated_speed"), "``(n,)`` rated link speed (rad/s).")
+    coulomb_friction = Attribute[Array](
         lambda self: self._a("coulomb_friction"),
         "``(n,)`` link-side Coulomb friction (Nm), e.g. MuJoCo's ``frictionloss``.",
     )
-    viscous_friction = ArrayAttribute(
+    viscous_friction = Attribute[Array](
         lambda self: self._a("viscous_friction"),
         "``(n,)`` link-side viscous friction (Nm s/rad), e.g. MuJoCo's joint ``damping``.",
     )

@@ -36,8 +36,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from modman import validate
+from modman._attributes import Attribute
 from modman.control import _layout as lay
-from modman.control._attributes import ArrayAttribute
 from modman.control.actuator import ActuatorModel
 from modman.control.pid import JointPID, PIDGains, PIDState, joint_vector
 from modman.errors import ConfigurationError
@@ -358,20 +358,20 @@ class JointController:
         """Why the controller faulted (joint and limit), or ``None``."""
         return self._s.fault
 
-    reference = ArrayAttribute(
+    reference = Attribute[Array](
         lambda self: self._s.x[lay.REF].copy(), "``(n,)`` the limited reference the PID tracks."
     )
-    reference_velocity = ArrayAttribute(
+    reference_velocity = Attribute[Array](
         lambda self: self._s.x[lay.REF_V].copy(), "``(n,)`` speed of the limited reference."
     )
-    duty = ArrayAttribute(lambda self: self._s.x[lay.DUTY].copy(), "``(n,)`` the last output duty.")
-    previous_measurement = ArrayAttribute(
+    duty = Attribute[Array](lambda self: self._s.x[lay.DUTY].copy(), "``(n,)`` the last output duty.")
+    previous_measurement = Attribute[Array](
         lambda self: self._s.x[lay.Q_PREV].copy(), "``(n,)`` the last period's measured angles."
     )
-    integral = ArrayAttribute(
+    integral = Attribute[Array](
         lambda self: self._s.x[lay.INTEGRAL].copy(), "``(n,)`` the PID's integral terms (duty)."
     )
-    velocity = ArrayAttribute(
+    velocity = Attribute[Array](
         lambda self: self._s.x[lay.VEL].copy(), "``(n,)`` the PID's low-pass filtered measured speed (rad/s)."
     )
 

@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Generic, TypeVar, overload
+from typing import TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
+
+from modman._attributes import Attribute
+from modman.typing import Array, IntArray
 
 __all__ = ["IKResult"]
 
@@ -16,21 +19,6 @@ S = TypeVar("S", bound=np.generic)
 def _column(a: NDArray[S], c: int, lead: tuple[int, ...]) -> NDArray[S]:
     # one target: a 0-d view (indexing with ... is cheaper than reshaping)
     return a[0, c, ...] if not lead else a[:, c].reshape(lead)
-
-
-class _Column(Generic[S]):
-    """A read-only property of :class:`IKResult`: column ``c`` of its kernel output ``array``,
-    shaped like the targets' leading shape."""
-
-    def __init__(self, array: str, c: int, doc: str) -> None:
-        self._array, self._c, self.__doc__ = array, c, doc
-
-    @overload
-    def __get__(self, obj: None, owner: type | None = None) -> _Column[S]: ...
-    @overload
-    def __get__(self, obj: IKResult, owner: type | None = None) -> NDArray[S]: ...
-    def __get__(self, obj: IKResult | None, owner: type | None = None) -> _Column[S] | NDArray[S]:
-        return self if obj is None else _column(getattr(obj, self._array), self._c, obj.lead)
 
 
 @dataclass(frozen=True, eq=False)
@@ -82,10 +70,14 @@ class IKResult:
         ok.setflags(write=False)
         return ok
 
-    position_error = _Column[np.float64]("out_f", 0, "``lead`` position errors, m.")
-    orientation_error = _Column[np.float64]("out_f", 1, "``lead`` orientation (or axis) errors, rad.")
-    iterations = _Column[np.int64]("out_i", 1, "``lead`` steps over all attempts.")
-    attempts = _Column[np.int64]("out_i", 2, "``lead`` attempts made.")
+    position_error = Attribute[Array](lambda r: _column(r.out_f, 0, r.lead), "``lead`` position errors, m.")
+    orientation_error = Attribute[Array](
+        lambda r: _column(r.out_f, 1, r.lead), "``lead`` orientation (or axis) errors, rad."
+    )
+    iterations = Attribute[IntArray](
+        lambda r: _column(r.out_i, 1, r.lead), "``lead`` steps over all attempts."
+    )
+    attempts = Attribute[IntArray](lambda r: _column(r.out_i, 2, r.lead), "``lead`` attempts made.")
 
     @property
     def success_rate(self) -> float:
