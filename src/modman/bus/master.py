@@ -44,6 +44,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from modman import validate
+from modman._attributes import Attribute
 from modman.bus.errors import BusError
 from modman.bus.handover import Handover
 from modman.bus.interface import Bus
@@ -204,30 +205,19 @@ class Master:
 
     # --- state ---------------------------------------------------------------------------------
 
-    @property
-    def model(self) -> Model:
-        """The kinematic model of the current topology."""
-        return self._topology.model
-
-    @property
-    def topology(self) -> Topology:
-        """The current topology (slaves, codes, model, joint map)."""
-        return self._topology
-
-    @property
-    def codes(self) -> str:
-        """Connection codes of the current topology."""
-        return self._topology.codes
-
-    @property
-    def topology_version(self) -> int:
-        """Increments on every topology change the master has modelled."""
-        return self._version
-
-    @property
-    def controller(self) -> JointController:
-        """The joint controller of the current model."""
-        return self._controller
+    model = Attribute[Model](
+        lambda self: self._topology.model, "The kinematic model of the current topology."
+    )
+    topology = Attribute[Topology](
+        lambda self: self._topology, "The current topology (slaves, codes, model, joint map)."
+    )
+    codes = Attribute[str](lambda self: self._topology.codes, "Connection codes of the current topology.")
+    topology_version = Attribute[int](
+        lambda self: self._version, "Increments on every topology change the master has modelled."
+    )
+    controller = Attribute[JointController](
+        lambda self: self._controller, "The joint controller of the current model."
+    )
 
     @property
     def gripper_serials(self) -> tuple[str, ...]:
@@ -273,10 +263,9 @@ class Master:
             raise BusError(f"no gripper slave {serial!r} in {self.codes}, {one_of(grippers)}")
         return serial
 
-    @property
-    def fault(self) -> str | None:
-        """Why the master stopped (latched until :meth:`reset`), or ``None``."""
-        return self._fault
+    fault = Attribute[str | None](
+        lambda self: self._fault, "Why the master stopped (latched until :meth:`reset`), or ``None``."
+    )
 
     @property
     def q(self) -> Array:
