@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from modman import validate
+from modman._attributes import Attribute
 from modman.assembly import Assembly
 from modman.control.actuator import ActuatorModel
 from modman.control.encoder import Encoder
@@ -199,29 +200,14 @@ class SimulatedHardware:
 
     # --- the Hardware boundary -----------------------------------------------------------------
 
-    @property
-    def model(self) -> Model:
-        """The simulated robot."""
-        return self.physics.model
-
-    @property
-    def period(self) -> float:
-        """Control period (s)."""
-        return self._period
+    model = Attribute[Model](lambda self: self.physics.model, "The simulated robot.")
+    period = Attribute[float](lambda self: self._period, "Control period (s).")
+    ticks = Attribute[int](lambda self: self._ticks, "Control periods elapsed.")
+    substeps = Attribute[int](lambda self: self._substeps, "Physics steps per control period.")
 
     def time(self) -> float:
         """Simulated time (s): control periods elapsed times the period."""
         return self._ticks * self._period
-
-    @property
-    def ticks(self) -> int:
-        """Control periods elapsed."""
-        return self._ticks
-
-    @property
-    def substeps(self) -> int:
-        """Physics steps per control period."""
-        return self._substeps
 
     def read_encoders(self) -> Array:
         """``(n,)`` encoder readings of the true link angles (noise, then quantisation)."""
