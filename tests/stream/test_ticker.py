@@ -74,7 +74,13 @@ def test_stop_event_ends_the_wait() -> None:
     assert not ticker.wait(stop)  # returns at once instead of sleeping a second
 
 
-@pytest.mark.parametrize("rate", [0, -5, float("nan"), float("inf"), 1e9])
-def test_rate_must_be_sane(rate: float) -> None:
+@pytest.mark.parametrize("rate", [0, -5, float("nan"), float("inf"), 1e9, True, "100"])
+def test_rate_must_be_sane(rate: object) -> None:
     with pytest.raises(ConfigurationError, match="rate"):
-        Ticker(rate)
+        Ticker(rate)  # type: ignore[arg-type]
+
+
+def test_numpy_numbers_are_rates() -> None:
+    import numpy as np
+
+    assert Ticker(np.float32(50.0)).period == pytest.approx(0.02)  # type: ignore[arg-type]

@@ -8,11 +8,11 @@ run back to back: a burst of stale readings is worse than a reported gap.
 
 from __future__ import annotations
 
-import math
 import threading
 import time
 
-from modman.errors import ConfigurationError
+from modman import validate
+from modman._attributes import Attribute
 
 __all__ = ["Ticker"]
 
@@ -28,27 +28,19 @@ class Ticker:
     """
 
     def __init__(self, rate_hz: float) -> None:
-        if not (isinstance(rate_hz, int | float) and math.isfinite(rate_hz) and 0 < rate_hz <= 10_000):
-            raise ConfigurationError(f"rate must be a number of Hz in (0, 10000], got {rate_hz!r}")
-        self._period = 1.0 / float(rate_hz)
+        rate = validate.number(rate_hz, "rate (Hz)", low=0.0, low_open=True, high=10_000.0)
+        self._period = 1.0 / rate
         self._t0: float | None = None
         self._tick = -1
         self._skipped = 0
 
-    @property
-    def period(self) -> float:
-        """Seconds between ticks."""
-        return self._period
-
-    @property
-    def tick(self) -> int:
-        """Index of the current tick (``-1`` before the first :meth:`wait`)."""
-        return self._tick
-
-    @property
-    def skipped(self) -> int:
-        """Ticks skipped so far because the caller was more than a period late."""
-        return self._skipped
+    period = Attribute[float](lambda self: self._period, "Seconds between ticks.")
+    tick = Attribute[int](
+        lambda self: self._tick, "Index of the current tick (``-1`` before the first :meth:`wait`)."
+    )
+    skipped = Attribute[int](
+        lambda self: self._skipped, "Ticks skipped so far because the caller was more than a period late."
+    )
 
     def wait(self, stop: threading.Event | None = None) -> bool:
         """Sleep until the next tick is due; False when ``stop`` was set meanwhile.
