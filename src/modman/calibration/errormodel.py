@@ -43,6 +43,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from modman import so3
+from modman._attributes import Attribute
 from modman.errors import ModmanError
 from modman.typing import Array
 
@@ -256,15 +257,8 @@ class ErrorModel:
             joint_names=model.joint_names,
         )
 
-    @property
-    def n(self) -> int:
-        """Number of model joints."""
-        return len(self.joint_node)
-
-    @property
-    def size(self) -> int:
-        """Number of parameters."""
-        return len(self.names)
+    n = Attribute[int](lambda self: len(self.joint_node), "Number of model joints.")
+    size = Attribute[int](lambda self: len(self.names), "Number of parameters.")
 
     def with_start(self, B0: Array, T0_tool: Array) -> ErrorModel:
         """The same parameterisation around another initial base and tool."""

@@ -26,6 +26,7 @@ from typing import Any, Literal, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from modman._attributes import Attribute
 from modman.errors import ConfigurationError, UnknownNameError, one_of
 from modman.planning.errors import CollisionError, PlanningError
 from modman.planning.scene_collision import SceneCollision
@@ -147,15 +148,13 @@ class PathPlan:
     planning_time_s: float
     search_time_s: float
 
-    @property
-    def length(self) -> float:
-        """Joint-space length of the simplified path (Euclidean, rad)."""
-        return path_length(self.waypoints)
-
-    @property
-    def raw_length(self) -> float:
-        """Joint-space length of the planner's path."""
-        return path_length(self.raw_waypoints)
+    length = Attribute[float](
+        lambda self: path_length(self.waypoints),
+        "Joint-space length of the simplified path (Euclidean, rad).",
+    )
+    raw_length = Attribute[float](
+        lambda self: path_length(self.raw_waypoints), "Joint-space length of the planner's path."
+    )
 
 
 def path_length(waypoints: Array) -> float:

@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from modman import so3
+from modman._attributes import Attribute
 from modman.errors import ConfigurationError
 from modman.kinematics import link_poses
 from modman.meshes import link_color, model_meshes
@@ -90,25 +91,17 @@ class RobotScene:
 
     # --- properties ------------------------------------------------------------------------
 
-    @property
-    def model(self) -> Model | None:
-        """The model drawn."""
-        return self._model
-
-    @property
-    def link_nodes(self) -> tuple[Any, ...]:
-        """Scene handles of the link frames, in ``model.links`` order."""
-        return tuple(self._links)
-
-    @property
-    def mesh_nodes(self) -> tuple[Any, ...]:
-        """Scene handles of the link meshes (links without geometry have none)."""
-        return tuple(self._meshes)
-
-    @property
-    def free_port_nodes(self) -> dict[tuple[int, int], Any]:
-        """Free-port marker handles by ``(instance, port)``."""
-        return dict(self._free)
+    model = Attribute[Model | None](lambda self: self._model, "The model drawn.")
+    link_nodes = Attribute[tuple[Any, ...]](
+        lambda self: tuple(self._links), "Scene handles of the link frames, in ``model.links`` order."
+    )
+    mesh_nodes = Attribute[tuple[Any, ...]](
+        lambda self: tuple(self._meshes),
+        "Scene handles of the link meshes (links without geometry have none).",
+    )
+    free_port_nodes = Attribute[dict[tuple[int, int], Any]](
+        lambda self: dict(self._free), "Free-port marker handles by ``(instance, port)``."
+    )
 
     @property
     def visible(self) -> bool:
@@ -119,15 +112,12 @@ class RobotScene:
     def visible(self, value: bool) -> None:
         self._root_node.visible = bool(value)
 
-    @property
-    def ee_nodes(self) -> tuple[Any, ...]:
-        """Scene handles of the end-effector frames."""
-        return tuple(self._ee)
-
-    @property
-    def port_nodes(self) -> tuple[Any, ...]:
-        """Scene handles of the port frames."""
-        return tuple(self._ports)
+    ee_nodes = Attribute[tuple[Any, ...]](
+        lambda self: tuple(self._ee), "Scene handles of the end-effector frames."
+    )
+    port_nodes = Attribute[tuple[Any, ...]](
+        lambda self: tuple(self._ports), "Scene handles of the port frames."
+    )
 
     show_ports = _GroupVisibility("_show_ports", "_ports", "Port frames visible.")
     show_end_effectors = _GroupVisibility("_show_ee", "_ee", "End-effector frames visible.")
