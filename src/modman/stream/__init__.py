@@ -13,9 +13,17 @@ Example::
             state = client.wait_for_state(timeout=2.0)
 """
 
-from modman.stream.client import ClientStats, StreamClient, StreamState, parse_address
+from modman.stream.client import ClientStats, StreamClient, StreamState, WorldState, parse_address
 from modman.stream.server import DEFAULT_PORT, ServerStats, StreamServer
-from modman.stream.source import ManualSource, ScriptedSource, Snapshot, StreamSource
+from modman.stream.source import (
+    ManualSource,
+    OverlaySource,
+    ScriptedSource,
+    Snapshot,
+    StreamSource,
+    WorldChannel,
+    WorldSnapshot,
+)
 from modman.stream.ticker import Ticker
 from modman.stream.wire import MAX_FRAME_BYTES, PROTOCOL_VERSION, WireError
 
@@ -25,6 +33,7 @@ __all__ = [
     "PROTOCOL_VERSION",
     "ClientStats",
     "ManualSource",
+    "OverlaySource",
     "ScriptedSource",
     "ServerStats",
     "Snapshot",
@@ -34,5 +43,8 @@ __all__ = [
     "StreamState",
     "Ticker",
     "WireError",
+    "WorldChannel",
+    "WorldSnapshot",
+    "WorldState",
     "parse_address",
 ]

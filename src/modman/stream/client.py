@@ -5,6 +5,11 @@ not decode, has an unknown version, arrives out of order, carries a joint count 
 match the model, or names connection codes the catalog rejects is logged (rate-limited), counted
 and dropped. A corrupt length prefix, a silent server (``stale_after_s``) or a dropped
 connection closes the socket; the client then reconnects with a capped exponential back-off.
+
+It also keeps the server's **world** (:attr:`StreamClient.world`, a :class:`WorldState`): the
+last ``world`` frame, the poses of its objects (every ``objects`` frame of that world merged in)
+and its last ``image``; frames of another world's version are dropped. A new connection starts
+without a world (the server sends its own first).
 """
 
 from __future__ import annotations
@@ -13,9 +18,9 @@ import logging
 import socket
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from types import TracebackType
+from types import MappingProxyType, TracebackType
 
 import numpy as np
 from numpy.typing import NDArray
@@ -25,10 +30,21 @@ from modman.errors import ConfigurationError, ModmanError
 from modman.model import Model, build_model
 from modman.stream._ratelimit import RateLimitedLog
 from modman.stream._realtime import make_current_thread_realtime
-from modman.stream.wire import FrameReader, FrameTooLargeError, Hello, Joints, Topology, WireError, decode
+from modman.stream.wire import (
+    FrameReader,
+    FrameTooLargeError,
+    Hello,
+    Image,
+    Joints,
+    Objects,
+    Topology,
+    WireError,
+    World,
+    decode,
+)
 from modman.validate import shown
 
-__all__ = ["ClientStats", "StreamClient", "StreamState", "format_address", "parse_address"]
+__all__ = ["ClientStats", "StreamClient", "StreamState", "WorldState", "format_address", "parse_address"]
 
 Array = NDArray[np.float64]
 _log = logging.getLogger("modman.stream.client")
@@ -145,6 +161,25 @@ class StreamState:
 
 
 @dataclass(frozen=True, slots=True)
+class WorldState:
+    """The server's world as the client has it (replaced whole on every change).
+
+    Attributes:
+        world: The last ``world`` frame (its ``fixtures`` and ``objects`` at their start poses;
+            both empty: no world).
+        poses: ``{name: (x, y, z, qw, qx, qy, qz)}`` the latest pose of every object moved since
+            (read-only).
+        image: The last ``image`` frame of this world, or ``None``.
+        poses_changed: Counts the ``objects`` frames merged into ``poses``.
+    """
+
+    world: World
+    poses: Mapping[str, tuple[float, ...]]
+    image: Image | None
+    poses_changed: int = 0
+
+
+@dataclass(frozen=True, slots=True)
 class ClientStats:
     """Counters of a client since it started.
 
@@ -161,6 +196,7 @@ class ClientStats:
         closed_bad: Connections closed because of a corrupt length prefix or a silent server.
         server: The server's name from its hello frame.
         last_error: The last problem, one line.
+        world_frames: Good world, objects and image frames.
     """
 
     connected: bool
@@ -174,6 +210,7 @@ class ClientStats:
     closed_bad: int
     server: str | None
     last_error: str | None
+    world_frames: int = 0
 
 
 @dataclass
@@ -189,6 +226,7 @@ class _Counters:
     closed_bad: int = 0
     server: str | None = None
     last_error: str | None = None
+    world_frames: int = 0
 
 
 @dataclass
@@ -253,6 +291,7 @@ class StreamClient:
         self._deferred: Topology | None = None  # the newest topology waiting for a model build
         self._next_build = 0.0  # monotonic time before which no model is built (REBUILD_DUTY)
         self._held_joints: tuple[Joints, _Session, float, float] | None = None  # of _deferred
+        self._world: WorldState | None = None
         self._n = _Counters()
         self._on_state: list[StateCallback] = []
         self._on_model: list[ModelCallback] = []
@@ -315,6 +354,11 @@ class StreamClient:
         return self._model
 
     @property
+    def world(self) -> WorldState | None:
+        """The server's world, or ``None`` before its first world frame on this connection."""
+        return self._world
+
+    @property
     def connected(self) -> bool:
         """A connection is open."""
         return self._n.connected
@@ -340,6 +384,7 @@ class StreamClient:
             n.closed_bad,
             n.server,
             n.last_error,
+            world_frames=n.world_frames,
         )
 
     def wait_for_state(
@@ -386,6 +431,7 @@ class StreamClient:
             return False
         session = _Session()
         self._deferred = self._held_joints = None  # a new server sends its own topology first
+        self._world = None  # and its own world
         frames_before = self._n.frames
         try:
             sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
@@ -448,6 +494,31 @@ class StreamClient:
         elif isinstance(msg, Hello):
             self._n.frames += 1
             self._n.server = msg.server
+        else:
+            self._handle_world(msg)
+
+    def _handle_world(self, msg: World | Objects | Image) -> None:
+        """Keep a world frame, or merge an objects or image frame into the current world."""
+        current = self._world
+        if isinstance(msg, World):
+            self._world = WorldState(msg, MappingProxyType({}), None)
+        elif current is None or msg.world != current.world.world:
+            have = "no world" if current is None else f"world {current.world.world}"
+            self._problem(
+                "world", f"dropped a {type(msg).__name__.lower()} frame of world {msg.world}: {have}"
+            )
+            return
+        elif isinstance(msg, Objects):
+            names = {s.name for s in current.world.objects}
+            poses = dict(current.poses)
+            poses.update((name, pose) for name, pose in msg.poses if name in names)
+            self._world = WorldState(
+                current.world, MappingProxyType(poses), current.image, current.poses_changed + 1
+            )
+        else:
+            self._world = WorldState(current.world, current.poses, msg, current.poses_changed)
+        self._n.frames += 1
+        self._n.world_frames += 1
 
     def _handle_topology(self, msg: Topology) -> None:
         if self._topology == (msg.topology, msg.codes):

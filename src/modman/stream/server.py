@@ -12,11 +12,18 @@ the GIL when the publisher woke and, running at normal priority, was preempted w
 10.4 ms with the same churn aimed at another process. A client that does not keep up gets whole
 frames dropped once ``max_pending_bytes`` are waiting for it (it sees a ``seq`` gap; they are
 counted here), and is disconnected when it has accepted nothing for ``send_timeout_s``.
+
+A source with a ``world_snapshot()`` method (:class:`~modman.stream.source.WorldSnapshot`) also
+has its world published: each tick, after the topology, every client that has not seen the current
+world version gets a ``world`` frame, then the latest ``objects`` and ``image`` frames it has not
+seen (so a new client gets all three, and a change reaches everyone at the next tick). A world or
+image frame dropped for a slow client is sent again at a later tick (it is state, not a reading).
 """
 
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import logging
 import socket
 import threading
@@ -31,9 +38,19 @@ from modman.errors import ConfigurationError, ModmanError
 from modman.stream._ratelimit import RateLimitedLog
 from modman.stream._realtime import make_current_thread_realtime
 from modman.stream.client import format_address
-from modman.stream.source import Snapshot, StreamSource
+from modman.stream.source import Snapshot, StreamSource, WorldSnapshot
 from modman.stream.ticker import Ticker
-from modman.stream.wire import MAX_DOF, Hello, Joints, Message, Topology, WireError, encode, encode_seqs
+from modman.stream.wire import (
+    MAX_DOF,
+    Hello,
+    Joints,
+    Message,
+    Topology,
+    WireError,
+    World,
+    encode,
+    encode_seqs,
+)
 from modman.validate import boolean, integer, number, shown
 
 __all__ = ["DEFAULT_MAX_CLIENTS", "DEFAULT_PORT", "MAX_CLIENTS", "ServerStats", "StreamServer"]
@@ -95,6 +112,9 @@ class _Peer:
         self.stalled_since: float | None = None
         self.seq = 0
         self.sent_topology: int | None = None
+        self.sent_world = 0  # version 0: no world was ever shown, nothing to send
+        self.sent_objects: int | None = None
+        self.sent_image: int | None = None
         self.alive = True
 
     def next_seq(self) -> int:
@@ -141,6 +161,8 @@ class StreamServer:
                 f"a stream source needs a snapshot() method, got {type(source).__name__}"
             )
         self._source = source
+        world_snapshot = getattr(source, "world_snapshot", None)
+        self._world_snapshot = world_snapshot if callable(world_snapshot) else None
         self._host = host
         self._requested_port = integer(port, "port", low=0, high=65535)
         self._ticker = Ticker(rate_hz)
@@ -344,14 +366,58 @@ class StreamServer:
             return
         self._queue(peer, frame)
 
-    def _queue(self, peer: _Peer, frame: bytes) -> None:
-        """Add a whole frame to the peer's unsent bytes, or drop it when too many are waiting."""
+    def _queue(self, peer: _Peer, frame: bytes) -> bool:
+        """Add a whole frame to the peer's unsent bytes, or drop it when too many are waiting;
+        True when queued."""
         if len(peer.pending) + len(frame) > self._max_pending:
             self._dropped += 1
             self._warn.warning("slow", f"stream server: client {peer.address} is slow, dropping frames")
-            return
+            return False
         peer.pending += frame
         self._sent += 1
+        return True
+
+    def _world(self) -> WorldSnapshot | None:
+        """The source's world, or None (no world, or it failed: never let it kill the stream)."""
+        if self._world_snapshot is None:
+            return None
+        try:
+            snap = self._world_snapshot()
+            if not isinstance(snap, WorldSnapshot) or not isinstance(snap.world, World):
+                raise TypeError(f"world_snapshot() returned a {type(snap).__name__}, not a WorldSnapshot")
+            return snap if snap.world.world > 0 else None
+        except Exception as exc:
+            self._warn.warning("world", f"stream server: bad world snapshot, skipped: {shown(exc, 200)}")
+            return None
+
+    def _send_world(self, peers: list[_Peer], snap: WorldSnapshot, stamp: float) -> None:
+        """Send each peer the parts of the world it has not seen: world, then objects, then image."""
+        version = snap.world.world
+        for p in peers:
+            if p.sent_world != version:
+                p.sent_objects = p.sent_image = None  # a new world: its poses and picture too
+        parts: list[tuple[Message, str, object]] = [(snap.world, "sent_world", version)]
+        if snap.objects is not None and snap.objects.world == version:
+            parts.append((snap.objects, "sent_objects", snap.objects_version))
+        if snap.image is not None and snap.image.world == version:
+            parts.append((snap.image, "sent_image", snap.image_version))
+        for msg, attr, mark in parts:
+            todo = [
+                p
+                for p in peers
+                if getattr(p, attr) != mark and (attr == "sent_world" or p.sent_world == version)
+            ]
+            if not todo:
+                continue
+            msg = dataclasses.replace(msg, stamp=stamp)  # type: ignore[type-var]
+            try:
+                frames = encode_seqs(msg, [p.next_seq() for p in todo])
+            except WireError as exc:
+                self._warn.warning("encode", f"stream server: {exc}")
+                continue
+            for p, frame in zip(todo, frames, strict=True):
+                if self._queue(p, frame):
+                    setattr(p, attr, mark)
 
     def _snapshot(self) -> Snapshot | None:
         try:
@@ -400,6 +466,9 @@ class StreamServer:
                     if peer.sent_topology != snap.topology:
                         self._send(peer, Topology(peer.next_seq(), stamp, snap.topology, snap.codes, len(q)))
                         peer.sent_topology = snap.topology
+                world = self._world()
+                if world is not None:
+                    self._send_world(peers, world, stamp)
                 # one joints frame, serialised once and numbered per client: a tick's work does
                 # not grow with the clients' encoding (64 of them took milliseconds)
                 joints = Joints(0, stamp, snap.topology, ticker.tick, snap.t, q, q_ref)

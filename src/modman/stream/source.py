@@ -4,6 +4,13 @@ The master of the (simulated) bus is the real source. :class:`ManualSource` (set
 viewer's sliders) and :class:`ScriptedSource` (a smooth joint motion, optionally cycling through
 several topologies) are small real sources for tests, ``modman stream-serve`` and
 ``modman stream-check``.
+
+A source may also publish a **world** beside the robot (fixtures, objects, their poses and a
+camera picture: the ``world``, ``objects`` and ``image`` frames of :mod:`modman.stream.wire`) by
+having a ``world_snapshot()`` method returning a :class:`WorldSnapshot`; :class:`WorldChannel`
+holds one (thread-safe), and :class:`ManualSource` and :class:`OverlaySource` carry one as their
+``world``. :class:`OverlaySource` publishes another source's robot, or for a while a robot of its
+own (the demo shows its pick-and-place arm so while the bus arm holds).
 """
 
 from __future__ import annotations
@@ -11,17 +18,28 @@ from __future__ import annotations
 import math
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from modman import so3
 from modman.catalog import Catalog
 from modman.errors import ConfigurationError
 from modman.model import Model, build_model
+from modman.stream.wire import Image, Objects, Shape, World, encode
 
-__all__ = ["ManualSource", "ScriptedSource", "Snapshot", "StreamSource"]
+__all__ = [
+    "ManualSource",
+    "OverlaySource",
+    "ScriptedSource",
+    "Snapshot",
+    "StreamSource",
+    "WorldChannel",
+    "WorldSnapshot",
+    "pose7",
+]
 
 Array = NDArray[np.float64]
 
@@ -58,15 +76,126 @@ class StreamSource(Protocol):
         ...
 
 
+class WorldSnapshot(NamedTuple):
+    """What a source's world is now (the server sends each part to a client that has not seen it).
+
+    Attributes:
+        world: The world frame's content (``seq`` and ``stamp`` 0); its ``world`` is the version,
+            0 while nothing was ever shown (then nothing is sent).
+        objects: The latest object poses of this world, or ``None``.
+        objects_version: Increments with every :meth:`WorldChannel.set_poses`.
+        image: The latest picture of this world, or ``None``.
+        image_version: Increments with every :meth:`WorldChannel.set_image`.
+    """
+
+    world: World
+    objects: Objects | None
+    objects_version: int
+    image: Image | None
+    image_version: int
+
+
+def pose7(pose: ArrayLike, name: str = "pose") -> tuple[float, ...]:
+    """``(x, y, z, qw, qx, qy, qz)`` of a ``(4, 4)`` homogeneous pose, or of 7 such numbers
+    (the quaternion normalised).
+
+    Raises:
+        ConfigurationError: Neither shape, non-finite numbers, or a quaternion far from unit length.
+    """
+    from modman import validate
+
+    a = np.asarray(pose, dtype=np.float64) if not isinstance(pose, np.ndarray) else pose
+    if a.shape == (4, 4):
+        T = validate.array(a, name, (4, 4))
+        return (*T[:3, 3].tolist(), *so3.to_quaternion(T[:3, :3]).tolist())
+    v = validate.array(a, name, (7,))
+    return (*v[:3].tolist(), *validate.unit_quaternion(v[3:], name).tolist())
+
+
+class WorldChannel:
+    """The world a source publishes beside the robot (thread-safe; see the module docstring).
+
+    Every part is checked with the wire format's rules when it is set (a :class:`WireError
+    <modman.stream.wire.WireError>` names what is wrong), so the server never meets a world it
+    cannot send.
+    """
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._snap = WorldSnapshot(World(0, 0.0, 0), None, 0, None, 0)
+
+    def snapshot(self) -> WorldSnapshot:
+        """The world now."""
+        return self._snap
+
+    @property
+    def version(self) -> int:
+        """The world's version (0: none was ever shown)."""
+        return self._snap.world.world
+
+    def set_world(self, fixtures: Sequence[Shape], objects: Sequence[Shape]) -> int:
+        """Show fixtures and objects (a new world: its poses and picture start empty); returns its
+        version.
+
+        Raises:
+            WireError: Shapes that break the wire format's rules (see :mod:`modman.stream.wire`).
+        """
+        with self._lock:
+            world = World(0, 0.0, self._snap.world.world + 1, tuple(fixtures), tuple(objects))
+            encode(world)
+            s = self._snap
+            self._snap = WorldSnapshot(world, None, s.objects_version, None, s.image_version)
+            return world.world
+
+    def clear(self) -> None:
+        """Show no world (the viewer removes what it drew); nothing to do when none is shown."""
+        with self._lock:
+            if self._snap.world.empty:
+                return
+        self.set_world((), ())
+
+    def set_poses(self, poses: Mapping[str, ArrayLike]) -> None:
+        """Move objects of the current world: ``{name: (4, 4) pose or (x, y, z, qw, qx, qy, qz)}``.
+
+        Raises:
+            ConfigurationError: A pose that is neither.
+            WireError: A name that breaks the wire format's rules, or too many poses.
+        """
+        pairs = tuple((name, pose7(T, f"pose of {name!r}")) for name, T in poses.items())
+        with self._lock:
+            msg = Objects(0, 0.0, self._snap.world.world, pairs)
+            encode(msg)
+            s = self._snap
+            self._snap = s._replace(objects=msg, objects_version=s.objects_version + 1)
+
+    def set_image(
+        self, data: bytes, *, width: int, height: int, format: str = "jpeg", caption: str = ""
+    ) -> None:
+        """Show an encoded picture (JPEG or PNG bytes of ``width`` x ``height`` pixels).
+
+        Raises:
+            WireError: A picture that breaks the wire format's rules (format, size, signature).
+        """
+        with self._lock:
+            msg = Image(0, 0.0, self._snap.world.world, width, height, format, bytes(data), caption)
+            encode(msg)
+            s = self._snap
+            self._snap = s._replace(image=msg, image_version=s.image_version + 1)
+
+
 class ManualSource:
     """A source whose joints and topology are set by the caller (thread-safe).
 
     Args:
         codes: Initial connection codes.
         catalog: Catalog to validate codes against (built-in by default).
+
+    Attributes:
+        world: The world it publishes beside the robot (empty until something is shown).
     """
 
     def __init__(self, codes: str, *, catalog: Catalog | None = None) -> None:
+        self.world = WorldChannel()
         self._catalog = catalog
         self._lock = threading.Lock()
         self._t0 = time.monotonic()
@@ -110,6 +239,107 @@ class ManualSource:
         """The current state."""
         with self._lock:
             return Snapshot(self._topology, self._codes, time.monotonic() - self._t0, self._q, self._q_ref)
+
+    def world_snapshot(self) -> WorldSnapshot:
+        """The world now (see :class:`WorldChannel`)."""
+        return self.world.snapshot()
+
+
+class OverlaySource:
+    """Publishes a base source's robot, or, between :meth:`show` and :meth:`release`, a robot of
+    its own (thread-safe).
+
+    The topology version it publishes increments whenever what it shows changes (the base's
+    topology changes, or the overlay starts or ends), so a client rebuilds the model each time;
+    the source time ``t`` is the base's throughout.
+
+    Args:
+        base: The source shown when no overlay is.
+        catalog: Catalog of the overlay's codes (built-in by default).
+
+    Attributes:
+        world: The world it publishes beside the robot (empty until something is shown).
+    """
+
+    def __init__(self, base: StreamSource, *, catalog: Catalog | None = None) -> None:
+        if not callable(getattr(base, "snapshot", None)):
+            raise ConfigurationError(f"a stream source needs a snapshot() method, got {type(base).__name__}")
+        self.world = WorldChannel()
+        self._base = base
+        self._catalog = catalog
+        self._lock = threading.Lock()
+        self._overlay: tuple[int, Model, Array] | None = None  # (serial, model, q)
+        self._serial = 0
+        self._key: tuple[object, ...] | None = None
+        self._version = -1
+
+    @property
+    def model(self) -> Model | None:
+        """The overlay's model, or ``None`` while the base is shown."""
+        overlay = self._overlay
+        return None if overlay is None else overlay[1]
+
+    def show(self, codes: str, q: ArrayLike | None = None) -> Model:
+        """Publish the robot of ``codes`` at ``q`` (zero by default) instead of the base's.
+
+        Raises:
+            ModmanError: Invalid codes, or a ``q`` that does not fit them; nothing changes.
+        """
+        model = build_model(codes, catalog=self._catalog)
+        qq = model.zero() if q is None else self._checked(model, q)
+        with self._lock:
+            self._serial += 1
+            self._overlay = (self._serial, model, qq)
+        return model
+
+    def set_q(self, q: ArrayLike) -> None:
+        """Set the overlay robot's joints.
+
+        Raises:
+            ConfigurationError: No overlay is shown, or ``q`` does not fit its model.
+        """
+        overlay = self._overlay
+        if overlay is None:
+            raise ConfigurationError("OverlaySource.set_q: no overlay robot is shown (call show() first)")
+        qq = self._checked(overlay[1], q)
+        with self._lock:
+            if self._overlay is not None and self._overlay[0] == overlay[0]:
+                self._overlay = (overlay[0], overlay[1], qq)
+
+    def release(self) -> None:
+        """Publish the base's robot again."""
+        with self._lock:
+            self._overlay = None
+
+    @staticmethod
+    def _checked(model: Model, q: ArrayLike) -> Array:
+        qq = model.check_q(q).copy()
+        if qq.shape != (model.dof,):
+            raise ConfigurationError(
+                f"expected one configuration of {model.dof} values, got shape {qq.shape}"
+            )
+        qq.setflags(write=False)
+        return qq
+
+    def snapshot(self) -> Snapshot:
+        """The base's state, or the overlay robot's (with the base's time)."""
+        base = Snapshot(*self._base.snapshot())
+        with self._lock:
+            overlay = self._overlay
+            if overlay is None:
+                key: tuple[object, ...] = ("base", base.topology)
+                snap = base
+            else:
+                serial, model, q = overlay
+                key = ("overlay", serial)
+                snap = Snapshot(0, model.codes, base.t, q, None)
+            if key != self._key:
+                self._key, self._version = key, self._version + 1
+            return snap._replace(topology=self._version)
+
+    def world_snapshot(self) -> WorldSnapshot:
+        """The world now (see :class:`WorldChannel`)."""
+        return self.world.snapshot()
 
 
 class ScriptedSource:
