@@ -6,7 +6,10 @@ Two modes:
   edits the assembly (attach, insert, remove, re-mount); the scene rebuilds at once.
 - **follow** (``Viewer(connect="host:port")``, ``modman view --connect``): a
   :class:`~modman.stream.StreamClient` follows the master; the model is rebuilt whenever a
-  topology frame arrives, and the joints, the trail and the live plots follow the readings.
+  topology frame arrives, and the joints, the trail and the live plots follow the readings; a
+  world on the stream (``world``, ``objects`` and ``image`` frames: the demo's pick-and-place
+  cell) is drawn by :class:`modman.viz.pickplace.PickPlaceView`, its picture in the panel's
+  "Wrist camera" folder, and removed again when the stream's world becomes empty.
 
 A redraw thread runs at ``fps`` (30 Hz by default: the stream is received at 100 Hz, but a browser
 shows at most its refresh rate and every pose update is a websocket message per link).
@@ -136,6 +139,8 @@ class Viewer:
         self._animation: ScriptedSource | None = None
         self._last_push = 0.0
         self._last_trail = 0.0
+        self._world_shown: Any = None  # the stream's WorldState drawn (follow mode)
+        self._world_view: Any = None  # its PickPlaceView, while the world is not empty
         # Import the stream client before viser starts its threads: models built for the stream
         # use the catalog given here.
         self._client = None if connect is None else StreamClient(connect, catalog=self._catalog)
@@ -293,6 +298,12 @@ class Viewer:
     def model(self) -> Model | None:
         """The model drawn (``None`` in follow mode before the first topology)."""
         return self._model
+
+    @property
+    def world_view(self) -> Any:
+        """Follow mode: the :class:`~modman.viz.pickplace.PickPlaceView` drawing the stream's
+        world, or ``None`` while the stream has none."""
+        return self._world_view
 
     @property
     def q(self) -> Array:
@@ -546,6 +557,9 @@ class Viewer:
                 self._show_model(state.model)
             self._state = state
             self._draw(np.array(state.q), state.t, None if state.q_ref is None else np.array(state.q_ref))
+        world = self._client.world
+        if world is not self._world_shown:
+            self._follow_world(world)
         if now - self._last_push >= 0.1:
             self._last_push = now
             if self.plots is not None:
@@ -557,6 +571,52 @@ class Viewer:
                 f"Stream: {link} `{self._client.address}` · {s.joint_frames} frames · {s.lost} lost · "
                 f"{s.dropped} bad · {s.connections} connections{problem}"
             )
+
+    def _follow_world(self, world: Any) -> None:
+        """Draw what changed of the stream's world (a :class:`~modman.stream.WorldState` or None;
+        caller holds the lock)."""
+        from modman.viz.pickplace import PickPlaceView
+
+        shown, self._world_shown = self._world_shown, world
+        new = shown is None or world is None or world.world is not shown.world
+        if new and self._world_view is not None:
+            self._world_view.remove()  # another world (or none): its shapes and its picture go
+            self._world_view = None
+        if world is None or world.world.empty:
+            return
+        view = self._world_view
+        if view is None:
+            # the camera's picture at the top of the panel while the stream has a world (our
+            # choice: it is what changes during a trial; the folder goes when the world does)
+            view = PickPlaceView(self._server, order=0.5)
+            view.show_shapes(world.world.fixtures, world.world.objects)
+            self._world_view = view  # published drawn (world_view is read from other threads)
+        if world.poses and (new or world.poses is not shown.poses):
+            view.set_object_poses(world.poses)
+        if world.image is not None and (new or world.image is not shown.image):
+            rgb = _decoded(world.image)
+            if rgb is None:
+                self._warn.warning(
+                    "image", "viewer: dropped a stream picture that does not decode to its size"
+                )
+            else:
+                view.show_picture(rgb, caption=world.image.caption)
+
+
+def _decoded(image: Any) -> NDArray[np.uint8] | None:
+    """The ``(H, W, 3)`` pixels of a stream :class:`~modman.stream.wire.Image`, or None when its
+    data is no picture of its stated size (checked before the pixels are decoded)."""
+    import io
+
+    from PIL import Image, UnidentifiedImageError
+
+    try:
+        with Image.open(io.BytesIO(image.data), formats=[image.format.upper()]) as pic:
+            if pic.size != (image.width, image.height):
+                return None
+            return np.asarray(pic.convert("RGB"), dtype=np.uint8)
+    except (UnidentifiedImageError, OSError, ValueError, SyntaxError):
+        return None
 
 
 def _check_arguments(
