@@ -1,11 +1,13 @@
 """The whole demo: simulated ModMan (slaves, master, physics, PID), stream server, viewer process.
 
 :class:`Demo` starts, in this order, the simulated bus and its master with the story
-(:class:`~modman.demo.story.Story`), the stream server publishing ``master.snapshot()`` at 100 Hz,
-and the viewer in its own process following the stream; then it runs the story paced to the wall
-clock on the calling thread until the stop event is set (Ctrl-C) or the duration has passed, and
-shuts everything down: the story ends at the next 1 kHz cycle, the stream server closes its
-sockets and joins its threads, the viewer process is terminated and reaped.
+(:class:`~modman.demo.story.Story`), the stream server publishing the story's source at 100 Hz
+(the master's joints and codes; during the pick-and-place step the trial's arm, its world and the
+wrist camera's picture), and the viewer in its own process following the stream; then it runs
+the story paced to the wall clock on the calling thread until the stop event is set (Ctrl-C) or
+the duration has passed, and shuts everything down: the story ends at the next 1 kHz cycle, the
+stream server closes its sockets and joins its threads, the viewer process is terminated and
+reaped.
 """
 
 from __future__ import annotations
@@ -115,7 +117,7 @@ class Demo:
         viewer: ViewerProcess | None = None
         timer: threading.Timer | None = None
         steps, started, seconds = 0, time.monotonic(), 0.0
-        server = StreamServer(story.master, host=self.host, port=self.stream_port, realtime=self.realtime)
+        server = StreamServer(story.source, host=self.host, port=self.stream_port, realtime=self.realtime)
         with server:
             try:
                 rt = f", real-time priority {server.realtime_refused or 'granted'}" if self.realtime else ""
