@@ -50,8 +50,10 @@ def demo_cmd(
     the wall clock, printing each step: the 6-DOF right arm on a trapezoidal joint move, a
     Cartesian line at constant tool orientation (Fig. 12), the 1-DOF module plugged in after the
     large 2-DOF module with the model rebuilt live to 7 DOF (Fig. 11), the 7-DOF arm moving and
-    on the Fig. 12 line, and the module unplugged again; it loops until Ctrl-C, which stops
-    everything cleanly.
+    on the Fig. 12 line, a pick-and-place trial of the 6-DOF arm with the gripper (section II-C,
+    its own simulation, shown on the stream with the table, tray, objects and the wrist camera's
+    picture), and the module unplugged again; it loops until Ctrl-C, which stops everything
+    cleanly.
     """
     from modman.demo.story import Pace
     from modman.demo.system import Demo
