@@ -238,3 +238,12 @@ def test_ctrl_c_stops_everything_cleanly() -> None:
     assert code == 0, "\n".join(d.lines)
     assert re.search(r"stopped after [23] steps", "\n".join(d.lines))
     assert gone(viewer_pid) and closed(port)
+
+
+def test_pace_values_are_positive_numbers_not_bools() -> None:
+    from modman.demo import Pace
+
+    assert Pace(hold=np.float32(0.5)).hold == 0.5
+    for bad in (0, -1.0, True, "1", float("nan")):
+        with pytest.raises(ConfigurationError, match="pace hold must be a positive number"):
+            Pace(hold=bad)  # type: ignore[arg-type]

@@ -34,9 +34,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from modman import PAPER_6DOF, PAPER_7DOF
+from modman import PAPER_6DOF, PAPER_7DOF, validate
 from modman.bus import BusEvent, Master, Motion, SimulatedBus
-from modman.errors import ConfigurationError, ModmanError
+from modman.errors import ModmanError
 from modman.kinematics import forward_kinematics
 from modman.model import Model, build_model
 from modman.stream.source import OverlaySource
@@ -82,17 +82,14 @@ class Pace:
         line_speed: Tool speed on the lines (m/s).
     """
 
-    hold: float = 1.0
-    plug_hold: float = 1.5
-    settle: float = 0.3
-    line_length: float = 0.25
-    line_speed: float = 0.1
+    hold: float = validate.number_field(1.0, low=0.0, low_open=True, label="pace hold")
+    plug_hold: float = validate.number_field(1.5, low=0.0, low_open=True, label="pace plug_hold")
+    settle: float = validate.number_field(0.3, low=0.0, low_open=True, label="pace settle")
+    line_length: float = validate.number_field(0.25, low=0.0, low_open=True, label="pace line_length")
+    line_speed: float = validate.number_field(0.1, low=0.0, low_open=True, label="pace line_speed")
 
     def __post_init__(self) -> None:
-        for name in ("hold", "plug_hold", "settle", "line_length", "line_speed"):
-            value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-                raise ConfigurationError(f"pace {name} must be a positive number, got {value!r}")
+        validate.check_fields(self)
 
     @classmethod
     def quick(cls) -> Pace:
