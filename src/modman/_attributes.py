@@ -10,15 +10,18 @@ a column of an output array), one line each says that, where a property takes fo
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any, Generic, TypeVar, overload
+from typing import TYPE_CHECKING, Any, Generic, TypeVar, overload
 
 __all__ = ["Attribute"]
 
 T = TypeVar("T")
 
 
-class Attribute(Generic[T]):
+class Attribute(property, Generic[T]):
     """A read-only attribute whose value is ``get(obj)``; on the class, the descriptor itself.
+
+    A :class:`property` (its C ``__get__``, its "has no setter" refusal of an assignment, its
+    ``help``), typed: ``Attribute[float](get, doc)`` reads as a ``float`` on an instance.
 
     Args:
         get: Computes the value from the instance.
@@ -26,24 +29,16 @@ class Attribute(Generic[T]):
     """
 
     def __init__(self, get: Callable[[Any], T], doc: str) -> None:
-        self.get = get
+        super().__init__(get, None, None, doc)
+        # a property subclass's own docstring would shadow the one given (CPython 3.11 keeps it)
         self.__doc__ = doc
-        self.name = "attribute"
 
-    def __set_name__(self, owner: type, name: str) -> None:
-        self.name = name
+    if TYPE_CHECKING:  # the types of the inherited __get__
 
-    @overload
-    def __get__(self, obj: None, owner: type | None = None) -> Attribute[T]: ...
+        @overload  # type: ignore[override]
+        def __get__(self, obj: None, owner: type | None = None) -> Attribute[T]: ...
 
-    @overload
-    def __get__(self, obj: object, owner: type | None = None) -> T: ...
+        @overload
+        def __get__(self, obj: object, owner: type | None = None) -> T: ...
 
-    def __get__(self, obj: object | None, owner: type | None = None) -> T | Attribute[T]:
-        if obj is None:  # looked up on the class: the descriptor, so help() sees the docstring
-            return self
-        return self.get(obj)
-
-    def __set__(self, obj: object, value: object) -> None:
-        # a data descriptor, as a property: assigning to it is refused, not shadowed
-        raise AttributeError(f"{type(obj).__name__}.{self.name} is read-only")
+        def __get__(self, obj: object | None, owner: type | None = None) -> T | Attribute[T]: ...
