@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 import queue
+import signal
 import threading
 import time
 from collections import deque
@@ -336,6 +337,9 @@ class Story:
                         out.append(result)
                 except Exception as exc:  # the child died or could not start: the demo goes on
                     out.append(f"the trial's process failed: {shown(exc, 200)}")
+                except BaseException:  # e.g. a KeyboardInterrupt of the child's: stopped if cancelled
+                    if not self.cancelled:
+                        raise
         finally:
             playback.close()
             feed.close()
@@ -486,6 +490,9 @@ def _child_init(parent: int, feed: Any, stop: Any) -> None:
 
     global _FEED, _STOP
     die_with_parent(parent)
+    # Ctrl-C reaches the whole process group: the demo owns it and sets ``stop``, and the trial
+    # ends at its next observation (a KeyboardInterrupt here would come back as the step's error)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     # the process may exit with observations unread (the demo was stopped mid-trial): exiting
     # must not wait for the parent to read them
     feed.cancel_join_thread()
