@@ -325,6 +325,22 @@ def test_a_client_receives_the_world_its_poses_and_the_picture_and_a_late_client
         assert client.stats.world_frames == 4 and client.stats.dropped == 0
 
 
+def test_a_picture_larger_than_a_clients_queue_is_given_up_once_not_every_tick() -> None:
+    source = ManualSource(PAPER_6DOF)
+    big = b"\xff\xd8\xff\xe0" + bytes(range(256)) * 40  # about 10 KiB, 14 KiB in base64
+    with (
+        StreamServer(source, port=0, rate_hz=200.0, max_pending_bytes=8192) as server,
+        StreamClient(server.address) as client,
+    ):
+        assert client.wait_for_state(5.0) is not None
+        source.world.set_world([TABLE], [CAN])
+        source.world.set_image(big, width=320, height=240, caption="too big for this queue")
+        assert wait_until(lambda: client.world is not None and client.world.world.fixtures == (TABLE,))
+        time.sleep(0.5)  # 100 ticks: before the fix, 100 encodings, drops and seq gaps
+        assert client.world is not None and client.world.image is None
+        assert server.stats.frames_dropped == 0 and client.stats.lost <= 1  # its one seq number
+
+
 def test_world_checks_name_what_is_wrong() -> None:
     source = ManualSource(PAPER_6DOF)
     with pytest.raises(WireError, match="'kind'"):

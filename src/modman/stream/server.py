@@ -416,7 +416,16 @@ class StreamServer:
                 self._warn.warning("encode", f"stream server: {exc}")
                 continue
             for p, frame in zip(todo, frames, strict=True):
-                if self._queue(p, frame):
+                if len(frame) > self._max_pending:
+                    # it can never be queued (max_pending_bytes is below it): given up, once,
+                    # rather than encoded, numbered and dropped again every tick
+                    self._warn.warning(
+                        "oversized",
+                        f"stream server: a {len(frame)}-byte {type(msg).__name__.lower()} frame exceeds"
+                        f" max_pending_bytes ({self._max_pending}): not sent",
+                    )
+                    setattr(p, attr, mark)
+                elif self._queue(p, frame):
                     setattr(p, attr, mark)
 
     def _snapshot(self) -> Snapshot | None:
