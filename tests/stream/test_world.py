@@ -70,7 +70,12 @@ finite = st.floats(-1e6, 1e6, allow_nan=False)
 poses = st.tuples(finite, finite, finite, unit).map(
     lambda t: (t[0], t[1], t[2], *(np.array(t[3]) / np.linalg.norm(t[3])).tolist())
 )
-names = st.text(min_size=1, max_size=MAX_NAME_CHARS)
+# str.isprintable(): no control, format, surrogate, private, unassigned or separator characters
+# but the space
+_printable = st.characters(
+    exclude_categories=("Cc", "Cf", "Cs", "Co", "Cn", "Zl", "Zp", "Zs"), exclude_characters="/"
+) | st.just(" ")
+names = st.text(_printable, min_size=1, max_size=MAX_NAME_CHARS)
 shapes = st.builds(
     Shape,
     name=names,
@@ -93,7 +98,7 @@ def _unique(items: list[Shape]) -> tuple[Shape, ...]:
     moved=st.lists(st.tuples(names, poses), max_size=5, unique_by=lambda p: p[0]),
     data=st.binary(max_size=300),
     fmt=st.sampled_from(["jpeg", "png"]),
-    caption=st.text(max_size=200),
+    caption=st.text(_printable | st.just("/"), max_size=200),
 )
 def test_world_objects_and_image_round_trip_exactly(
     fixtures: tuple[Shape, ...],
@@ -122,10 +127,11 @@ def test_the_image_is_base64_in_the_json_and_an_empty_world_is_empty() -> None:
 
 
 def test_the_largest_world_objects_and_image_frames_fit() -> None:
-    # every name as long as allowed and every character escaped by JSON (\uXXXX: 6 bytes each)
+    # every name as long as allowed and every character escaped by JSON (\uXXXX: 6 bytes each;
+    # a printable non-ASCII character is escaped as a control character was)
     worst = [
         Shape(
-            "\x01" * (MAX_NAME_CHARS - 2) + f"{k:02d}",
+            "\u00e9" * (MAX_NAME_CHARS - 2) + f"{k:02d}",
             "cylinder",
             (1e-300,) * 3,
             (-1e300,) * 3 + (1.0, 0, 0, 0),
@@ -136,7 +142,7 @@ def test_the_largest_world_objects_and_image_frames_fit() -> None:
     assert roundtrip(World(2**63 - 1, -1e300, 2**63 - 1, (), tuple(worst)))
     assert roundtrip(Objects(2**63 - 1, -1e300, 2**63 - 1, tuple((s.name, s.pose) for s in worst)))
     data = JPEG[:3] + b"\xff" * (MAX_IMAGE_BYTES - 3)
-    assert roundtrip(Image(2**63 - 1, -1e300, 2**63 - 1, 1024, 1024, "jpeg", data, "\x01" * 200))
+    assert roundtrip(Image(2**63 - 1, -1e300, 2**63 - 1, 1024, 1024, "jpeg", data, "\u00e9" * 200))
 
 
 def _world(**over: object) -> dict[str, object]:
@@ -203,6 +209,10 @@ def _objects(poses: object) -> dict[str, object]:
         (_objects({"o": [0, 0, 0, 1, 0, 0]}), "object 'o': 'pose'"),
         (_objects({"o": [0, 0, 0, 0.5, 0, 0, 0]}), "unit length"),
         (_objects({"": [0, 0, 0, 1, 0, 0, 0]}), "a name must be"),
+        (_objects({"a/b": [0, 0, 0, 1, 0, 0, 0]}), "without '/'"),  # would nest in the scene tree
+        (_objects({"a\x00": [0, 0, 0, 1, 0, 0, 0]}), "printable"),
+        (_world(shape={"name": "../table"}), "without '/'"),
+        (_image(caption="two\nlines"), "printable"),
         (_image(width=0), "'width'"),
         (_image(height=1025), "over 1024 a side"),
         (_image(format="gif"), "'format' 'gif' is not one of: jpeg, png"),
@@ -268,7 +278,7 @@ def test_decode_of_a_hostile_world_frame_returns_a_message_or_raises_wire_error(
     [
         (World(0, 0.0, 1, (TABLE, TABLE)), "used twice"),
         (World(0, 0.0, 1, (Shape("a", "cone", (1, 1, 1), TABLE.pose, TABLE.rgba),)), "'kind'"),
-        (World(0, 0.0, 1, ("table",)), "a shape must be a JSON object"),  # type: ignore[arg-type]
+        (World(0, 0.0, 1, ("table",)), "a shape must be a Shape, got str"),  # type: ignore[arg-type]
         (World(0, 0.0, 1, (Shape("a", "box", (1, 1, 1), (0, 0, 0, 1, 1, 0, 0), TABLE.rgba),)), "unit length"),
         (Objects(0, 0.0, 1, {"a": TABLE.pose}), "'poses' must be \\(name, pose\\) pairs"),  # type: ignore[arg-type]
         (Objects(0, 0.0, 1, (("a", TABLE.pose), ("a", CAN.pose))), "names an object twice"),
@@ -281,6 +291,20 @@ def test_decode_of_a_hostile_world_frame_returns_a_message_or_raises_wire_error(
 def test_encode_refuses_what_decode_would_drop(msg: object, match: str) -> None:
     with pytest.raises(WireError, match=match):
         encode(msg)  # type: ignore[arg-type]
+
+
+def test_a_world_holds_shapes_not_look_alike_dicts() -> None:
+    doc = {"name": "t", "kind": "box", "size": [1, 1, 1], "pose": [0, 0, 0, 1, 0, 0, 0], "rgba": [1] * 4}
+    with pytest.raises(WireError, match="a shape must be a Shape, got dict"):
+        ManualSource(PAPER_6DOF).world.set_world([doc], [])  # type: ignore[list-item]
+
+
+def test_a_caption_is_shown_as_plain_text() -> None:
+    from modman.viz.pickplace import plain_markdown
+
+    assert plain_markdown("Trial 1: 3 object(s) detected") == "Trial 1: 3 object(s) detected"
+    shown = plain_markdown("![x](http://evil.example/x.png) <img src=x> [link](y)")
+    assert "![" not in shown and "<img" not in shown and "](" not in shown.replace("\\](", "")
 
 
 # --- the server and the client -----------------------------------------------------------------

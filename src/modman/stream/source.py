@@ -141,18 +141,21 @@ class WorldChannel:
             WireError: Shapes that break the wire format's rules (see :mod:`modman.stream.wire`).
         """
         with self._lock:
-            world = World(0, 0.0, self._snap.world.world + 1, tuple(fixtures), tuple(objects))
-            encode(world)
-            s = self._snap
-            self._snap = WorldSnapshot(world, None, s.objects_version, None, s.image_version)
-            return world.world
+            return self._set_world(tuple(fixtures), tuple(objects))
+
+    def _set_world(self, fixtures: tuple[Shape, ...], objects: tuple[Shape, ...]) -> int:
+        # with the lock held
+        world = World(0, 0.0, self._snap.world.world + 1, fixtures, objects)
+        encode(world)
+        s = self._snap
+        self._snap = WorldSnapshot(world, None, s.objects_version, None, s.image_version)
+        return world.world
 
     def clear(self) -> None:
         """Show no world (the viewer removes what it drew); nothing to do when none is shown."""
         with self._lock:
-            if self._snap.world.empty:
-                return
-        self.set_world((), ())
+            if not self._snap.world.empty:
+                self._set_world((), ())
 
     def set_poses(self, poses: Mapping[str, ArrayLike]) -> None:
         """Move objects of the current world: ``{name: (4, 4) pose or (x, y, z, qw, qx, qy, qz)}``.

@@ -21,17 +21,19 @@ and per type::
     image     world (int), width, height (int), format ("jpeg" | "png"), data (base64 str),
               caption (str)                                on connect and whenever a picture is taken
 
-A shape is ``{"name", "kind", "size", "pose", "rgba"}``: ``name`` 1..MAX_NAME_CHARS characters
-(unique within its list), ``kind`` ``"box"`` or ``"cylinder"``, ``size`` three positive numbers (a
-box's full extents along its own x, y, z; a cylinder's diameter, diameter and height, its axis its
-own z), ``pose`` the shape's centre and orientation in the world frame, ``rgba`` four numbers in
+A shape is ``{"name", "kind", "size", "pose", "rgba"}``: ``name`` 1..MAX_NAME_CHARS printable
+characters without ``/`` (a node of the viewer's scene tree; unique within its list), ``kind``
+``"box"`` or ``"cylinder"``, ``size`` three positive numbers (a box's full extents along its own
+x, y, z; a cylinder's diameter, diameter and height, its axis its own z), ``pose`` the shape's
+centre and orientation in the world frame, ``rgba`` four numbers in
 ``[0, 1]``. A pose is ``[x, y, z, qw, qx, qy, qz]`` (m; the project's one quaternion order, scalar
 first) with a quaternion of unit length within QUAT_TOL. A world holds at most MAX_SHAPES shapes
 in all, an objects frame at most MAX_SHAPES poses. ``objects`` and ``image`` frames name the
 ``world`` version they belong to (a receiver drops those of another world). The image's ``data``
 is standard base64 (RFC 4648, padded) of at most MAX_IMAGE_BYTES bytes beginning with the
 format's signature (JPEG ``FF D8 FF``, PNG ``89 50 4E 47 0D 0A 1A 0A``); ``width`` and
-``height`` are 1..MAX_IMAGE_SIDE and ``caption`` at most MAX_CAPTION_CHARS characters. The wire
+``height`` are 1..MAX_IMAGE_SIDE and ``caption`` at most MAX_CAPTION_CHARS printable characters
+(shown as plain text). The wire
 checks the encoding's framing, not the picture: a receiver decodes it and drops one whose size
 differs from ``width`` x ``height``. The demo sends the wrist camera's picture downsampled to
 320 x 240 as JPEG (:func:`modman.viz.pickplace.picture`: 4.6 KiB measured for its first trial,
@@ -388,9 +390,13 @@ def _shape_docs(shapes: object) -> object:
             "rgba": _numbers(s.rgba),
         }
         if isinstance(s, Shape)
-        else s
+        else _not_a_shape(s)
         for s in shapes
     ]
+
+
+def _not_a_shape(s: object) -> dict[str, Any]:
+    raise WireError(f"world frame: a shape must be a Shape, got {type(s).__name__}")
 
 
 def _as_bytes(data: object, what: str) -> bytes | bytearray:
@@ -525,9 +531,15 @@ def _message(doc: dict[str, Any]) -> Message:
 
 
 def _name(name: object, where: str) -> str:
-    if not isinstance(name, str) or not 0 < len(name) <= MAX_NAME_CHARS:
+    if (
+        not isinstance(name, str)
+        or not 0 < len(name) <= MAX_NAME_CHARS
+        or not name.isprintable()
+        or "/" in name  # a name is a node of the viewer's scene tree: no nesting under another
+    ):
         raise WireError(
-            f"{where}: a name must be a string of 1..{MAX_NAME_CHARS} chars, got {shown(name, 40)}"
+            f"{where}: a name must be 1..{MAX_NAME_CHARS} printable characters without '/',"
+            f" got {shown(name, 40)}"
         )
     return name
 
@@ -600,8 +612,8 @@ def _image(doc: dict[str, Any], seq: int, stamp: float) -> Image:
             f"of at most {MAX_IMAGE_BYTES} bytes"
         )
     caption = doc.get("caption")
-    if not isinstance(caption, str) or len(caption) > MAX_CAPTION_CHARS:
-        raise WireError(f"{where}: 'caption' must be a string of at most {MAX_CAPTION_CHARS} chars")
+    if not isinstance(caption, str) or len(caption) > MAX_CAPTION_CHARS or not caption.isprintable():
+        raise WireError(f"{where}: 'caption' must be at most {MAX_CAPTION_CHARS} printable characters")
     return Image(seq, stamp, world, width, height, fmt, data, caption)
 
 

@@ -149,6 +149,17 @@ def picture(image: RGBDImage, scan: Scan | None, *, width: int = PICTURE_WIDTH) 
         width = out.width // 2  # 8 x 6 pixels always fit
 
 
+_MARKDOWN = str.maketrans(
+    {c: "\\" + c for c in "\\`*_[]!#|~"} | {"<": "&lt;", ">": "&gt;", "&": "&amp;"}
+)
+
+
+def plain_markdown(text: str) -> str:
+    """``text`` escaped so that a markdown element shows it as it is (a caption from the network
+    must not become a link, an image fetched from elsewhere, or HTML)."""
+    return text.translate(_MARKDOWN)
+
+
 class PickPlaceView:
     """Table, tray, objects and the camera image in a viser server.
 
@@ -166,7 +177,8 @@ class PickPlaceView:
         self._fixtures: list[Any] = []
         self._folder = server.gui.add_folder("Wrist camera", order=order)
         with self._folder:
-            self._caption = server.gui.add_markdown("No image yet.")
+            self._caption_text = "No image yet."
+            self._caption = server.gui.add_markdown(self._caption_text)
             self._image = server.gui.add_image(
                 np.zeros((48, 64, 3), dtype=np.uint8), label="RGB", format="jpeg"
             )
@@ -188,8 +200,8 @@ class PickPlaceView:
 
     @property
     def caption(self) -> str:
-        """The caption of the picture shown."""
-        return str(self._caption.content)
+        """The caption of the picture shown (as given; the panel shows it escaped, as plain text)."""
+        return self._caption_text
 
     def show_world(self, workcell: Workcell, objects: Sequence[ObjectSpec]) -> None:
         """Draw the fixtures (their box obstacles) and the objects at their start poses."""
@@ -257,7 +269,8 @@ class PickPlaceView:
         if arr.ndim != 3 or arr.shape[2] != 3 or arr.dtype != np.uint8:
             raise ConfigurationError(f"a picture must be (H, W, 3) uint8, got {arr.shape} {arr.dtype}")
         self._image.image = arr
-        self._caption.content = caption
+        self._caption_text = caption
+        self._caption.content = plain_markdown(caption)
 
 
 class LiveTrial:
