@@ -28,6 +28,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from modman import PAPER_6DOF
+from modman._attributes import Attribute
 from modman.assembly import Assembly, assemble
 from modman.catalog import Catalog, as_catalog, builtin_catalog
 from modman.errors import ConfigurationError, ModmanError
@@ -258,67 +259,36 @@ class Viewer:
 
     # --- properties ------------------------------------------------------------------------
 
-    @property
-    def server(self) -> Any:
-        """The ``viser.ViserServer``."""
-        return self._server
-
-    @property
-    def scene(self) -> RobotScene:
-        """The drawn robot."""
-        return self._scene
-
-    @property
-    def host(self) -> str:
-        """Bound address of the web server."""
-        return str(self._server.get_host())
-
-    @property
-    def port(self) -> int:
-        """Bound port of the web server."""
-        return int(self._server.get_port())
+    server = Attribute[Any](lambda self: self._server, "The ``viser.ViserServer``.")
+    scene = Attribute[RobotScene](lambda self: self._scene, "The drawn robot.")
+    host = Attribute[str](lambda self: str(self._server.get_host()), "Bound address of the web server.")
+    port = Attribute[int](lambda self: int(self._server.get_port()), "Bound port of the web server.")
+    mode = Attribute[str](
+        lambda self: "follow" if self._client is not None else "standalone",
+        '``"standalone"`` or ``"follow"``.',
+    )
+    stream = Attribute[StreamClient | None](lambda self: self._client, "The stream client in follow mode.")
+    model = Attribute[Model | None](
+        lambda self: self._model, "The model drawn (``None`` in follow mode before the first topology)."
+    )
+    world_view = Attribute[Any](
+        lambda self: self._world_view,
+        "Follow mode: the :class:`~modman.viz.pickplace.PickPlaceView` drawing the stream's world,"
+        " or ``None`` while the stream has none.",
+    )
+    q = Attribute[Array](lambda self: self._q.copy(), "The joint values drawn.")
+    clients_seen = Attribute[int](
+        lambda self: self._clients_seen, "Browser clients that connected since start."
+    )
+    clients_connected = Attribute[int](
+        lambda self: len(self._server.get_clients()), "Browser clients connected now."
+    )
 
     @property
     def url(self) -> str:
         """Address to open in a browser."""
         host = self.host
         return f"http://{'127.0.0.1' if host in ('', '0.0.0.0') else host}:{self.port}"
-
-    @property
-    def mode(self) -> str:
-        """``"standalone"`` or ``"follow"``."""
-        return "follow" if self._client is not None else "standalone"
-
-    @property
-    def stream(self) -> StreamClient | None:
-        """The stream client in follow mode."""
-        return self._client
-
-    @property
-    def model(self) -> Model | None:
-        """The model drawn (``None`` in follow mode before the first topology)."""
-        return self._model
-
-    @property
-    def world_view(self) -> Any:
-        """Follow mode: the :class:`~modman.viz.pickplace.PickPlaceView` drawing the stream's
-        world, or ``None`` while the stream has none."""
-        return self._world_view
-
-    @property
-    def q(self) -> Array:
-        """The joint values drawn."""
-        return self._q.copy()
-
-    @property
-    def clients_seen(self) -> int:
-        """Browser clients that connected since start."""
-        return self._clients_seen
-
-    @property
-    def clients_connected(self) -> int:
-        """Browser clients connected now."""
-        return len(self._server.get_clients())
 
     # --- the robot -------------------------------------------------------------------------
 
