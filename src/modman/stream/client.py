@@ -25,6 +25,7 @@ from types import MappingProxyType, TracebackType
 import numpy as np
 from numpy.typing import NDArray
 
+from modman._attributes import Attribute
 from modman.catalog import Catalog
 from modman.errors import ConfigurationError, ModmanError
 from modman.model import Model, build_model
@@ -338,35 +339,24 @@ class StreamClient:
 
     # --- properties ------------------------------------------------------------------------
 
-    @property
-    def address(self) -> str:
-        """``host:port`` of the server."""
-        return format_address(self._host, self._port)
-
-    @property
-    def state(self) -> StreamState | None:
-        """The last good state, or ``None`` before the first one."""
-        return self._state
-
-    @property
-    def model(self) -> Model | None:
-        """Model of the newest accepted topology (may be ahead of :attr:`state`)."""
-        return self._model
-
-    @property
-    def world(self) -> WorldState | None:
-        """The server's world, or ``None`` before its first world frame on this connection."""
-        return self._world
-
-    @property
-    def connected(self) -> bool:
-        """A connection is open."""
-        return self._n.connected
-
-    @property
-    def realtime_refused(self) -> str | None:
-        """``None`` when the client thread runs under SCHED_FIFO, else why not."""
-        return self._realtime_refused
+    address = Attribute[str](
+        lambda self: format_address(self._host, self._port), "``host:port`` of the server."
+    )
+    state = Attribute[StreamState | None](
+        lambda self: self._state, "The last good state, or ``None`` before the first one."
+    )
+    model = Attribute[Model | None](
+        lambda self: self._model, "Model of the newest accepted topology (may be ahead of :attr:`state`)."
+    )
+    world = Attribute[WorldState | None](
+        lambda self: self._world,
+        "The server's world, or ``None`` before its first world frame on this connection.",
+    )
+    connected = Attribute[bool](lambda self: self._n.connected, "A connection is open.")
+    realtime_refused = Attribute[str | None](
+        lambda self: self._realtime_refused,
+        "``None`` when the client thread runs under SCHED_FIFO, else why not.",
+    )
 
     @property
     def stats(self) -> ClientStats:

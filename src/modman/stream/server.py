@@ -34,6 +34,7 @@ from types import TracebackType
 import numpy as np
 
 from modman import __version__
+from modman._attributes import Attribute
 from modman.errors import ConfigurationError, ModmanError
 from modman.stream._ratelimit import RateLimitedLog
 from modman.stream._realtime import make_current_thread_realtime
@@ -243,35 +244,23 @@ class StreamServer:
 
     # --- properties ------------------------------------------------------------------------
 
-    @property
-    def host(self) -> str:
-        """Bound address."""
-        return self._host
-
-    @property
-    def port(self) -> int:
-        """Bound port (the one the OS picked when asked for 0)."""
-        return self._bound_port
-
-    @property
-    def address(self) -> str:
-        """``host:port``, as ``modman view --connect`` takes it."""
-        return format_address(self._host, self._bound_port)
-
-    @property
-    def rate_hz(self) -> float:
-        """Publication rate."""
-        return self._rate_hz
-
-    @property
-    def running(self) -> bool:
-        """True between :meth:`start` and :meth:`stop`."""
-        return self._listener is not None and not self._stop.is_set()
-
-    @property
-    def realtime_refused(self) -> str | None:
-        """``None`` when the publisher runs under SCHED_FIFO, else why not (or "not requested")."""
-        return self._realtime_refused
+    host = Attribute[str](lambda self: self._host, "Bound address.")
+    port = Attribute[int](
+        lambda self: self._bound_port, "Bound port (the one the OS picked when asked for 0)."
+    )
+    address = Attribute[str](
+        lambda self: format_address(self._host, self._bound_port),
+        "``host:port``, as ``modman view --connect`` takes it.",
+    )
+    rate_hz = Attribute[float](lambda self: self._rate_hz, "Publication rate.")
+    running = Attribute[bool](
+        lambda self: self._listener is not None and not self._stop.is_set(),
+        "True between :meth:`start` and :meth:`stop`.",
+    )
+    realtime_refused = Attribute[str | None](
+        lambda self: self._realtime_refused,
+        '``None`` when the publisher runs under SCHED_FIFO, else why not (or "not requested").',
+    )
 
     @property
     def stats(self) -> ServerStats:
