@@ -78,7 +78,7 @@ def _no_parallel_after_fork() -> None:
 os.register_at_fork(after_in_child=_no_parallel_after_fork)
 _kernels: Any = None  # modman.kinematics.compiled, imported on first use (numba is slow to import)
 _one: Any = None  # modman.kinematics.single, likewise
-# its dispatcher-less entry points, set with _one: the fast paths below test these globals first
+# its dispatcher-less entry points, set with _one (calling None is the fast paths' TypeError)
 _fk_direct: Any = None
 _fk_jac_direct: Any = None
 _empty = np.empty
@@ -169,23 +169,20 @@ def forward_kinematics(
             return) instead of a new one.
         backend: ``"auto"``, ``"numba"`` or ``"numpy"``.
     """
-    direct = _fk_direct
-    if (
-        out is None
-        and direct is not None
-        and type(q) is _NDARRAY
-        and q.dtype is _F64
-        and q.ndim == 1
-        and backend == "auto"
-    ):
-        # The control loop's call, every test on a local or an argument (each global or attribute
-        # looked up costs a few percent of the call): a new float64 array for one float64
-        # configuration, straight to the kernel's entry point. A status (non-finite, wrong size)
-        # is explained by the path below.
-        t = model.tree
-        T0 = _empty(t.pose_shape)
-        if not direct(q, t.idx, t.Cs, T0):
-            return T0
+    try:
+        # The control loop's call, as few tests as are safe (each costs a few percent of it): a
+        # new float64 array for one float64 configuration, straight to the kernel's entry point,
+        # which reads any other 8-byte dtype as float64 bits (hence the dtype test) and a 2-D
+        # array as its first column (hence ndim). Anything else raises AttributeError (no dtype)
+        # or TypeError (not an array numba unboxes; the kernels not imported yet), and a status
+        # (non-finite, wrong size) is returned: all take the path below, which explains them.
+        if q.dtype is _F64 and q.ndim == 1 and out is None and backend == "auto":  # type: ignore[union-attr]
+            t = model.tree
+            T0 = _empty(t.pose_shape)
+            if not _fk_direct(q, t.idx, t.Cs, T0):
+                return T0
+    except (AttributeError, TypeError):
+        pass
     if ((backend == "auto" and _HAVE_NUMBA) or backend == "numba") and type(q) is _NDARRAY and q.ndim == 1:
         # One configuration: the eagerly compiled kernel checks its types (TypeError for anything
         # but float64), sizes and finiteness itself; everything else takes the path below. (The
@@ -240,21 +237,14 @@ def fk_and_jacobian(
         backend: ``"auto"``, ``"numba"`` or ``"numpy"``.
     """
     mode = _MODES.get(frame)
-    direct = _fk_jac_direct
-    if (
-        out is None
-        and direct is not None
-        and mode is not None
-        and type(q) is _NDARRAY
-        and q.dtype is _F64
-        and q.ndim == 1
-        and backend == "auto"
-    ):
-        # the control loop's call, as in forward_kinematics
-        t = model.tree
-        T0, J0 = _empty(t.pose_shape), _empty(t.jacobian_shape)
-        if not direct(q, t.idx, t.Cs, mode, T0, J0):
-            return T0, J0
+    try:  # the control loop's call, as in forward_kinematics (a mode of None is a TypeError)
+        if q.dtype is _F64 and q.ndim == 1 and out is None and backend == "auto":  # type: ignore[union-attr]
+            t = model.tree
+            T0, J0 = _empty(t.pose_shape), _empty(t.jacobian_shape)
+            if not _fk_jac_direct(q, t.idx, t.Cs, mode, T0, J0):
+                return T0, J0
+    except (AttributeError, TypeError):
+        pass
     if mode is None:
         raise UnknownNameError(f"unknown Jacobian frame {frame!r}, {one_of(_MODES)}")
     if ((backend == "auto" and _HAVE_NUMBA) or backend == "numba") and type(q) is _NDARRAY and q.ndim == 1:
