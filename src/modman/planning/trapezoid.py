@@ -242,18 +242,33 @@ def plan_joint_move(
             small that the move would take more than :data:`~modman.planning.MAX_DURATION`.
         CollisionError: The path collides (with a model and ``check_collisions``).
     """
-    if model is None and type(sync) is str and (sync == "time" or sync == "phase"):
-        # the kernel checks its inputs itself (float64 1-D arrays by its signature, equal lengths,
-        # finite positions, finite positive limits, the duration bound): only a refusal takes the
-        # checks below, which explain it
-        try:
-            rows = np.empty((7, len(q_from)))  # type: ignore[arg-type]
-            T = (_kernels or _load_kernels()).plan(q_from, q_to, v_max, a_max, sync == "phase", rows)
-        except TypeError:  # not float64 arrays (lists, scalars, ints, None): no signature matches
-            T = -1.0
-        if T >= 0.0:
-            rows.setflags(write=False)
-            return JointTrajectory._of(rows, T, None)
+    try:
+        # One move of float64 vectors, the control loop's call: the kernel's entry point, without
+        # numba's dispatch. It checks the rest itself (equal lengths, finite positions, finite
+        # positive limits, the duration bound); dtype and ndim are tested here, as it would read
+        # another 8-byte dtype as float64 bits and a 2-D array as its first column. Anything else
+        # (lists, scalars, None: AttributeError; the kernels not loaded yet: TypeError) and a
+        # refusal take the checks below, which explain it.
+        if (
+            model is None
+            and type(sync) is str
+            and (sync == "time" or sync == "phase")
+            and q_from.dtype is _F64  # type: ignore[union-attr]
+            and q_to.dtype is _F64  # type: ignore[union-attr]
+            and v_max.dtype is _F64  # type: ignore[union-attr]
+            and a_max.dtype is _F64  # type: ignore[union-attr]
+            and q_from.ndim == 1  # type: ignore[union-attr]
+            and q_to.ndim == 1  # type: ignore[union-attr]
+            and v_max.ndim == 1  # type: ignore[union-attr]
+            and a_max.ndim == 1  # type: ignore[union-attr]
+        ):
+            rows = np.empty((7, q_from.shape[0]))  # type: ignore[union-attr]
+            T = _plan_direct(q_from, q_to, v_max, a_max, sync == "phase", rows)
+            if T >= 0.0:
+                rows.setflags(write=False)
+                return JointTrajectory._of(rows, T, None)
+    except (AttributeError, TypeError):
+        pass
     if not isinstance(sync, str) or sync not in ("time", "phase"):
         raise UnknownNameError(f"unknown synchronisation {sync!r}, {one_of(('time', 'phase'))}")
     q0 = _configuration(q_from, "q_from", model)
@@ -294,14 +309,19 @@ def plan_joint_move(
 
 _F64 = np.dtype(np.float64)
 _kernels: Any = None
+_plan_direct: Any = None  # the plan kernel's entry point, set with _kernels (calling None: TypeError)
+_F64 = np.dtype(np.float64)
 
 
 def _load_kernels() -> Any:
     """The compiled kernels, imported on first use: importing numba costs the CLI's start-up."""
-    global _kernels
+    global _kernels, _plan_direct
     from modman.planning import _trapezoid_kernel
 
     _kernels = _trapezoid_kernel
+    overloads: Any = _trapezoid_kernel.plan.overloads
+    (compiled,) = overloads.values()  # its one explicit signature
+    _plan_direct = compiled.entry_point
     return _kernels
 
 
