@@ -149,9 +149,7 @@ def picture(image: RGBDImage, scan: Scan | None, *, width: int = PICTURE_WIDTH) 
         width = out.width // 2  # 8 x 6 pixels always fit
 
 
-_MARKDOWN = str.maketrans(
-    {c: "\\" + c for c in "\\`*_[]!#|~"} | {"<": "&lt;", ">": "&gt;", "&": "&amp;"}
-)
+_MARKDOWN = str.maketrans({c: "\\" + c for c in "\\`*_[]!#|~"} | {"<": "&lt;", ">": "&gt;", "&": "&amp;"})
 
 
 def plain_markdown(text: str) -> str:
