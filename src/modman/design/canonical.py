@@ -32,6 +32,7 @@ from __future__ import annotations
 
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -201,57 +202,82 @@ def _frame_hash(A: Array, quantum: float) -> np.uint64:  # pragma: no cover - co
     return h
 
 
+class _Inputs(NamedTuple):
+    """What the walk reads: the space's packed choices and pieces (:class:`Space`,
+    :func:`modman.placement.packed`), the offset table, and the subtree (``forced`` prefix,
+    ``emit_prefix_at``, ``max_modules``)."""
+
+    is_base: NDArray[np.bool_]
+    is_term: NDArray[np.bool_]
+    mod_lo: IntArray
+    mod_hi: IntArray
+    ch_mod: IntArray
+    ch_piece: IntArray
+    ch_off: IntArray
+    pconst: IntArray
+    conn: Array
+    X_in: Array
+    T_out: Array
+    screws: Array
+    points: Array
+    nj: IntArray
+    nn: IntArray
+    nc: IntArray
+    quantum: float
+    max_modules: int
+    position_only: bool
+    emit_prefix_at: int
+    forced: IntArray
+
+
+class _State(NamedTuple):
+    """The walk's whole state, resumed from and left for the next call: ``st`` (depth, done,
+    placements), the depth-first cursor, the chosen prefix and the modules left, the class-member
+    sets ``a_*`` per depth and the shared placement tables ``t_*`` per depth."""
+
+    st: IntArray
+    cursor: IntArray
+    cend: IntArray
+    chosen: IntArray
+    remaining: IntArray
+    a_n: IntArray
+    a_out: Array
+    a_cmp: IntArray
+    a_w: IntArray
+    a_fh: NDArray[np.uint64]
+    t_mod: IntArray
+    t_n: IntArray
+    t_h1: NDArray[np.uint64]
+    t_h2: NDArray[np.uint64]
+    t_out: Array
+
+
+class _Out(NamedTuple):
+    """The rows a call writes: choice indices, lengths, multiplicities."""
+
+    choice: IntArray
+    length: IntArray
+    mult: IntArray
+
+
 @njit(cache=True, boundscheck=False)
 def _walk(
-    # the space
-    counts: IntArray,
-    is_base: NDArray[np.bool_],
-    is_term: NDArray[np.bool_],
-    mod_lo: IntArray,
-    mod_hi: IntArray,
-    ch_mod: IntArray,
-    ch_piece: IntArray,
-    ch_off: IntArray,
-    pconst: IntArray,
-    conn: Array,
-    X_in: Array,
-    T_out: Array,
-    screws: Array,
-    points: Array,
-    nj: IntArray,
-    nn: IntArray,
-    nc: IntArray,
-    base: Array,
-    quantum: float,
-    max_modules: int,
-    position_only: bool,
-    emit_prefix_at: int,
-    forced: IntArray,
-    # the state (resumed from, left for the next call)
-    st: IntArray,
-    cursor: IntArray,
-    cend: IntArray,
-    chosen: IntArray,
-    remaining: IntArray,
-    a_n: IntArray,
-    a_out: Array,
-    a_cmp: IntArray,
-    a_w: IntArray,
-    a_fh: NDArray[np.uint64],
-    t_mod: IntArray,
-    t_n: IntArray,
-    t_h1: NDArray[np.uint64],
-    t_h2: NDArray[np.uint64],
-    t_out: Array,
-    # the output
-    o_choice: IntArray,
-    o_len: IntArray,
-    o_mult: IntArray,
+    inp: _Inputs, state: _State, out: _Out
 ) -> int:  # pragma: no cover - compiled; the enumeration tests compare it with the brute force
     """Continue the walk (module docstring) until the output is full or the walk ends (``st[1]
     = 1``); returns the rows written. ``emit_prefix_at >= 0``: emit the canonical non-terminal
     prefixes of that depth instead of complete assemblies. ``forced``: the walk stays below this
     prefix. Raises when a class-member set outgrows ``a_out`` (the caller retries larger)."""
+    # named locals (free in compiled code): the body reads as the equations it implements
+    is_base, is_term, mod_lo, mod_hi = inp.is_base, inp.is_term, inp.mod_lo, inp.mod_hi
+    ch_mod, ch_piece, ch_off, pconst, conn = inp.ch_mod, inp.ch_piece, inp.ch_off, inp.pconst, inp.conn
+    X_in, T_out, screws, points = inp.X_in, inp.T_out, inp.screws, inp.points
+    nj, nn, nc, quantum, max_modules = inp.nj, inp.nn, inp.nc, inp.quantum, inp.max_modules
+    position_only, emit_prefix_at, forced = inp.position_only, inp.emit_prefix_at, inp.forced
+    st, cursor, cend, chosen, remaining = state.st, state.cursor, state.cend, state.chosen, state.remaining
+    a_n, a_out, a_cmp, a_w, a_fh = state.a_n, state.a_out, state.a_cmp, state.a_w, state.a_fh
+    t_mod, t_n, t_h1, t_h2, t_out = state.t_mod, state.t_n, state.t_h1, state.t_h2, state.t_out
+    o_choice, o_len, o_mult = out.choice, out.length, out.mult
     capA = a_out.shape[1]
     KL = 6 * screws.shape[1] + 6 * points.shape[1] + 6
     keys = np.empty(KL, dtype=np.int64)
@@ -437,6 +463,17 @@ class Walk:
             self.cursor[0], self.cend[0] = self.forced[0], self.forced[0] + 1
         else:
             self.cursor[0], self.cend[0] = 0, len(space.ch_mod)
+        pk = space.pk
+        self._inputs = _Inputs(
+            space.is_base, space.is_term, space.mod_lo, space.mod_hi, space.ch_mod, space.ch_piece,
+            space.ch_off, space.pconst, CONNECTIONS, pk.X_in, pk.T_out, pk.screws, pk.points, pk.nj,
+            pk.nn, pk.nc, QUANTUM, self.max_modules, space.position_only, self.emit_prefix_at,
+            self.forced,
+        )  # fmt: skip
+        self._state = _State(
+            self.st, self.cursor, self.cend, self.chosen, self.remaining, self.a_n, self.a_out,
+            self.a_cmp, self.a_w, self.a_fh, self.t_mod, self.t_n, self.t_h1, self.t_h2, self.t_out,
+        )  # fmt: skip
 
     @property
     def done(self) -> bool:
@@ -451,17 +488,7 @@ class Walk:
         o_mult = np.zeros(n, dtype=np.int64)
         if self.done:
             return o_choice[:0], o_len[:0], o_mult[:0]
-        sp = self.space
-        pk = sp.pk
-        k = _walk(
-            sp.counts, sp.is_base, sp.is_term, sp.mod_lo, sp.mod_hi, sp.ch_mod, sp.ch_piece, sp.ch_off,
-            sp.pconst, CONNECTIONS, pk.X_in, pk.T_out, pk.screws, pk.points, pk.nj, pk.nn, pk.nc, sp.base,
-            QUANTUM,
-            self.max_modules, sp.position_only, self.emit_prefix_at, self.forced,
-            self.st, self.cursor, self.cend, self.chosen, self.remaining, self.a_n, self.a_out,
-            self.a_cmp, self.a_w, self.a_fh, self.t_mod, self.t_n, self.t_h1, self.t_h2, self.t_out,
-            o_choice, o_len, o_mult,
-        )  # fmt: skip
+        k = _walk(self._inputs, self._state, _Out(o_choice, o_len, o_mult))
         return o_choice[:k], o_len[:k], o_mult[:k]
 
 
