@@ -2,7 +2,9 @@
 
 Every backend is a :class:`concurrent.futures.Executor` (Dask through ``Client.get_executor``),
 so the search submits the same batches to each and collects them by batch index, never by
-completion order: results are identical whichever backend ran them.
+completion order: results are identical whichever backend ran them. :func:`run_batches` runs a
+whole (lazily read) sequence of batches; :func:`submit` starts one batch and :func:`collect` waits
+for it later, with the same reruns (the pipelined genetic search keeps several out at once).
 
 A worker that dies takes its batch with it. On a process pool that breaks the pool: the pool is
 restarted and the batches that were in flight run again, one at a time, so a batch that kills
@@ -20,7 +22,7 @@ import multiprocessing
 import os
 import re
 import sys
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -37,10 +39,13 @@ __all__ = [
     "BatchOutcome",
     "ExecutorSpec",
     "Pool",
+    "Submitted",
     "check_retries",
+    "collect",
     "die_with_parent",
     "open_pool",
     "run_batches",
+    "submit",
 ]
 
 Kind = Literal["serial", "local", "dask"]
@@ -49,6 +54,7 @@ MAX_WORKERS = 4096
 MAX_RETRIES = 100
 """Most attempts after the first for a batch whose worker died: a batch that kills its worker
 every time ends as failed instead of restarting the pool without end."""
+_END = object()
 _ADDRESS = re.compile(r"^(tcp|tls|inproc|ucx)://[^\s]+$")
 
 
@@ -128,6 +134,9 @@ class Pool:
         self._other_children = {c.pid for c in multiprocessing.active_children()}
         self.executor: cf.Executor = self._start()
         self.description = self._describe()
+        self.generation = 0
+        """How many times the executor was restarted: a future of an older generation died
+        with a pool that has been replaced already."""
 
     @property
     def capacity(self) -> int:
@@ -211,6 +220,7 @@ class Pool:
         if self.spec.kind == "local":
             self.executor.shutdown(wait=False, cancel_futures=True)
             self.executor = self._start()
+            self.generation += 1
 
     def close(self, *, abort: bool = False) -> None:
         """Shut the backend down (a LocalCluster too). ``abort``: a process pool's workers are
@@ -312,7 +322,7 @@ def _is_worker_death(exc: BaseException) -> bool:
 def run_batches(
     pool: Pool,
     fn: Callable[..., Any],
-    batches: Sequence[Any],
+    batches: Iterable[Any],
     *,
     args: tuple[Any, ...] = (),
     retries: int = 2,
@@ -320,8 +330,11 @@ def run_batches(
 ) -> BatchOutcome:
     """Run ``fn(*args, batch)`` for every batch on ``pool``; see the module docstring.
 
-    ``on_done(index, result)`` is called as each batch finishes (for progress); the outcome is
-    keyed by batch index. A :class:`~modman.errors.ModmanError` raised in a worker is re-raised.
+    ``batches`` is read lazily, a batch when a worker can take one (at most two per worker
+    ahead), so an iterator may size each batch from the results so far. ``on_done(index,
+    result)`` is called as each batch finishes (for progress); the outcome is keyed by batch
+    index, the order in which the batches were read. A :class:`~modman.errors.ModmanError` raised
+    in a worker is re-raised.
 
     Raises:
         DesignError: ``retries`` is not an integer in ``[0, MAX_RETRIES]``.
@@ -329,19 +342,27 @@ def run_batches(
     retries = check_retries(retries)
     results: dict[int, Any] = {}
     failed: dict[int, str] = {}
-    attempts = [0] * len(batches)
-    todo = list(range(len(batches)))
-    todo.reverse()  # pop() from the end keeps submission in index order
+    source = iter(batches)
+    drawn: list[Any] = []
+    attempts: list[int] = []
+    exhausted = False
     suspects: list[int] = []
     running: dict[cf.Future[Any], int] = {}
     prefetch = 2 * pool.capacity  # keep every worker busy while results travel back
-    while todo or suspects or running:
+    while not exhausted or suspects or running:
         while suspects and not running:
             i = suspects.pop()
-            running[pool.executor.submit(fn, *args, batches[i])] = i
-        while todo and not suspects and len(running) < prefetch:
-            i = todo.pop()
-            running[pool.executor.submit(fn, *args, batches[i])] = i
+            running[pool.executor.submit(fn, *args, drawn[i])] = i
+        while not exhausted and not suspects and len(running) < prefetch:
+            batch = next(source, _END)
+            if batch is _END:
+                exhausted = True
+                break
+            drawn.append(batch)
+            attempts.append(0)
+            running[pool.executor.submit(fn, *args, batch)] = len(drawn) - 1
+        if not running:
+            continue
         done, _ = cf.wait(list(running), return_when=cf.FIRST_COMPLETED)
         broken = False
         for fut in sorted(done, key=lambda f: running[f]):
@@ -372,3 +393,55 @@ def run_batches(
             suspects.sort(reverse=True)
             pool.restart()
     return BatchOutcome(results=results, failed=failed)
+
+
+@dataclass(frozen=True)
+class Submitted:
+    """A batch on its way: ``fn(*args, batch)`` running as ``future`` on the pool's executor of
+    restart generation ``generation``."""
+
+    fn: Callable[..., Any]
+    args: tuple[Any, ...]
+    batch: Any
+    future: cf.Future[Any]
+    generation: int
+
+
+def submit(pool: Pool, fn: Callable[..., Any], batch: Any, *, args: tuple[Any, ...] = ()) -> Submitted:
+    """Start ``fn(*args, batch)`` on ``pool`` without waiting (collect it with :func:`collect`).
+
+    A process pool that a dead worker broke refuses new work: it is restarted and the batch
+    submitted to the new one (the batches still out on the old one fail and are rerun when
+    collected).
+    """
+    try:
+        future = pool.executor.submit(fn, *args, batch)
+    except cf.process.BrokenProcessPool:
+        pool.restart()
+        future = pool.executor.submit(fn, *args, batch)
+    return Submitted(fn, args, batch, future, pool.generation)
+
+
+def collect(pool: Pool, sub: Submitted, *, retries: int = 2) -> tuple[bool, Any]:
+    """Wait for a submitted batch: ``(True, result)``, or ``(False, reason)`` when its worker
+    died more than ``retries`` times (the reruns go through :func:`run_batches`, one at a time).
+
+    A :class:`~modman.errors.ModmanError` raised in a worker is re-raised.
+
+    Raises:
+        DesignError: ``retries`` is not an integer in ``[0, MAX_RETRIES]``.
+    """
+    retries = check_retries(retries)
+    try:
+        return True, sub.future.result()
+    except ModmanError:
+        raise
+    except BaseException as exc:
+        if not _is_worker_death(exc):
+            raise
+        if pool.generation == sub.generation:
+            pool.restart()  # its pool is broken (a no-op on Dask, which reschedules by itself)
+        out = run_batches(pool, sub.fn, [sub.batch], args=sub.args, retries=retries - 1) if retries else None
+        if out is not None and 0 in out.results:
+            return True, out.results[0]
+        return False, f"its worker died {retries + 1} times ({type(exc).__name__} first)"

@@ -1,29 +1,48 @@
 """A seeded genetic search over the same serial assemblies, for inventories too large to enumerate.
 
-An individual is a serial assembly (base, modules, end effector) that the inventory allows. Each
-generation keeps the best quarter (elitism) and fills the rest with children of binary
-tournaments: one-point crossover of the middle modules (repaired to the inventory) and mutations
-(an offset, a mounting direction, a module swapped, inserted or removed, another end effector).
+An individual is a serial assembly (base, modules, end effector) that the inventory allows.
+**Steady state, pipelined (changed).** The search asks for evaluations in asks of a quarter of the
+population (:data:`ASKS_PER_GENERATION`), keeps up to :data:`IN_FLIGHT` asks out at once, and
+breeds each new ask from the evaluations that have been told: the best ``population`` of the
+archive (so the archive is the elite) as parents of binary tournaments, one-point crossover of the
+middle modules (repaired to the inventory) and mutations (an offset, a mounting direction, a
+module swapped, inserted or removed, another end effector). It proposes ``population x
+(generations + 1)`` genomes in all, as the generational search it replaced did, but never waits
+for a whole generation: it waits only for the oldest ask, and only when :data:`IN_FLIGHT` are out.
 Individuals are compared by feasibility, then Pareto front, then how many filters they passed,
-then DOF, mass and code. Assemblies with equal skeletons are evaluated once. Every random choice
-comes from one generator seeded with the task's seed, and evaluations come back in submission
-order, so the search is reproducible on every backend. :func:`evolve` asks for evaluations and is
-told them (a generator): it does not know how they are made.
+then DOF, mass and code. Assemblies with equal skeletons are evaluated once.
+
+**Reproducible on every backend.** Every random choice comes from one generator seeded with the
+task's seed, and the generator itself decides when it is told which ask's evaluations (always the
+oldest, in submission order): what it breeds from never depends on when or where an evaluation
+finished, so the same seed gives the same search in process, on a pool of any size or on Dask.
+:func:`evolve` asks for evaluations and is told them (a generator): it does not know how they are
+made.
 """
 
 from __future__ import annotations
 
+import bisect
+import math
+from collections import deque
 from collections.abc import Generator
 
 import numpy as np
 
 from modman.design.enumerate import Candidate, moves
 from modman.design.evaluate import FILTERS, Evaluation
-from modman.design.ranking import rank
+from modman.design.ranking import objectives, pareto_fronts
 from modman.design.skeleton import Gene, build_steps, signature
 from modman.design.task import Task
 
-__all__ = ["evolve"]
+__all__ = ["ASKS_PER_GENERATION", "IN_FLIGHT", "evolve"]
+
+ASKS_PER_GENERATION = 4
+"""Asks per population's worth of genomes (OUR CHOICE): an ask of a quarter of the population is
+small enough that several are out at once and large enough to be worth a round trip."""
+IN_FLIGHT = 4
+"""Asks out at once at most (OUR CHOICE): one generation's worth, so breeding overlaps the
+evaluation of the previous three asks and waits only for the oldest."""
 
 Genome = tuple[Gene, ...]
 
@@ -116,18 +135,26 @@ def _sort_key(e: Evaluation, front: dict[tuple[Gene, ...], int]) -> tuple[object
     )
 
 
-def evolve(task: Task) -> Generator[list[Candidate], list[Evaluation], list[Evaluation]]:
-    """The genetic search as an ask/tell generator: it yields the candidates to evaluate next
-    (assemblies not evaluated yet, one per skeleton) and is sent their evaluations, in order (those
-    whose evaluation failed left out); it returns every distinct evaluation made, sorted by genes.
+def evolve(task: Task) -> Generator[list[Candidate] | None, list[Evaluation] | None, list[Evaluation]]:
+    """The genetic search as a pipelined ask/tell generator (module docstring).
 
-    It evaluates nothing itself, so :func:`modman.design.search.search` drives it on any backend::
+    It yields either an **ask** (a list of candidates to evaluate: assemblies not evaluated or
+    asked yet, one per skeleton), to which the driver replies ``None`` at once (and starts
+    evaluating it), or ``None``, to which the driver replies with the evaluations of the oldest
+    ask not yet told, in its order (those whose evaluation failed left out). It returns every
+    distinct evaluation made, sorted by genes. The generator alone decides when it waits, so its
+    result does not depend on when or where the evaluations finish; it evaluates nothing itself,
+    so :func:`modman.design.search.search` drives it on any backend::
 
-        gen = evolve(task)
+        gen, out = evolve(task), collections.deque()
         try:
-            batch = next(gen)
+            asked = next(gen)
             while True:
-                batch = gen.send(evaluate(batch))
+                if asked is not None:
+                    out.append(submit(asked))  # start evaluating, do not wait
+                    asked = gen.send(None)
+                else:
+                    asked = gen.send(wait(out.popleft()))
         except StopIteration as done:
             evaluations = done.value
     """
@@ -137,6 +164,8 @@ def evolve(task: Task) -> Generator[list[Candidate], list[Evaluation], list[Eval
     position_only = task.position_only
     by_key: dict[bytes, Evaluation] = {}
     key_of: dict[Genome, bytes] = {}
+    pending: set[bytes] = set()
+    out: deque[dict[bytes, Candidate]] = deque()
 
     def key(g: Genome) -> bytes:
         if g not in key_of:
@@ -146,31 +175,50 @@ def evolve(task: Task) -> Generator[list[Candidate], list[Evaluation], list[Eval
         return key_of[g]
 
     def fresh(genomes: list[Genome]) -> dict[bytes, Candidate]:
-        out: dict[bytes, Candidate] = {}
+        new: dict[bytes, Candidate] = {}
         for g in genomes:
             k = key(g)
-            if k not in by_key and k not in out:
-                out[k] = Candidate(g, 1, k)
-        return out
+            if k not in by_key and k not in pending and k not in new:
+                new[k] = Candidate(g, 1, k)
+        return new
+
+    # the archive, kept sorted as it grows (breeding reads its best P after every ask): the
+    # feasible ones with their objectives (fronts recomputed when one is added), the others by
+    # their sort key, which no front changes
+    feasible: list[Evaluation] = []
+    objs: list[tuple[float, ...]] = []
+    others: list[tuple[tuple[object, ...], Genome]] = []
+    best: list[Genome] = []
 
     def told(asked: dict[bytes, Candidate], evals: list[Evaluation]) -> None:
         done = {e.genes: e for e in evals}
+        added = False
         for k, c in asked.items():
+            pending.discard(k)
             if c.genes in done:
-                by_key[k] = done[c.genes]
+                e = by_key[k] = done[c.genes]
+                if e.feasible:
+                    feasible.append(e)
+                    objs.append(objectives(e))
+                    added = True
+                else:
+                    bisect.insort(others, (_sort_key(e, {}), e.genes))
+        if added:
+            fronts = pareto_fronts(np.array(objs, dtype=np.float64))
+            front = {e.genes: int(f) for e, f in zip(feasible, fronts, strict=True)}
+            order = sorted(range(len(feasible)), key=lambda i: _sort_key(feasible[i], front))
+            feasible[:] = [feasible[i] for i in order]
+            objs[:] = [objs[i] for i in order]
+        best[:] = [e.genes for e in feasible[:P]] + [g for _, g in others[: max(0, P - len(feasible))]]
 
-    population = [space.random() for _ in range(opts.population)]
-    for _ in range(opts.generations):
-        asked = fresh(population)
-        if asked:
-            told(asked, (yield list(asked.values())))
-        scored = [by_key[key(g)] for g in population if key(g) in by_key]
-        front = {e.genes: f for f, e in rank(list(by_key.values()))}
-        scored.sort(key=lambda e: _sort_key(e, front))
-        elite = [e.genes for e in scored[: max(1, opts.population // 4)]]
-        parents = [e.genes for e in scored] or population
-        children: list[Genome] = list(elite)
-        while len(children) < opts.population:
+    P = opts.population
+    initial = [space.random() for _ in range(P)]
+
+    def breed(n: int) -> list[Genome]:
+        """``n`` children of the best ``P`` evaluated so far (the archive is the elite)."""
+        parents = best or initial
+        children: list[Genome] = []
+        while len(children) < n:
             a = _tournament(parents, rng)
             b = _tournament(parents, rng)
             child = space.crossover(a, b) if rng.random() < 0.7 else a
@@ -178,10 +226,24 @@ def evolve(task: Task) -> Generator[list[Candidate], list[Evaluation], list[Eval
                 child = space.mutate(child)
             if space.valid(child):
                 children.append(child)
-        population = children
-    asked = fresh(population)
-    if asked:
-        told(asked, (yield list(asked.values())))
+        return children
+
+    size = max(1, math.ceil(P / ASKS_PER_GENERATION))
+    total = P * (opts.generations + 1)  # genomes proposed: the initial population and G broods
+    proposed = 0
+    while proposed < total or out:
+        if proposed < total and len(out) < IN_FLIGHT:
+            n = min(size, total - proposed, P - proposed if proposed < P else size)
+            genomes = initial[proposed : proposed + n] if proposed < P else breed(n)
+            proposed += n
+            asked = fresh(genomes)
+            if asked:
+                pending.update(asked)
+                out.append(asked)
+                yield list(asked.values())
+        else:
+            evals = yield None
+            told(out.popleft(), evals or [])
     return sorted(by_key.values(), key=lambda e: e.genes)
 
 
