@@ -23,9 +23,17 @@ Candidates are fixed before timing, so every row measures the same work:
   counts, the full ranking and every evaluation agree. ``python benchmarks/bench_design.py
   --exhaustive N`` runs the pipeline rows for ``N`` modules (the 6- and 7-module rows of
   docs/design.md).
-- **simulated cluster**: the seeded genetic search of the pick-and-place task on a 3-worker
-  LocalCluster against the local pool of 2: ``same`` says whether the rankings and every
-  evaluation agree (the time per assembly includes the generations' round trips).
+- **genetic search on Dask**: the pick-and-place task's own (pipelined, steady-state) genetic
+  search on a Dask LocalCluster of 2 workers against the local pool of 2, both opened and warmed
+  before timing, runs interleaved, medians; ``same``: the rankings and every evaluation agree.
+- **cluster, CLI end to end** (``python benchmarks/bench_design.py --cluster N [REPEATS]``): the
+  exhaustive search as a user runs it (``modman design ... --json``), on a Dask cluster started as
+  on real machines (``dask scheduler`` and 2 ``dask worker --nthreads 1`` processes on 127.0.0.1,
+  warmed by one small search) against the local pool of 2, interleaved; wall time, the searching
+  process's peak resident size (``/usr/bin/time``) and ``same`` (the JSON documents but timings).
+- **memory** (``--memory N``): the peak resident size of the searching process with the default
+  ``keep="feasible"`` against ``keep="all"`` (every evaluation held, as before), each in a fresh
+  process.
 
 The machine is shared: the single-core rows are medians of repeats; the scaling rows say how many
 cores were free only as much as the load allows.
@@ -33,10 +41,17 @@ cores were free only as much as the load allows.
 
 from __future__ import annotations
 
+import contextlib
+import json
+import math
 import os
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
 from collections import Counter
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -203,23 +218,38 @@ def _backend_rows(task: Task, quick: bool) -> list[dict[str, Any]]:
 
 
 def _cluster_search_row(task: Task, quick: bool) -> dict[str, Any]:
-    ga = task.with_search(population=16 if quick else 32, generations=3 if quick else 8)
+    """The task's own pipelined genetic search on a Dask LocalCluster of 2 against the local pool
+    of 2, both opened and warmed first, runs interleaved, medians."""
+    ga = task.with_search(generations=3) if quick else task
 
     def summary(r: Any) -> list[Any]:
         return [(f, e.summary()) for f, e in r.ranked] + [e.summary() for e in r.evaluations]
 
-    local = search(ga, executor=ExecutorSpec(kind="local", workers=2))
-    with open_pool(ExecutorSpec(kind="dask", workers=3, timeout=60)) as pool:
-        evaluate_candidates(task, random_candidates(task, 24, seed=3), pool, batch_size=4)  # warm up
-        dask = search(ga, pool=pool)
+    times: dict[str, list[float]] = {"local": [], "dask": []}
+    results = {}
+    with (
+        open_pool(ExecutorSpec(kind="local", workers=2)) as local,
+        open_pool(ExecutorSpec(kind="dask", workers=2, timeout=60)) as dask,
+    ):
+        local.warm_up()
+        for pool in (local, dask):
+            search(ga.with_search(generations=1), pool=pool)  # every worker loads the kernels
+        for _ in range(1 if quick else 5):
+            for name, pool in (("local", local), ("dask", dask)):
+                results[name] = search(ga, pool=pool, keep="all")
+                times[name].append(results[name].elapsed)
+    n = results["dask"].evaluated
     return row(
-        "design genetic search (pick and place), Dask LocalCluster of 3 workers (peer: local pool of 2)",
-        dask.evaluated,
-        dask.elapsed / dask.evaluated * 1e6,
+        "design genetic search (pick and place, pipelined), Dask LocalCluster of 2 workers "
+        "(peer: local pool of 2), per assembly",
+        n,
+        statistics.median(times["dask"]) / n * 1e6,
         "local pool, 2 workers",
-        local.elapsed / local.evaluated * 1e6,
-        same=summary(local) == summary(dask),
-        best=dask.ranked[0][1].codes if dask.ranked else None,
+        statistics.median(times["local"]) / n * 1e6,
+        seconds={k: [round(t, 3) for t in v] for k, v in times.items()},
+        same=summary(results["local"]) == summary(results["dask"]),
+        best=results["dask"].ranked[0][1].codes if results["dask"].ranked else None,
+        load_average=round(os.getloadavg()[0], 2),
     )
 
 
@@ -313,7 +343,8 @@ def exhaustive_rows(max_modules: int, *, dask: bool = True) -> list[dict[str, An
     task = load_task(PICK).with_search(max_modules=max_modules, method="exhaustive")
 
     def summary(r: Any) -> list[Any]:
-        return [(r.raw_count, r.distinct, r.evaluated, r.feasible)] + [
+        # the feasible evaluations are what a search keeps (keep="feasible"), the rest counted
+        return [(r.raw_count, r.distinct, r.evaluated, r.feasible, r.rejected)] + [
             (f, e.summary()) for f, e in r.ranked
         ] + [(e.codes, e.failed) for e in r.evaluations]  # fmt: skip
 
@@ -355,6 +386,129 @@ def exhaustive_rows(max_modules: int, *, dask: bool = True) -> list[dict[str, An
     return rows
 
 
+def _cli_run(args: list[str]) -> tuple[float, float, dict[str, Any]]:
+    """Wall seconds, peak resident MB of the searching process (``/usr/bin/time``) and the JSON
+    document of one ``modman design`` run."""
+    cmd = [sys.executable, "-c", "from modman.cli import main; main()", "design", *args, "--json"]
+    with tempfile.NamedTemporaryFile(suffix=".rss") as rss:
+        timed = ["/usr/bin/time", "-f", "%M", "-o", rss.name, *cmd] if Path("/usr/bin/time").exists() else cmd
+        t0 = time.perf_counter()
+        out = subprocess.run(timed, capture_output=True, text=True, check=False)
+        seconds = time.perf_counter() - t0
+        text = Path(rss.name).read_text().strip().splitlines()
+    if out.returncode not in (0, 1):
+        raise RuntimeError(out.stderr[-2000:])
+    mb = int(text[-1]) / 1024 if text and text[-1].isdigit() else math.nan
+    return seconds, mb, json.loads(out.stdout)
+
+
+@contextlib.contextmanager
+def _dask_cluster(workers: int) -> Iterator[str]:
+    """``dask scheduler`` and ``workers`` single-threaded ``dask worker`` processes on 127.0.0.1,
+    started as a user would (no LocalCluster); the scheduler's address."""
+    import socket
+
+    from distributed import Client
+
+    bindir = Path(sys.executable).parent
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    address = f"tcp://127.0.0.1:{port}"
+    quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
+    procs = [subprocess.Popen([str(bindir / "dask"), "scheduler", "--host", "127.0.0.1", "--port", str(port),
+                               "--no-dashboard", "--idle-timeout", "900"], **quiet)]  # type: ignore[call-overload]  # fmt: skip
+    try:
+        for _ in range(workers):
+            procs.append(subprocess.Popen([str(bindir / "dask"), "worker", address, "--nthreads", "1",
+                                           "--no-dashboard", "--host", "127.0.0.1"], **quiet))  # type: ignore[call-overload]  # fmt: skip
+        with Client(address, timeout=60) as client:
+            client.wait_for_workers(workers, timeout=60)
+        yield address
+    finally:
+        for proc in procs[::-1]:
+            proc.terminate()
+        for proc in procs[::-1]:
+            try:
+                proc.wait(30)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+
+
+def cluster_cli_rows(max_modules: int, repeats: int = 3) -> list[dict[str, Any]]:
+    """The exhaustive pick-and-place search, the CLI end to end (``modman design ... --json``):
+    a Dask cluster of 2 worker processes (``dask scheduler`` + 2 ``dask worker``, started
+    separately on 127.0.0.1 and warmed by one small search) against the local pool of 2, runs
+    interleaved, medians of ``repeats``; ``same``: the JSON documents agree but for timings."""
+    drop = ("seconds_by_filter", "elapsed_s", "assemblies_per_s", "backend")
+    base = [str(PICK), "--method", "exhaustive", "--top", "100000"]
+    runs: dict[str, list[tuple[float, float]]] = {"local": [], "dask": []}
+    docs: dict[str, dict[str, Any]] = {}
+    loads = [round(os.getloadavg()[0], 2)]
+    with _dask_cluster(2) as address:
+        backends = {"local": ["--workers", "2"], "dask": ["--scheduler", address]}
+        for flags in backends.values():
+            _cli_run([*base, "--max-modules", "4", *flags])  # warm: kernels loaded in the workers
+        for _ in range(repeats):
+            for name, flags in backends.items():
+                seconds, mb, doc = _cli_run([*base, "--max-modules", str(max_modules), *flags])
+                runs[name].append((seconds, mb))
+                docs[name] = {k: v for k, v in doc.items() if k not in drop}
+                loads.append(round(os.getloadavg()[0], 2))
+    med = {k: statistics.median(s for s, _ in v) for k, v in runs.items()}
+    n = int(docs["local"]["evaluated"])
+    return [
+        row(
+            f"design exhaustive search, pick and place up to {max_modules} modules, CLI end to end, "
+            "Dask cluster of 2 worker processes on 127.0.0.1 (peer: local pool of 2), per distinct assembly",
+            n,
+            med["dask"] / n * 1e6,
+            "local pool, 2 workers (CLI)",
+            med["local"] / n * 1e6,
+            seconds={k: [round(s, 1) for s, _ in v] for k, v in runs.items()},
+            peak_rss_mb={k: [round(m) for _, m in v] for k, v in runs.items()},
+            same=docs["local"] == docs["dask"],
+            feasible=docs["local"]["feasible"],
+            best=docs["local"]["best"][0]["code"] if docs["local"]["best"] else None,
+            load_average=loads,
+        )
+    ]
+
+
+def memory_rows(max_modules: int) -> list[dict[str, Any]]:
+    """Peak resident size of the searching process, the exhaustive search in this process's
+    pool of 2 (``keep="feasible"``, the default, against ``keep="all"``, each in a fresh
+    process: ``ru_maxrss`` only grows)."""
+    out = {}
+    for keep in ("feasible", "all"):
+        code = (
+            "import json, resource, time\n"
+            "from modman.design import ExecutorSpec, load_task, search\n"
+            f"task = load_task({str(PICK)!r}).with_search(max_modules={max_modules}, method='exhaustive')\n"
+            "t0 = time.perf_counter()\n"
+            f"r = search(task, executor=ExecutorSpec(kind='local', workers=2), keep={keep!r})\n"
+            "mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024\n"
+            "print(json.dumps([time.perf_counter() - t0, mb, r.evaluated, r.feasible, len(r.evaluations)]))\n"
+        )
+        res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+        out[keep] = json.loads(res.stdout)
+    return [
+        row(
+            f"design exhaustive search up to {max_modules} modules, peak resident MB of the searching "
+            "process (keep='feasible'; peer: keep='all', every evaluation held)",
+            out["feasible"][2],
+            out["feasible"][1],
+            "keep='all'",
+            out["all"][1],
+            unit="MB, not us",
+            seconds={k: round(v[0], 1) for k, v in out.items()},
+            held={k: v[4] for k, v in out.items()},
+            same=out["feasible"][2:4] == out["all"][2:4],
+            load_average=round(os.getloadavg()[0], 2),
+        )
+    ]
+
+
 def run(quick: bool = False) -> list[dict[str, Any]]:
     pick, shelf = load_task(PICK), load_task(SHELF)
     rows = [_cheap_row(pick, quick), _enumeration_row(pick, quick)]
@@ -367,10 +521,12 @@ def run(quick: bool = False) -> list[dict[str, Any]]:
 
 
 if __name__ == "__main__":
-    import json
-    import sys
-
     if len(sys.argv) == 3 and sys.argv[1] == "--exhaustive":
         print(json.dumps(exhaustive_rows(int(sys.argv[2])), indent=1, default=str))
+    elif len(sys.argv) in (3, 4) and sys.argv[1] == "--cluster":
+        reps = int(sys.argv[3]) if len(sys.argv) == 4 else 3
+        print(json.dumps(cluster_cli_rows(int(sys.argv[2]), reps), indent=1, default=str))
+    elif len(sys.argv) == 3 and sys.argv[1] == "--memory":
+        print(json.dumps(memory_rows(int(sys.argv[2])), indent=1, default=str))
     else:
         print(json.dumps(run(quick=False), indent=1, default=str))

@@ -139,6 +139,25 @@ def _obstacles(tmp: Path) -> None:
     (tmp / "scene.json").write_text(json.dumps(doc))
 
 
+def _design_feasible(tmp: Path) -> None:
+    """The design kernels that only a feasible candidate reaches (manipulability, loads,
+    keep-out, the Pareto fronts), in this process: an arm evaluated at goals it reaches."""
+    from modman import build_model, forward_kinematics
+    from modman.design import Candidate, rank, task_from_dict
+    from modman.design.evaluate import evaluate_many
+    from modman.protocol import parse_chains
+
+    arm = "00010-21111-23111-00101"
+    T = forward_kinematics(build_model(arm), np.array([[0.3, 0.5, -0.4, 0.6], [-1.0, 0.2, 0.9, -0.3]]))[:, 0]
+    goals = [{"xyz": T[0, :3, 3].tolist(), "axis": T[0, :3, 2].tolist()}, {"xyz": T[1, :3, 3].tolist()}]
+    keep_out = [{"name": "floor", "min": [-2, -2, -1], "max": [2, 2, 0.0]}]
+    inv = {"000": 1, "211": 1, "231": 1, "001": 1}
+    task = task_from_dict({"inventory": inv, "goals": goals, "keep_out": keep_out, "ik": {"restarts": 4}})
+    genes = tuple((c.module_id, c.branch, c.offset) for c in parse_chains(arm)[0])
+    if not rank(evaluate_many([Candidate(genes)], task)):  # infeasible: the later kernels never ran
+        raise RuntimeError(f"{arm} is not feasible at its own goals")
+
+
 _PATH = ("--from", "-1.2,0.9,0,0,0,0", "--to", "1.2,0.9,0,0,0,0", "--json")
 _Q6 = "0.5,0.2,0.3,0.1,0.2,0.3"
 _Q7 = "0.67,0.34,0.44,1.66,-0.41,-0.30,-1.27"
@@ -175,6 +194,7 @@ STEPS: tuple[Step, ...] = (
         ),
     ),
     Step("design search", _command("design", "{dir}/task.yaml", "--workers", "1", "--json")),
+    Step("design, a feasible candidate", _design_feasible),
     Step(
         "design enumeration",
         _command("design", "{dir}/task.yaml", "--workers", "1", "--method", "exhaustive", "--max-modules=3"),

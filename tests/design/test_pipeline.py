@@ -34,7 +34,7 @@ from modman.design import (
 )
 from modman.design.canonical import Walk, space_of, walk
 from modman.design.checkpoint import Checkpoint, decode, encode
-from modman.design.partition import completions, group, plan, space_for_task
+from modman.design.partition import PartResult, Sizer, completions, plan, space_for_task
 from modman.design.skeleton import build_steps, signature
 
 from .test_search import small_task, summary
@@ -95,14 +95,37 @@ def test_partitions_add_up_to_the_whole_enumeration(builtin: Catalog) -> None:
     for p in parts[1:6]:
         g = space.genes(np.array(p.prefix))
         assert p.cost == sum(1 for r in raw if r[: len(g)] == g)
-    for workers in (1, 3):
-        tasks = group(parts, workers)
-        assert [p for t in tasks for p in t] == parts
-        assert len(tasks) <= partition.TASKS_PER_WORKER * workers + 1
+    # tasks by measured cost: consecutive partitions, each once; PROBE_PARTS each until every
+    # worker's first task is measured, then as many as the measured rate predicts in the target
+    # time, never more than the counted cap, shorter near the end
+    total = sum(p.cost for p in parts)
+    for workers, rate in ((1, 2e-5), (3, 2e-5), (2, 1e-9)):  # 1e-9: a rate far too low
+        sizer = Sizer(parts, workers, target=0.05)
+        tasks = []
+        for _ in range(workers):
+            tasks.append(next(sizer))
+            assert len(tasks[-1]) == partition.PROBE_PARTS and sizer.rate is None
+        for t in tasks:
+            sizer.measured([PartResult(p.key, rate * p.cost, [], 0, {}, {}) for p in t])
+        assert sizer.rate == pytest.approx(rate)
+        cap = -(-total // (partition.TASKS_PER_WORKER * workers))  # whole raw assemblies, rounded up
+        left = total - sum(p.cost for t in tasks for p in t)
+        biggest = max(p.cost for p in parts)
+        for t in sizer:
+            cost = sum(p.cost for p in t)
+            seconds = max(partition.MIN_TASK_S, min(0.05, left * rate / (2 * workers)))
+            want = min(seconds / rate, cap, max(1.0, left / (2 * workers)))
+            assert cost <= want or len(t) == 1  # within the budget, unless one partition exceeds it
+            assert cost + biggest > want or cost == left  # and filled up to it (but the last)
+            tasks.append(t)
+            left -= cost
+        assert [p for t in tasks for p in t] == parts and sizer.tasks == tasks and left == 0
+        if rate < 1e-6:  # the cap, not the rate, sized these tasks
+            assert max(sum(p.cost for p in t) for t in tasks[workers:]) <= max(cap, biggest)
 
 
 def test_evaluations_survive_the_checkpoint_encoding(task: Any) -> None:
-    result = search(task, executor=ExecutorSpec(kind="serial"))
+    result = search(task, executor=ExecutorSpec(kind="serial"), keep="all")
     evals = list(result.evaluations)
     back = decode(encode(evals))
     assert [e.summary() for e in back] == [e.summary() for e in evals]
@@ -118,12 +141,12 @@ def task() -> Any:
 
 @pytest.fixture(scope="module")
 def reference(task: Any) -> Any:
-    return search(task, executor=ExecutorSpec(kind="serial"))
+    return search(task, executor=ExecutorSpec(kind="serial"), keep="all")
 
 
 def test_a_resumed_search_gives_the_uninterrupted_result(task: Any, reference: Any, tmp_path: Path) -> None:
     path = tmp_path / "run.sqlite"
-    first = search(task, executor=ExecutorSpec(kind="serial"), checkpoint=path)
+    first = search(task, executor=ExecutorSpec(kind="serial"), checkpoint=path, keep="all")
     assert summary(first) == summary(reference)
     db = sqlite3.connect(path)
     n = db.execute("SELECT count(*) FROM part").fetchone()[0]
@@ -137,6 +160,7 @@ def test_a_resumed_search_gives_the_uninterrupted_result(task: Any, reference: A
         checkpoint=path,
         resume=True,
         progress=lambda d, t: seen.append((d, t)),
+        keep="all",
     )
     assert summary(again) == summary(reference) and again.distinct == reference.distinct
     assert seen[0][0] > 0 and seen[-1][0] == seen[-1][1] and n > 2
@@ -154,11 +178,11 @@ def test_a_resumed_search_gives_the_uninterrupted_result(task: Any, reference: A
 _REAL_RUN_PARTS = partition.run_parts
 
 
-def _die_once(marker: str, ref: Any, cheap_only: bool, parts: Any) -> Any:
+def _die_once(marker: str, job: Any, parts: Any) -> Any:
     if not os.path.exists(marker):
         Path(marker).touch()
         os._exit(1)  # a pool worker killed mid-task
-    return _REAL_RUN_PARTS(ref, cheap_only, parts)
+    return _REAL_RUN_PARTS(job, parts)
 
 
 def test_a_killed_pool_worker_loses_nothing(
@@ -169,9 +193,60 @@ def test_a_killed_pool_worker_loses_nothing(
     marker = str(tmp_path / "died")
     search_module = importlib.import_module("modman.design.search")
     monkeypatch.setattr(search_module, "run_parts", functools.partial(_die_once, marker))
-    result = search(task, executor=ExecutorSpec(kind="local", workers=2))
+    result = search(task, executor=ExecutorSpec(kind="local", workers=2), keep="all")
     assert os.path.exists(marker) and not result.failed
     assert summary(result) == summary(reference)
+
+
+def _die_once_evaluating(marker: str, ref: Any, cheap_only: bool, batch: Any) -> Any:
+    from modman.design.evaluate import evaluate_batch
+
+    if not os.path.exists(marker):
+        Path(marker).touch()
+        os._exit(1)  # a pool worker killed while a genetic ask is out
+    return evaluate_batch(ref, cheap_only, batch)
+
+
+def test_a_killed_pool_worker_loses_nothing_in_the_pipelined_genetic_search(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import functools
+
+    ga = small_task(method="genetic", population=12, generations=4, seed=3)
+    want = search(ga, executor=ExecutorSpec(kind="serial"), keep="all")
+    marker = str(tmp_path / "died")
+    search_module = importlib.import_module("modman.design.search")
+    monkeypatch.setattr(search_module, "evaluate_batch", functools.partial(_die_once_evaluating, marker))
+    result = search(ga, executor=ExecutorSpec(kind="local", workers=2), keep="all")
+    assert os.path.exists(marker) and not result.failed
+    assert summary(result) == summary(want)
+
+
+def _doc(result: Any) -> dict[str, Any]:
+    drop = ("seconds_by_filter", "elapsed_s", "assemblies_per_s", "backend")
+    return {k: v for k, v in result.to_json(10**6).items() if k not in drop}
+
+
+def test_a_search_keeps_only_the_feasible_evaluations_and_gives_the_same_result(
+    task: Any, reference: Any, tmp_path: Path
+) -> None:
+    lean = search(task, executor=ExecutorSpec(kind="local", workers=2))
+    feasible = [e for e in reference.evaluations if e.feasible]
+    assert len(reference.evaluations) == reference.evaluated > len(feasible) > 0
+    assert [e.summary() for e in lean.evaluations] == [e.summary() for e in feasible]
+    assert _doc(lean) == _doc(reference) and lean.ranked == reference.ranked
+    assert lean.seconds.keys() == reference.seconds.keys()
+    # with a checkpoint every evaluation goes to the file, and a resume reads it back lean
+    path = tmp_path / "lean.sqlite"
+    first = search(task, executor=ExecutorSpec(kind="serial"), checkpoint=path)
+    assert _doc(first) == _doc(reference)
+    with sqlite3.connect(path) as db:
+        stored = [e for (blob,) in db.execute("SELECT evals FROM part") for e in decode(blob)]
+    assert sorted(e.codes for e in stored) == sorted(e.codes for e in reference.evaluations)
+    again = search(task, executor=ExecutorSpec(kind="serial"), checkpoint=path, resume=True)
+    assert _doc(again) == _doc(reference) and again.evaluations == lean.evaluations
+    with pytest.raises(DesignError, match="unknown keep 'some', one of: feasible, all"):
+        search(task, executor=ExecutorSpec(kind="serial"), keep="some")  # type: ignore[arg-type]
 
 
 def _write_task(tmp_path: Path) -> Path:
@@ -301,7 +376,7 @@ def test_a_real_dask_cluster_with_a_worker_killed_mid_run(task: Any, reference: 
                 killed.append(done)
 
         spec = ExecutorSpec(kind="dask", scheduler=address, timeout=60)
-        result = search(task, executor=spec, progress=kill_one)
+        result = search(task, executor=spec, progress=kill_one, keep="all")
         assert killed and killed[0] < sum(p.cost for p in plan(space_for_task(task)))
         assert procs[1].wait(10) == -signal.SIGKILL
         assert not result.failed and summary(result) == summary(reference)

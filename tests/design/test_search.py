@@ -57,7 +57,7 @@ def task() -> Any:
 
 @pytest.fixture(scope="module")
 def pooled(task: Any) -> Any:
-    return search(task, executor=ExecutorSpec(kind="local", workers=2))
+    return search(task, executor=ExecutorSpec(kind="local", workers=2), keep="all")
 
 
 def test_brute_force_reference_agrees_with_the_pruned_parallel_search(task: Any, pooled: Any) -> None:
@@ -89,17 +89,27 @@ def test_brute_force_reference_agrees_with_the_pruned_parallel_search(task: Any,
 
 
 def summary(result: Any) -> list[tuple[Any, ...]]:
-    return [
-        (f, e.codes, e.feasible, e.failed, e.min_manipulability, e.torque_margin) for f, e in result.ranked
-    ] + [(e.codes, e.failed) for e in result.evaluations]
+    return (
+        [(result.evaluated, result.feasible, tuple(sorted(result.rejected.items())))]
+        + [
+            (f, e.codes, e.feasible, e.failed, e.min_manipulability, e.torque_margin)
+            for f, e in result.ranked
+        ]
+        + [(e.codes, e.failed) for e in result.evaluations]
+    )
 
 
 def test_same_results_in_process_and_on_a_dask_local_cluster(task: Any, pooled: Any) -> None:
-    serial = search(task, executor=ExecutorSpec(kind="serial"))
+    serial = search(task, executor=ExecutorSpec(kind="serial"), keep="all")
     assert summary(serial) == summary(pooled)
-    dask = search(task, executor=ExecutorSpec(kind="dask", workers=2, timeout=60), batch_size=16)
+    ga = small_task(method="genetic", population=12, generations=4, seed=3)
+    with open_pool(ExecutorSpec(kind="dask", workers=2, timeout=60)) as pool:
+        dask = search(task, pool=pool, batch_size=16, keep="all")
+        dask_ga = search(ga, pool=pool, keep="all")
     assert summary(dask) == summary(pooled)
     assert "Dask" in dask.backend and "2 worker" in dask.backend
+    # the pipelined genetic search: the same on Dask as in process
+    assert summary(dask_ga) == summary(search(ga, executor=ExecutorSpec(kind="serial"), keep="all"))
 
 
 def test_unreachable_scheduler_is_a_clear_error(task: Any) -> None:
@@ -133,28 +143,55 @@ def test_a_dead_worker_is_retried_or_reported(tmp_path: Path) -> None:
 
 def test_genetic_search_is_seeded(task: Any) -> None:
     ga = small_task(method="genetic", population=12, generations=4, seed=3)
-    a = search(ga, executor=ExecutorSpec(kind="serial"))
-    b = search(ga, executor=ExecutorSpec(kind="local", workers=2))
-    assert a.method == "genetic" and summary(a) == summary(b)
-    assert 0 < a.evaluated <= 12 * 5
+    a = search(ga, executor=ExecutorSpec(kind="serial"), keep="all")
+    b = search(ga, executor=ExecutorSpec(kind="local", workers=2), keep="all")
+    c = search(ga, executor=ExecutorSpec(kind="local", workers=1), keep="all", batch_size=1)
+    assert a.method == "genetic" and summary(a) == summary(b) == summary(c)
+    assert 0 < a.evaluated <= 12 * 5 and a.ranked
+    # another seed searches differently (the comparison above can fail)
+    other = search(
+        small_task(method="genetic", population=12, generations=4, seed=4),
+        executor=ExecutorSpec(kind="serial"),
+        keep="all",
+    )
+    assert summary(other) != summary(a)
 
 
 def test_the_genetic_search_asks_and_is_told(task: Any) -> None:
-    """``evolve`` evaluates nothing: driven by hand with the batch evaluation it gives what the
-    search gives, it asks each skeleton once, and it does not import the search."""
+    """``evolve`` evaluates nothing: driven by hand (each ask evaluated only when the generator
+    asks for its evaluations, in a shuffled order of the asks out) it gives what the search gives,
+    it keeps several asks out at once, it asks each skeleton once, and it does not import the
+    search."""
+    from collections import deque
+
     ga = small_task(method="genetic", population=10, generations=3, seed=5)
     gen = evolve(ga)
     asked_keys: list[bytes] = []
+    out: deque[list[Candidate]] = deque()
+    done: dict[int, list[Any]] = {}
+    most = 0
+    rng = np.random.default_rng(0)
     try:
         asked = next(gen)
         while True:
-            assert asked and all(isinstance(c, Candidate) for c in asked)
-            asked_keys += [c.key for c in asked]
-            asked = gen.send(evaluate_many(asked, ga))
-    except StopIteration as done:
-        by_hand = done.value
+            if asked is not None:
+                assert asked and all(isinstance(c, Candidate) for c in asked)
+                asked_keys += [c.key for c in asked]
+                out.append(asked)
+                most = max(most, len(out))
+                # evaluations finish in any order: evaluate a random ask that is out
+                pick = out[int(rng.integers(len(out)))]
+                if id(pick) not in done:
+                    done[id(pick)] = evaluate_many(pick, ga)
+                asked = gen.send(None)
+            else:
+                oldest = out.popleft()
+                asked = gen.send(done.pop(id(oldest), None) or evaluate_many(oldest, ga))
+    except StopIteration as finished:
+        by_hand = finished.value
+    assert most == genetic.IN_FLIGHT and not out
     assert len(asked_keys) == len(set(asked_keys)) == len(by_hand)
-    result = search(ga, executor=ExecutorSpec(kind="serial"))
+    result = search(ga, executor=ExecutorSpec(kind="serial"), keep="all")
     assert [e.summary() for e in by_hand] == [e.summary() for e in result.evaluations]
     # no import cycle: the generator's module imports nothing of the search (at any level)
     tree = ast.parse(Path(genetic.__file__).read_text())

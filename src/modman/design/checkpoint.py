@@ -20,7 +20,7 @@ import json
 import math
 import os
 import sqlite3
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -118,9 +118,19 @@ class Checkpoint:
             raise DesignError(f"{self.path}: not a modman checkpoint ({exc})") from None
 
     def done(self) -> dict[str, list[Evaluation]]:
-        """Every finished partition's evaluations, by partition key."""
+        """Every finished partition's evaluations, by partition key (all in memory at once:
+        :meth:`rows` reads one partition at a time)."""
+        return dict(self.rows())
+
+    def rows(self) -> Iterator[tuple[str, list[Evaluation]]]:
+        """Each finished partition's key and evaluations, one partition at a time.
+
+        Raises:
+            DesignError: A row that does not decode.
+        """
         try:
-            return {k: decode(v) for k, v in self.db.execute("SELECT k, evals FROM part")}
+            for k, v in self.db.execute("SELECT k, evals FROM part ORDER BY k"):
+                yield k, decode(v)
         except (sqlite3.DatabaseError, msgspec.DecodeError, ValueError, TypeError, IndexError) as exc:
             raise DesignError(f"{self.path}: damaged checkpoint row ({exc})") from None
 

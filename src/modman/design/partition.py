@@ -8,17 +8,25 @@ so the union of the partitions' outputs is the enumeration, with no set shared b
 ``depth`` is the smallest that gives at least :data:`PARTITIONS` partitions. The plan depends on
 the task only, not on the workers, so a checkpoint written on one backend resumes on any other.
 
-**Cost.** A partition's cost is the number of raw assemblies below its prefix (counted exactly,
-without enumerating: :func:`completions`); tasks group consecutive partitions up to
-``1 / (TASKS_PER_WORKER * workers)`` of the total cost, so a worker's tasks take about equally long
-and the slowest task bounds the tail. Results are keyed by partition, so the grouping and the
-order of completion change nothing in the result.
+**Cost (changed: measured).** A partition's counted cost is the number of raw assemblies below its
+prefix (exact, without enumerating: :func:`completions`). Each worker times every partition it
+runs (:class:`PartResult`), and :class:`Sizer` groups consecutive partitions into tasks of about
+:data:`TARGET_TASK_S` of measured time: seconds per raw assembly measured so far times the counted
+cost (the first tasks, before any measurement, hold :data:`PROBE_PARTS` partitions each; the last
+ones are cut shorter so that the workers finish together). Results are keyed by partition, so the
+grouping and the order of completion change nothing in the result.
+
+**What travels back.** A task returns, per partition, its feasible evaluations in full and the
+counts of the rest (evaluated, rejected per filter, seconds per filter): that is all the ranking
+and the result need. Every evaluation travels back only for a checkpoint or a caller that keeps
+them all (:class:`Job`'s ``full``).
 """
 
 from __future__ import annotations
 
 import hashlib
 import math
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cache, lru_cache
@@ -32,25 +40,44 @@ from modman.design.task import Task
 
 __all__ = [
     "EVAL_BATCH",
+    "MIN_TASK_S",
     "PARTITIONS",
+    "PROBE_PARTS",
+    "RATE_DECAY",
+    "TARGET_TASK_S",
     "TASKS_PER_WORKER",
+    "Job",
     "Part",
+    "PartResult",
+    "Sizer",
     "catalog_digest",
     "completions",
-    "group",
     "plan",
     "plan_digest",
     "run_parts",
     "space_for",
     "space_for_task",
+    "tally",
 ]
 
 PARTITIONS = 512
 """Partitions at least (OUR CHOICE): enough to balance a few dozen workers, each still hundreds of
 candidates in the 6-module example (905 partitions of 364 candidates on average)."""
+TARGET_TASK_S = 1.0
+"""Seconds a task should take (OUR CHOICE): each task is one round trip (a few ms on Dask) and
+one checkpoint transaction, under 1% of a second; short enough that the tail and a rerun after a
+lost worker cost little."""
 TASKS_PER_WORKER = 12
-"""Tasks per worker (OUR CHOICE): each task's result is one checkpoint transaction and one round
-trip; a dozen per worker keeps both negligible and the last task short."""
+"""A task holds at most ``1 / (TASKS_PER_WORKER * workers)`` of the raw assemblies (OUR CHOICE:
+the counted grouping that the measured one replaced, kept as a bound)."""
+RATE_DECAY = 0.8
+"""Weight of the earlier tasks in the measured rate, per task (OUR CHOICE: about the last five
+tasks count)."""
+MIN_TASK_S = 0.1
+"""Seconds a task takes at least (OUR CHOICE), when the last tasks are cut short."""
+PROBE_PARTS = 2
+"""Partitions per task before any partition has been timed (OUR CHOICE: a partition of the
+6-module search takes about 0.1 s, of the 7-module search about 0.6 s)."""
 EVAL_BATCH = 1024
 """Candidates evaluated per kernel batch inside a task (OUR CHOICE: the IK batch amortises its
 call overhead from a few hundred on)."""
@@ -131,22 +158,81 @@ def plan(space: Space) -> list[Part]:
     return parts
 
 
-def group(parts: Sequence[Part], workers: int) -> list[list[Part]]:
-    """Consecutive partitions grouped into tasks of about equal cost (module docstring)."""
-    total = sum(p.cost for p in parts)
-    target = max(1, math.ceil(total / (TASKS_PER_WORKER * max(1, workers))))
-    out: list[list[Part]] = []
-    cur: list[Part] = []
-    cost = 0
-    for p in parts:
-        cur.append(p)
-        cost += p.cost
-        if cost >= target:
-            out.append(cur)
-            cur, cost = [], 0
-    if cur:
-        out.append(cur)
-    return out
+class Sizer:
+    """Cuts the partitions, in order, into tasks of about :data:`TARGET_TASK_S` each, by their
+    measured cost (module docstring).
+
+    The model is linear in the counted cost: ``seconds = rate * raw assemblies``, ``rate`` the
+    measured seconds over the counted raw assemblies of the finished tasks (the workers time each
+    partition), both sums decaying by :data:`RATE_DECAY` per task, so the rate follows the
+    partitions' drift in code order. Until every worker's first task has been measured, tasks take
+    :data:`PROBE_PARTS` partitions. A task never holds more than ``1 / (TASKS_PER_WORKER *
+    workers)`` of all raw assemblies (the counted grouping this replaced), whatever the rate says
+    (a first rate measured on cheap partitions once made a task of 53 s), nor, near the end, more
+    than the raw assemblies or the predicted time left over ``2 * workers`` (at least
+    :data:`MIN_TASK_S`), so the last tasks end together. Which partitions share a task changes the
+    timing only, never the result.
+
+    Args:
+        parts: The partitions to run, in order.
+        workers: Tasks that run at once.
+        target: Seconds a task should take.
+    """
+
+    def __init__(self, parts: Sequence[Part], workers: int, *, target: float = TARGET_TASK_S) -> None:
+        self.parts = list(parts)
+        self.workers = max(1, workers)
+        self.target = target
+        self.tasks: list[list[Part]] = []
+        self._cost = {p.key: p.cost for p in self.parts}
+        self._next = 0
+        self._left = sum(p.cost for p in self.parts)
+        self._cap = max(1, math.ceil(self._left / (TASKS_PER_WORKER * self.workers)))
+        self._measured = 0
+        self._cost_sum = 0.0
+        self._seconds_sum = 0.0
+
+    @property
+    def rate(self) -> float | None:
+        """Measured seconds per raw assembly (``None`` until every worker's first task is in)."""
+        if self._measured < self.workers or self._cost_sum <= 0.0 or self._seconds_sum <= 0.0:
+            return None
+        return self._seconds_sum / self._cost_sum
+
+    def measured(self, results: Sequence[PartResult]) -> None:
+        """Record one finished task's partitions and times."""
+        self._measured += 1
+        self._cost_sum = RATE_DECAY * self._cost_sum + sum(self._cost.get(r.key, 0) for r in results)
+        self._seconds_sum = RATE_DECAY * self._seconds_sum + sum(r.seconds for r in results)
+
+    def budget(self) -> float | None:
+        """Raw assemblies the next task may hold (``None``: a probe of :data:`PROBE_PARTS`)."""
+        rate = self.rate
+        if rate is None:
+            return None
+        seconds = max(MIN_TASK_S, min(self.target, self._left * rate / (2 * self.workers)))
+        return min(seconds / rate, self._cap, max(1.0, self._left / (2 * self.workers)))
+
+    def __iter__(self) -> Sizer:
+        return self
+
+    def __next__(self) -> list[Part]:
+        if self._next >= len(self.parts):
+            raise StopIteration
+        budget = self.budget()
+        if budget is None:
+            task = self.parts[self._next : self._next + PROBE_PARTS]
+        else:
+            task, cost = [], 0
+            for p in self.parts[self._next :]:
+                if task and cost + p.cost > budget:
+                    break
+                task.append(p)
+                cost += p.cost
+        self._next += len(task)
+        self._left -= sum(p.cost for p in task)
+        self.tasks.append(task)
+        return task
 
 
 def catalog_digest(space: Space) -> str:
@@ -169,22 +255,68 @@ def plan_digest(parts: Sequence[Part]) -> str:
     return h.hexdigest()[:32]
 
 
-def run_parts(ref: TaskRef, cheap_only: bool, parts: list[Part]) -> list[tuple[str, list[Evaluation]]]:
+@dataclass(frozen=True, slots=True)
+class Job:
+    """What every task of one exhaustive search runs: the task reference, whether only the cheap
+    filters run, and whether every evaluation travels back (``full``: for a checkpoint, or a
+    caller that keeps them all) or only the feasible ones and the counts of the rest."""
+
+    ref: TaskRef
+    cheap_only: bool = False
+    full: bool = False
+
+
+@dataclass(frozen=True, slots=True)
+class PartResult:
+    """One finished partition.
+
+    Attributes:
+        key: The partition's key (:class:`Part`).
+        seconds: Wall time the worker spent on it (walk and evaluation), for sizing tasks.
+        evaluations: Every evaluation (a ``full`` job) or the feasible ones, in code order.
+        evaluated: Distinct assemblies evaluated.
+        rejected: Filter name -> assemblies it rejected.
+        filter_seconds: Filter name -> time spent in it (s).
+    """
+
+    key: str
+    seconds: float
+    evaluations: list[Evaluation]
+    evaluated: int
+    rejected: dict[str, int]
+    filter_seconds: dict[str, float]
+
+
+def tally(key: str, seconds: float, evals: list[Evaluation], *, full: bool) -> PartResult:
+    """A partition's result from its evaluations (all of them kept when ``full``)."""
+    rejected: dict[str, int] = {}
+    spent: dict[str, float] = {}
+    for e in evals:
+        if e.failed is not None:
+            rejected[e.failed] = rejected.get(e.failed, 0) + 1
+        for k, v in e.seconds.items():
+            spent[k] = spent.get(k, 0.0) + v
+    kept = evals if full else [e for e in evals if e.feasible]
+    return PartResult(key, seconds, kept, len(evals), rejected, spent)
+
+
+def run_parts(job: Job, parts: list[Part]) -> list[PartResult]:
     """What a worker runs: walk each partition and evaluate its canonical assemblies as they come,
-    in batches of :data:`EVAL_BATCH`; ``(key, evaluations in code order)`` per partition."""
-    task = task_of(ref)
-    space = space_for(ref)
+    in batches of :data:`EVAL_BATCH`; one :class:`PartResult` per partition."""
+    task = task_of(job.ref)
+    space = space_for(job.ref)
     out = []
     for part in parts:
+        t0 = time.perf_counter()
         evals: list[Evaluation] = []
         pending: list[Candidate] = []
         for ch, ln, mu in walk(space, part.prefix, max_modules=part.max_modules, batch=EVAL_BATCH):
             for row, n, m in zip(ch, ln, mu, strict=True):
                 pending.append(Candidate(space.genes(row[:n]), int(m)))
             if len(pending) >= EVAL_BATCH:
-                evals.extend(evaluate_many(pending, task, cheap_only=cheap_only))
+                evals.extend(evaluate_many(pending, task, cheap_only=job.cheap_only))
                 pending = []
         if pending:
-            evals.extend(evaluate_many(pending, task, cheap_only=cheap_only))
-        out.append((part.key, evals))
+            evals.extend(evaluate_many(pending, task, cheap_only=job.cheap_only))
+        out.append(tally(part.key, time.perf_counter() - t0, evals, full=job.full))
     return out

@@ -16,11 +16,11 @@ from __future__ import annotations
 import math
 import os
 import time
-from collections import Counter
+from collections import Counter, deque
 from collections.abc import Callable, Generator, Sequence
 from contextlib import nullcontext
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal, get_args
 
 import numpy as np
 
@@ -30,14 +30,37 @@ from modman.design.checkpoint import Checkpoint
 from modman.design.enumerate import Candidate, count_raw
 from modman.design.errors import DesignError
 from modman.design.evaluate import FILTERS, Evaluation, evaluate_batch, ref_of
-from modman.design.executor import ExecutorSpec, Pool, check_retries, default_workers, open_pool, run_batches
-from modman.design.genetic import evolve
-from modman.design.partition import catalog_digest, group, plan, plan_digest, run_parts, space_for_task
+from modman.design.executor import (
+    ExecutorSpec,
+    Pool,
+    Submitted,
+    check_retries,
+    collect,
+    default_workers,
+    open_pool,
+    run_batches,
+    submit,
+)
+from modman.design.genetic import IN_FLIGHT, evolve
+from modman.design.partition import (
+    Job,
+    PartResult,
+    Sizer,
+    catalog_digest,
+    plan,
+    plan_digest,
+    run_parts,
+    space_for_task,
+    tally,
+)
 from modman.design.ranking import rank
 from modman.design.task import Task
-from modman.validate import shown
+from modman.validate import choice, shown
 
 __all__ = ["SearchResult", "check_batch_size", "evaluate_candidates", "search"]
+
+Keep = Literal["feasible", "all"]
+"""Which evaluations a search keeps in :attr:`SearchResult.evaluations`."""
 
 PRUNING_HEADROOM = 64
 """``auto`` goes straight to the genetic search when the raw count exceeds this many times
@@ -60,7 +83,9 @@ class SearchResult:
         seconds: Filter name -> total evaluation time spent in it (s, summed over workers).
         elapsed: Wall-clock time of the evaluation (s).
         backend: Where the evaluations ran.
-        evaluations: Every evaluation, sorted by code.
+        evaluations: The feasible evaluations (``keep="feasible"``, the default) or every
+            evaluation (``keep="all"``), sorted by code; ``evaluated``, ``rejected`` and
+            ``seconds`` count every one either way.
         dof_needed: The fewest joints with which any assembly of the inventory could reach every
             goal by the inventory reach bound (:func:`modman.design.bounds.dof_needed`; ``None``:
             none can), and the goal that sets it.
@@ -185,13 +210,17 @@ def evaluate_candidates(
     return evaluations, failed
 
 
-def _offset(progress: Progress, base: int, total: int) -> Progress:
-    """``progress`` of one ask, counted from ``base`` of ``total`` (the whole search)."""
-    return lambda done, _count: progress(base + done, total)
+def _chunks(asked: list[Candidate], capacity: int, batch_size: int | None) -> list[list[Candidate]]:
+    """One ask cut into tasks: enough that the asks out at once keep every worker busy (two
+    tasks per worker), or of ``batch_size`` candidates."""
+    if batch_size is None:
+        n = max(1, math.ceil(2 * capacity / IN_FLIGHT))
+        batch_size = max(1, math.ceil(len(asked) / n))
+    return [asked[i : i + batch_size] for i in range(0, len(asked), batch_size)]
 
 
 def _drive(
-    gen: Generator[list[Candidate], list[Evaluation], list[Evaluation]],
+    gen: Generator[list[Candidate] | None, list[Evaluation] | None, list[Evaluation]],
     task: Task,
     pool: Pool,
     *,
@@ -200,46 +229,75 @@ def _drive(
     retries: int,
     progress: Progress | None,
 ) -> tuple[list[Evaluation], list[tuple[str, str]]]:
-    """Run an ask/tell search (:func:`modman.design.genetic.evolve`): evaluate what it asks on
-    ``pool`` until it returns; its evaluations and the candidates that failed."""
+    """Run a pipelined ask/tell search (:func:`modman.design.genetic.evolve`) on ``pool``: each
+    ask is submitted at once, without waiting; when the search yields ``None`` it is told the
+    evaluations of its oldest ask. Its evaluations and the candidates that failed."""
+    ref = ref_of(task)
+    capacity = pool.capacity  # a running scheduler is asked once, not per ask
+    out: deque[list[Submitted]] = deque()
     failed: list[tuple[str, str]] = []
     told = 0
     try:
         asked = next(gen)
         while True:
-            evals, bad = evaluate_candidates(
-                task,
-                asked,
-                pool,
-                batch_size=batch_size,
-                retries=retries,
-                progress=None if progress is None else _offset(progress, told, total),
-            )
-            failed.extend(bad)
+            if asked is not None:
+                chunks = _chunks(asked, capacity, batch_size)
+                out.append([submit(pool, evaluate_batch, c, args=(ref, False)) for c in chunks])
+                asked = gen.send(None)
+                continue
+            evals: list[Evaluation] = []
+            for sub in out.popleft():
+                ok, result = collect(pool, sub, retries=retries)
+                if ok:
+                    evals.extend(result)
+                else:
+                    failed.extend((c.codes, result) for c in sub.batch)
             told += len(evals)
+            if progress is not None:
+                progress(min(told, total), total)
             asked = gen.send(evals)
     except StopIteration as done:
         return done.value, failed
 
 
+class _Kept:
+    """What the result keeps of the evaluations: every one (``keep="all"``) or the feasible ones
+    (all the ranking needs), and the counts of all (evaluated, rejections and seconds per filter)."""
+
+    def __init__(self, keep: Keep) -> None:
+        self.all = keep == "all"
+        self.evaluations: list[Evaluation] = []
+        self.evaluated = 0
+        self.rejected: Counter[str] = Counter()
+        self.seconds: Counter[str] = Counter()
+
+    def add(self, r: PartResult) -> None:
+        self.evaluations.extend(r.evaluations if self.all else [e for e in r.evaluations if e.feasible])
+        self.evaluated += r.evaluated
+        self.rejected.update(r.rejected)
+        self.seconds.update(r.filter_seconds)
+
+
 def _exhaustive(
     task: Task,
     pool: Pool,
+    kept: _Kept,
     *,
     cheap_only: bool,
     retries: int,
     progress: Progress | None,
     checkpoint: str | os.PathLike[str] | None,
     resume: bool,
-) -> tuple[list[Evaluation], list[tuple[str, str]]]:
+) -> list[tuple[str, str]]:
     """Enumerate, prune and evaluate on the workers, partition by partition
-    (:mod:`modman.design.partition`), appending finished partitions to ``checkpoint``."""
+    (:mod:`modman.design.partition`), into ``kept``; finished partitions are appended to
+    ``checkpoint`` (every evaluation: the searching process keeps only what ``kept`` needs)."""
     space = space_for_task(task)
     parts = plan(space)
     total = sum(p.cost for p in parts)
     ref = ref_of(task)
     store = None
-    finished: dict[str, list[Evaluation]] = {}
+    finished: set[str] = set()
     if checkpoint is not None:
         identity = {
             "task": ref.data_json,
@@ -248,35 +306,37 @@ def _exhaustive(
             "cheap_only": cheap_only,
         }
         store = Checkpoint(checkpoint, identity, resume=resume)
-        finished = store.done()
+        for key, evals in store.rows():  # one partition in memory at a time
+            kept.add(tally(key, 0.0, evals, full=kept.all))
+            finished.add(key)
     todo = [p for p in parts if p.key not in finished]
     done_cost = total - sum(p.cost for p in todo)
     if progress is not None:
         progress(done_cost, total)
-    tasks = group(todo, pool.capacity)
+    sizer = Sizer(todo, pool.capacity)
+    job = Job(ref, cheap_only=cheap_only, full=kept.all or store is not None)
 
-    def on_done(i: int, result: list[tuple[str, list[Evaluation]]]) -> None:
+    def on_done(i: int, result: list[PartResult]) -> None:
         nonlocal done_cost
+        sizer.measured(result)
         if store is not None:
-            store.add(result)
-        done_cost += sum(p.cost for p in tasks[i])
+            store.add((r.key, r.evaluations) for r in result)
+        for r in result:
+            kept.add(r)
+        done_cost += sum(p.cost for p in sizer.tasks[i])
         if progress is not None:
             progress(done_cost, total)
 
     try:
-        outcome = run_batches(
-            pool, run_parts, tasks, args=(ref, cheap_only), retries=retries, on_done=on_done
-        )
+        outcome = run_batches(pool, run_parts, sizer, args=(job,), retries=retries, on_done=on_done)
     finally:
         if store is not None:
             store.close()
-    for result in outcome.results.values():
-        finished.update(result)
-    failed = [
-        (f"{p.key}*", f"partition {p.key}: {outcome.failed[i]}") for i in outcome.failed for p in tasks[i]
+    return [
+        (f"{p.key}*", f"partition {p.key}: {outcome.failed[i]}")
+        for i in sorted(outcome.failed)
+        for p in sizer.tasks[i]
     ]
-    evaluations = [e for p in parts if p.key in finished for e in finished[p.key]]
-    return evaluations, failed
 
 
 def search(
@@ -291,6 +351,7 @@ def search(
     on_method: Callable[[str, int, int | None], None] | None = None,
     checkpoint: str | os.PathLike[str] | None = None,
     resume: bool = False,
+    keep: Keep = "feasible",
 ) -> SearchResult:
     """Search the task's inventory for the best assemblies (see the module docstring).
 
@@ -308,12 +369,16 @@ def search(
         checkpoint: Exhaustive search: append every finished partition to this SQLite file
             (:mod:`modman.design.checkpoint`).
         resume: Continue the search in ``checkpoint`` (a missing file starts it).
+        keep: ``feasible``: :attr:`SearchResult.evaluations` holds the feasible evaluations
+            (all the ranking needs; the counts cover every one, and a checkpoint holds them
+            all); ``all``: every evaluation, which the searching process then holds (about
+            1.7 kB each: 3 GB at 7 modules).
 
     Raises:
         DesignError: ``task`` is not a :class:`Task`, ``executor`` not an :class:`ExecutorSpec`,
             ``pool`` not a :class:`Pool`, ``batch_size`` not a positive integer (or ``None``),
-            ``retries`` not an integer in ``[0, MAX_RETRIES]``, or the inventory allows no
-            assembly.
+            ``retries`` not an integer in ``[0, MAX_RETRIES]``, ``keep`` not ``feasible`` or
+            ``all``, or the inventory allows no assembly.
     """
     # checked before anything runs: a bad batch size would otherwise evaluate nothing and look
     # like a search that found no feasible assembly
@@ -327,6 +392,7 @@ def search(
         raise DesignError(f"pool must be an open Pool (from open_pool), got {type(pool).__name__}")
     batch_size = check_batch_size(batch_size)
     retries = check_retries(retries)
+    choice(keep, "keep", get_args(Keep), error=DesignError)
     executor = executor or ExecutorSpec(kind="local", workers=default_workers())
     opts = task.search
     raw = count_raw(task.inventory, task.catalog, max_modules=opts.max_modules)
@@ -354,43 +420,41 @@ def search(
     if on_method is not None:
         on_method(method, raw, None)
     start = time.perf_counter()
+    kept = _Kept(keep)
     with nullcontext(pool) if pool is not None else open_pool(executor) as pool:
         if method == "exhaustive":
-            evaluations, failed = _exhaustive(
-                task, pool, cheap_only=cheap_only, retries=retries, progress=progress,
+            failed = _exhaustive(
+                task, pool, kept, cheap_only=cheap_only, retries=retries, progress=progress,
                 checkpoint=checkpoint, resume=resume,
             )  # fmt: skip
-            distinct: int | None = len(evaluations)
+            distinct: int | None = kept.evaluated
         else:
             evaluations, failed = _drive(
                 evolve(task),
                 task,
                 pool,
-                total=opts.population * opts.generations,
+                total=opts.population * (opts.generations + 1),
                 batch_size=batch_size,
                 retries=retries,
                 progress=progress,
             )
+            kept.add(tally("genetic", 0.0, evaluations, full=kept.all))
             distinct = None
         backend = pool.description
     elapsed = time.perf_counter() - start
-    evaluations.sort(key=lambda e: e.genes)
-    rejected = Counter(e.failed for e in evaluations if e.failed is not None)
-    seconds: Counter[str] = Counter()
-    for e in evaluations:
-        seconds.update(e.seconds)
+    kept.evaluations.sort(key=lambda e: e.genes)
     return SearchResult(
         task=task.name,
         method=method,
         raw_count=raw,
         distinct=distinct,
-        evaluated=len(evaluations),
-        ranked=tuple(rank(evaluations)),
-        rejected={f: rejected[f] for f in FILTERS if rejected[f]},
+        evaluated=kept.evaluated,
+        ranked=tuple(rank(kept.evaluations)),
+        rejected={f: kept.rejected[f] for f in FILTERS if kept.rejected[f]},
         failed=tuple(failed),
-        seconds=dict(seconds),
+        seconds=dict(kept.seconds),
         elapsed=elapsed,
         backend=backend,
-        evaluations=tuple(evaluations),
+        evaluations=tuple(kept.evaluations),
         dof_needed=dof_needed(task),
     )
