@@ -13,7 +13,7 @@ Candidates are fixed before timing, so every row measures the same work:
   processes (the 1-worker run is the "peer": ratio = speed-up), and on a Dask LocalCluster of 2
   workers (127.0.0.1, no dashboard); every backend is warmed up first (Dask workers are fresh
   interpreters that load the compiled kernels). ``same``: every evaluation equals the 1-worker one.
-- **enumeration**: the compiled orderly walk (:mod:`modman.design.canonical`, each class decided
+- **enumeration**: the compiled orderly walk (:mod:`modman.design.enumerate`, each class decided
   locally) against the breadth-first merge over a global set of step digests that it replaced
   (kept here as the peer), over the pick-and-place inventory up to 5 modules; ``same``: identical
   candidates and multiplicities.

@@ -26,15 +26,23 @@ from modman.catalog import Catalog
 from modman.design import (
     DesignError,
     ExecutorSpec,
-    canonical,
     enumerate_raw,
     partition,
     search,
     task_from_dict,
 )
-from modman.design.canonical import Walk, space_of, walk
-from modman.design.checkpoint import Checkpoint, decode, encode
-from modman.design.partition import PartResult, Sizer, completions, plan, space_for_task
+from modman.design import enumerate as enumeration
+from modman.design.enumerate import Walk, space_of, walk
+from modman.design.partition import (
+    Checkpoint,
+    PartResult,
+    Sizer,
+    completions,
+    decode,
+    encode,
+    plan,
+    space_for_task,
+)
 from modman.design.skeleton import build_steps, signature
 
 from .test_search import small_task, summary
@@ -76,7 +84,7 @@ def test_a_walk_resumes_where_its_batch_ended_and_grows_its_capacity(
         assert len(ln) <= 7
         pieces += [(space.genes(r[:n]), int(m)) for r, n, m in zip(ch, ln, mu, strict=True)]
     assert pieces == whole
-    monkeypatch.setattr(canonical, "ALTERNATIVES", 1)  # every set overflows: restarts, no repeats
+    monkeypatch.setattr(enumeration, "ALTERNATIVES", 1)  # every set overflows: restarts, no repeats
     assert rows(space, batch=5) == whole
 
 

@@ -140,7 +140,7 @@ def design_cmd(
             task, pool, checkpoint=checkpoint_path or resume_path, resume=resume_path is not None
         )
     if plot_path is not None:
-        from modman.design.plot import plot_front
+        from modman.design.ranking import plot_front
 
         plot_front(result, plot_path)
     if as_json:

@@ -9,14 +9,13 @@ Quick start::
 
 Modules: :mod:`~modman.design.task` (the task file), :mod:`~modman.design.skeleton` (skeletons,
 signatures and the padded batch of placed joint trees, all placed by :mod:`modman.placement`),
-:mod:`~modman.design.enumerate` (exhaustive enumeration with symmetry pruning),
-:mod:`~modman.design.canonical` (the compiled orderly walk that decides each class locally),
-:mod:`~modman.design.partition` (the exhaustive search cut into subtrees, enumerated and evaluated
-on the workers), :mod:`~modman.design.checkpoint` (finished partitions in an SQLite file),
-:mod:`~modman.design.genetic` (the seeded genetic search, an ask/tell generator),
-:mod:`~modman.design.bounds` (the cheap filters), :mod:`~modman.design.evaluate` (the filters and
-metrics of a batch, compiled), :mod:`~modman.design.ranking` (Pareto fronts),
-:mod:`~modman.design.executor` (local pool or Dask), :mod:`~modman.design.plot` and
+:mod:`~modman.design.enumerate` (exhaustive enumeration with symmetry pruning: the compiled
+orderly walk that decides each class locally), :mod:`~modman.design.partition` (the exhaustive
+search cut into subtrees, enumerated and evaluated on the workers; finished partitions in an
+SQLite checkpoint), :mod:`~modman.design.genetic` (the seeded genetic search, an ask/tell
+generator), :mod:`~modman.design.bounds` (the cheap filters), :mod:`~modman.design.evaluate` (the
+filters and metrics of a batch, compiled), :mod:`~modman.design.ranking` (Pareto fronts and their
+plot), :mod:`~modman.design.executor` (local pool or Dask), :mod:`~modman.design.errors` and
 :mod:`~modman.design.search` (which drives them).
 """
 

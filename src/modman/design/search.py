@@ -2,8 +2,8 @@
 
 ``search(task)`` picks the method from ``task.search.method``: ``exhaustive`` enumerates every
 distinct serial assembly, partition by partition on the workers, each worker evaluating what it
-enumerates (:mod:`modman.design.partition`, optionally checkpointed:
-:mod:`modman.design.checkpoint`); ``genetic`` runs the seeded genetic search
+enumerates (:mod:`modman.design.partition`, optionally checkpointed to an SQLite file);
+``genetic`` runs the seeded genetic search
 (:mod:`modman.design.genetic`); ``auto`` enumerates unless the space holds more than
 ``max_candidates`` distinct assemblies (counted by the compiled walk, without evaluating). The
 ranking (:mod:`modman.design.ranking`) depends only on the evaluations, which depend only on the
@@ -25,9 +25,7 @@ from typing import Any, Literal, get_args
 import numpy as np
 
 from modman.design.bounds import dof_needed
-from modman.design.canonical import walk
-from modman.design.checkpoint import Checkpoint
-from modman.design.enumerate import Candidate, count_raw
+from modman.design.enumerate import Candidate, count_raw, walk
 from modman.design.errors import DesignError
 from modman.design.evaluate import FILTERS, Evaluation, evaluate_batch, ref_of
 from modman.design.executor import (
@@ -43,6 +41,7 @@ from modman.design.executor import (
 )
 from modman.design.genetic import IN_FLIGHT, evolve
 from modman.design.partition import (
+    Checkpoint,
     Job,
     PartResult,
     Sizer,
@@ -367,7 +366,7 @@ def search(
         on_method: ``on_method(method, raw_count, distinct)`` once the method is chosen
             (``distinct`` is ``None`` until the exhaustive search has run).
         checkpoint: Exhaustive search: append every finished partition to this SQLite file
-            (:mod:`modman.design.checkpoint`).
+            (:mod:`modman.design.partition`).
         resume: Continue the search in ``checkpoint`` (a missing file starts it).
         keep: ``feasible``: :attr:`SearchResult.evaluations` holds the feasible evaluations
             (all the ranking needs; the counts cover every one, and a checkpoint holds them
