@@ -136,6 +136,12 @@ def _obstacles(tmp: Path) -> None:
     checker = SceneCollision.for_model(build_model(PAPER_6DOF), type(scene)((*scene.obstacles, tri)))
     q = np.zeros((2, 6))
     checker.distances(q), checker.min_distance(q), checker.in_collision(q), checker.motion_free(q, q + 0.1)
+    # the single-pair distances that the checkers' kernels inline, as the library exports them
+    from modman.planning._gjk import BOX, CAPSULE, shape_distance, shape_distance3
+
+    a, b = np.zeros(3), np.ones(3)
+    shape_distance(a, b, 0.1, CAPSULE, a + 2.0, b + 2.0, 0.1, CAPSULE)
+    shape_distance3(a, a, a, 0.1, CAPSULE, a + 1.0, b + 1.0, a, 0.0, BOX)
     (tmp / "scene.json").write_text(json.dumps(doc))
 
 
