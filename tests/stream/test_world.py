@@ -31,6 +31,7 @@ from modman.stream.wire import (
     decode,
     encode,
 )
+from tests.waiting import wait_until as _wait
 
 JPEG = b"\xff\xd8\xff\xe0" + bytes(range(256)) * 4  # a JPEG signature: the wire checks no more
 PNG = b"\x89PNG\r\n\x1a\n" + b"\x00" * 40
@@ -43,12 +44,7 @@ CAN = Shape(
 
 
 def wait_until(condition: Callable[[], bool], timeout: float = 5.0) -> bool:
-    deadline = time.monotonic() + timeout
-    while not condition():
-        if time.monotonic() > deadline:
-            return False
-        time.sleep(0.01)
-    return True
+    return _wait(condition, timeout, poll=0.01)
 
 
 def payload(doc: object) -> bytes:

@@ -5,7 +5,6 @@ from __future__ import annotations
 import socket
 import subprocess
 import sys
-import time
 import xml.etree.ElementTree as ET
 from collections.abc import Callable, Iterator
 
@@ -18,6 +17,7 @@ from modman.stream import ManualSource, StreamServer
 from modman.viz.cloud import workspace_cloud
 from modman.viz.configurator import Slot
 from modman.viz.history import TimeSeries
+from tests.waiting import wait_until as _wait
 
 viser = pytest.importorskip("viser")
 from modman.viz import Viewer  # noqa: E402
@@ -27,12 +27,7 @@ TIMEOUT = 10.0
 
 
 def wait_until(condition: Callable[[], bool], timeout: float = TIMEOUT) -> bool:
-    deadline = time.monotonic() + timeout
-    while not condition():
-        if time.monotonic() > deadline:
-            return False
-        time.sleep(0.02)
-    return True
+    return _wait(condition, timeout)
 
 
 @pytest.fixture(scope="module")

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import io
 import time
-from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -14,6 +13,7 @@ from modman import PAPER_6DOF, so3
 from modman.perception import RGBDImage
 from modman.stream import ManualSource, StreamServer
 from modman.stream.wire import MAX_IMAGE_BYTES, Shape
+from tests.waiting import wait_until
 
 pytest.importorskip("viser")
 from modman.viz import Viewer
@@ -28,15 +28,6 @@ BOX = Shape(
 CAN = Shape(
     "object1", "cylinder", (0.04, 0.04, 0.06), (0.7, -0.05, 0.03, 1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 1.0, 1.0)
 )
-
-
-def wait_until(condition: Callable[[], bool], timeout: float = 10.0) -> bool:
-    deadline = time.monotonic() + timeout
-    while not condition():
-        if time.monotonic() > deadline:
-            return False
-        time.sleep(0.02)
-    return True
 
 
 def _uniform(rgb: tuple[int, int, int]) -> RGBDImage:
