@@ -113,6 +113,21 @@ def test_read_only_out_and_bad_pairs_are_refused() -> None:
         fk_and_jacobian(MODEL, np.zeros(7), out=np.zeros((1, 4, 4)))  # type: ignore[arg-type]
 
 
+def test_an_out_of_the_kernels_layout_but_a_wrong_shape_is_named_and_left_as_it_was() -> None:
+    # float64, 3-D, C-contiguous and writeable: the direct entry point takes it and the kernel
+    # refuses its shape before writing anything
+    T, J = np.full((1, 4, 4), 7.0), np.full((1, 6, 6), 7.0)
+    with pytest.raises(ConfigurationError, match=r"out\[1\] \(Jacobians\) must be .* shape \(1, 6, 7\)"):
+        fk_and_jacobian(MODEL, np.zeros(7), out=(T, J))
+    with pytest.raises(ConfigurationError, match=r"shape \(1, 4, 4\), got a float64 array of shape \(4, 4\)"):
+        forward_kinematics(MODEL, np.zeros(7), out=np.zeros((4, 4)))  # type: ignore[arg-type]
+    with pytest.raises(ConfigurationError, match="finite"):
+        forward_kinematics(MODEL, np.array([0.0] * 6 + [np.nan]), out=T)
+    with pytest.raises(ConfigurationError, match="finite"):
+        fk_and_jacobian(MODEL, np.array([np.inf] + [0.0] * 6), out=(T, np.full((1, 6, 7), 7.0)))
+    assert (T == 7.0).all() and (J == 7.0).all()
+
+
 @pytest.mark.parametrize(
     ("q", "message"),
     [

@@ -130,6 +130,18 @@ def _run(model: Model, q2: Array, mode: int, T16: Array, J: Array) -> None:
         raise ConfigurationError("joint values must be finite numbers (no NaN or inf)")
 
 
+def _behaved(T: Any, J: Any) -> bool:
+    """Whether ``T`` and ``J`` have the single kernels' output layout (their shapes aside)."""
+    return (
+        T.dtype is _F64
+        and J.dtype is _F64
+        and T.ndim == 3
+        and J.ndim == 3
+        and T.flags.carray
+        and J.flags.carray
+    )
+
+
 def _output(out: object, shape: tuple[int, ...], name: str) -> Array:
     """``out`` if it can take a result of ``shape`` in place, else a new array."""
     if out is None:
@@ -176,10 +188,18 @@ def forward_kinematics(
         # array as its first column (hence ndim). Anything else raises AttributeError (no dtype)
         # or TypeError (not an array numba unboxes; the kernels not imported yet), and a status
         # (non-finite, wrong size) is returned: all take the path below, which explains them.
-        if q.dtype is _F64 and q.ndim == 1 and out is None and backend == "auto":  # type: ignore[union-attr]
+        # An ``out`` goes the same way when it has the entry point's exact layout (float64,
+        # three dimensions, C-contiguous, aligned and writeable: ``carray``); the kernel checks
+        # its shape.
+        if q.dtype is _F64 and q.ndim == 1 and backend == "auto":  # type: ignore[union-attr]
             t = model.tree
-            T0 = _empty(t.pose_shape)
-            if not _fk_direct(q, t.idx, t.Cs, T0):
+            if out is None:
+                T0 = _empty(t.pose_shape)
+            elif out.dtype is _F64 and out.ndim == 3 and out.flags.carray:
+                T0 = out
+            else:
+                T0 = None
+            if T0 is not None and not _fk_direct(q, t.idx, t.Cs, T0):
                 return T0
     except (AttributeError, TypeError):
         pass
@@ -238,10 +258,15 @@ def fk_and_jacobian(
     """
     mode = _MODES.get(frame)
     try:  # the control loop's call, as in forward_kinematics (a mode of None is a TypeError)
-        if q.dtype is _F64 and q.ndim == 1 and out is None and backend == "auto":  # type: ignore[union-attr]
+        if q.dtype is _F64 and q.ndim == 1 and backend == "auto":  # type: ignore[union-attr]
             t = model.tree
-            T0, J0 = _empty(t.pose_shape), _empty(t.jacobian_shape)
-            if not _fk_jac_direct(q, t.idx, t.Cs, mode, T0, J0):
+            if out is None:
+                T0, J0 = _empty(t.pose_shape), _empty(t.jacobian_shape)
+            elif type(out) is tuple and len(out) == 2 and _behaved(*out):
+                T0, J0 = out
+            else:
+                T0 = None
+            if T0 is not None and not _fk_jac_direct(q, t.idx, t.Cs, mode, T0, J0):
                 return T0, J0
     except (AttributeError, TypeError):
         pass
