@@ -46,7 +46,9 @@ def test_the_playback_shows_the_trial_at_the_wall_clocks_pace_then_the_bus_arm_a
     held[:, 3] = 1.0
     play = TrialPlayback(source, TRIAL_CODES, 3)
     play.take(_feed(("world", (TABLE,), (BOX,)), ("motion", 0.01, q, {"object0": held})))
+    assert not play.complete
     play.take(_feed(("image", JPEG, 4, 3, "1 object(s) detected"), ("end",)))
+    assert play.complete and not play.finished  # all received, nothing played yet
     assert source.snapshot().codes == PAPER_6DOF and source.world.version == 0  # nothing yet
     t0 = 100.0
     play.advance(t0)  # the world, then the run's first sample

@@ -318,7 +318,10 @@ class Story:
                     if future.done():
                         done_at = time.monotonic() if done_at is None else done_at
                         failed = future.exception() is not None  # the child died: nothing more comes
-                        if playback.finished or failed or time.monotonic() - done_at > END_GRACE_S:
+                        # the grace bounds the wait for the trial's last observations, not their
+                        # playback: a child faster than the wall clock has queued seconds of runs
+                        lost = not playback.complete and time.monotonic() - done_at > END_GRACE_S
+                        if playback.finished or failed or lost:
                             break
                     if self._realtime:
                         self._hold(PLAYBACK_STEP_S)
@@ -403,6 +406,10 @@ class TrialPlayback:
         source: The stream's source: its overlay shows the trial's arm, its world the cell.
         codes: The trial's arm.
         trial: The trial's number (for the picture's caption).
+
+    Attributes:
+        complete: The trial's last observation (its end) has been received: nothing more comes.
+        finished: Everything received has been played, the end included.
     """
 
     def __init__(self, source: OverlaySource, codes: str, trial: int) -> None:
@@ -413,16 +420,20 @@ class TrialPlayback:
         self._run: tuple[float, float, Array, Mapping[str, Array]] | None = None  # start, dt, q, poses
         self._shown = False
         self.finished = False
+        self.complete = False
 
     def take(self, feed: Any) -> None:
         """Queue the observations waiting in ``feed`` (without blocking)."""
         while True:
             try:
-                self._events.append(feed.get_nowait())
+                event = feed.get_nowait()
             except queue.Empty:
                 return
             except (EOFError, OSError, ValueError):  # the child died mid-message: nothing more comes
-                self._events.append(("end",))
+                event = ("end",)
+            self._events.append(event)
+            if event[0] == "end":
+                self.complete = True
                 return
 
     def advance(self, now: float) -> None:
