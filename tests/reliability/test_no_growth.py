@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import concurrent.futures as cf
 import gc
+import multiprocessing as mp
 import weakref
 
 import numpy as np
@@ -42,12 +44,11 @@ def _rss_mb() -> float:
         return int(f.read().split()[1]) * 4096 / 2**20
 
 
-def test_hot_plugs_and_moves_leave_no_models_and_no_resident_growth() -> None:
+def _hot_plug_growth() -> tuple[float, int]:
+    """In a fresh process: MB of resident growth over 48 topology changes, and the models alive."""
     from modman.bus import Master, SimulatedBus
     from modman.model import Model
 
-    gc.collect()
-    existing = {id(o) for o in gc.get_objects() if isinstance(o, Model)}  # other tests' models
     bus = SimulatedBus.from_codes(PAPER_6DOF, seed=0)
     master = Master(bus)
 
@@ -74,8 +75,16 @@ def test_hot_plugs_and_moves_leave_no_models_and_no_resident_growth() -> None:
     for k in range(12):  # 48 topology changes and 24 moves
         cycle(k)
     gc.collect()
-    grown = _rss_mb() - before
-    live = sum(isinstance(o, Model) and id(o) not in existing for o in gc.get_objects())
+    grown = _rss_mb() - before  # before listing every object, which takes megabytes itself
+    return grown, sum(isinstance(o, Model) for o in gc.get_objects())
+
+
+def test_hot_plugs_and_moves_leave_no_models_and_no_resident_growth() -> None:
+    # a fresh process: in the suite's, other tests' threads and heap moved the resident size by
+    # up to 2 MB (seen once in three runs of the suite; 0.45-0.5 MB alone)
+    with cf.ProcessPoolExecutor(max_workers=1, mp_context=mp.get_context("spawn")) as pool:
+        grown, live = pool.submit(_hot_plug_growth).result(timeout=120)
     assert live <= 3, live  # the current model (and the hardware's), not one per change
-    # measured: 0.3 MB with the freed heap handed back at each change, 1.6 MB without
+    # measured in the fresh process: 0.1-0.5 MB with the freed heap handed back at each change,
+    # 2.4-2.9 MB without (physics._TRIM = False)
     assert grown < 1.0, f"resident size grew {grown:.1f} MB over 48 topology changes"
