@@ -11,12 +11,14 @@ import shutil
 import sys
 import tempfile
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from tests.waiting import wait_until
 
 FLAGS = (
     "--headless=new",
@@ -95,16 +97,6 @@ def changed_pixels(a: np.ndarray, b: np.ndarray, threshold: int = 40) -> int:
     return int((np.abs(a.astype(np.int16) - b.astype(np.int16)).max(axis=-1) > threshold).sum())
 
 
-def wait_for(condition: Callable[[], bool], timeout: float, poll: float = 0.25) -> bool:
-    """Poll ``condition`` until it holds or ``timeout`` seconds passed."""
-    deadline = time.monotonic() + timeout
-    while not condition():
-        if time.monotonic() > deadline:
-            return False
-        time.sleep(poll)
-    return True
-
-
 def settled_view(driver: Any, timeout: float = 30.0) -> np.ndarray:
     """Wait until the canvas shows something (not blank) that stopped changing; return it."""
     last: list[np.ndarray] = []
@@ -115,7 +107,7 @@ def settled_view(driver: Any, timeout: float = 30.0) -> np.ndarray:
         last.append(view)
         return ok
 
-    wait_for(settled, timeout, poll=0.3)
+    wait_until(settled, timeout, poll=0.3)
     return last[-1]
 
 
@@ -146,7 +138,7 @@ def _readme_screenshot(path: Path) -> None:
         chromium(1500, 950) as driver,
     ):
         driver.get(viewer.url)
-        wait_for(lambda: viewer.clients_seen > 0, 30)
+        wait_until(lambda: viewer.clients_seen > 0, 30, poll=0.25)
         time.sleep(12.0)  # a full 10 s window of plot (the first seconds compete with the browser start)
         hide_notifications(driver)
         time.sleep(0.5)

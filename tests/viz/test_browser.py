@@ -22,8 +22,8 @@ from tests.viz.browser import (
     save,
     screenshot,
     settled_view,
-    wait_for,
 )
+from tests.waiting import wait_until
 
 pytest.importorskip("viser")
 from modman.viz import Viewer
@@ -51,7 +51,8 @@ def body_text(driver: Any) -> str:
 
 def open_viewer(driver: Any, viewer: Viewer) -> np.ndarray:
     driver.get(viewer.url)
-    assert wait_for(lambda: viewer.clients_seen >= 1, 60), "the viewer never saw the browser connect"
+    connected = wait_until(lambda: viewer.clients_seen >= 1, 60, poll=0.25)
+    assert connected, "the viewer never saw the browser connect"
     view = settled_view(driver)
     assert view.size > 0, "no canvas on the page"
     assert float(view.std()) > 8.0, "the canvas is blank"
@@ -65,7 +66,7 @@ def wait_changed(driver: Any, before: np.ndarray, timeout: float = 30.0) -> np.n
         seen.append(canvas_view(driver, screenshot(driver)))
         return changed_pixels(seen[-1], before) > ROBOT_PIXELS
 
-    wait_for(changed, timeout, poll=0.3)
+    wait_until(changed, timeout, poll=0.3)
     return settled_view(driver) if changed_pixels(seen[-1], before) > ROBOT_PIXELS else seen[-1]
 
 
@@ -90,7 +91,7 @@ def test_standalone_viewer_draws_the_arm_and_redraws_after_a_configurator_edit(d
         seven = wait_changed(driver, again)
         save(screenshot(driver), ARTIFACTS / "standalone-7dof.png")
         assert float(seven.std()) > 8.0 and changed_pixels(seven, six) > ROBOT_PIXELS
-        assert wait_for(lambda: "7 DOF" in body_text(driver), 20), "the panel did not update"
+        assert wait_until(lambda: "7 DOF" in body_text(driver), 20, poll=0.25), "the panel did not update"
         assert viewer.clients_connected == 1
 
 
@@ -98,15 +99,15 @@ def test_follow_viewer_rebuilds_when_the_stream_changes_topology(driver: Any) ->
     source = ManualSource(PAPER_6DOF)
     source.set_q(BENT)
     with StreamServer(source, port=0) as server, Viewer(connect=server.address, port=0) as viewer:
-        assert wait_for(lambda: viewer.model is not None, 20)
+        assert wait_until(lambda: viewer.model is not None, 20, poll=0.25)
         six = open_viewer(driver, viewer)
         save(screenshot(driver), ARTIFACTS / "follow-6dof.png")
         assert "6 DOF" in body_text(driver)
         source.set_codes(PAPER_7DOF)  # the master reports new codes: the model is rebuilt live
         source.set_q(np.append(BENT, 0.9))
-        assert wait_for(lambda: viewer.model is not None and viewer.model.dof == 7, 20)
+        assert wait_until(lambda: viewer.model is not None and viewer.model.dof == 7, 20, poll=0.25)
         seven = wait_changed(driver, six)
         save(screenshot(driver), ARTIFACTS / "follow-7dof.png")
         assert changed_pixels(seven, six) > ROBOT_PIXELS and float(seven.std()) > 8.0
-        assert wait_for(lambda: "7 DOF" in body_text(driver), 20)
+        assert wait_until(lambda: "7 DOF" in body_text(driver), 20, poll=0.25)
         assert viewer.clients_seen >= 1 and viewer.clients_connected == 1
