@@ -20,11 +20,10 @@ one dimension (any strides), the tree's own ``idx`` and ``Cs``, and outputs it a
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 from numba import njit, types
 
+from modman._entry_points import entry_point
 from modman.kinematics.compiled import attach, moved_frames, one_config
 
 __all__ = ["BAD_SIZE", "NON_FINITE", "fk_jac_one", "fk_jac_one_direct", "fk_one", "fk_one_direct"]
@@ -83,13 +82,7 @@ def fk_jac_one(q, idx, Cs, mode, T, J):  # type: ignore[no-untyped-def]
     return 0
 
 
-def _entry_point(kernel: Any) -> Any:
-    """The compiled entry point of an eagerly compiled, single-signature kernel."""
-    (compiled,) = kernel.overloads.values()
-    return compiled.entry_point
-
-
-fk_one_direct = _entry_point(fk_one)
+fk_one_direct = entry_point(fk_one)
 """:func:`fk_one` without the dispatcher's type checks: for callers that pass its exact types."""
-fk_jac_one_direct = _entry_point(fk_jac_one)
+fk_jac_one_direct = entry_point(fk_jac_one)
 """:func:`fk_jac_one` without the dispatcher's type checks: for callers that pass its exact types."""

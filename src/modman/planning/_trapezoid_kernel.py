@@ -11,9 +11,10 @@ import math
 
 from numba import njit, types
 
+from modman._entry_points import entry_point
 from modman.planning._checks import MAX_DURATION
 
-__all__ = ["BAD_INPUT", "ROUNDED_PHASE", "TOO_LONG", "plan", "profiles", "sample"]
+__all__ = ["BAD_INPUT", "ROUNDED_PHASE", "TOO_LONG", "plan", "plan_direct", "profiles", "sample"]
 
 ROUNDED_PHASE = -1.0
 """An acceleration time (or ``T`` minus it) rounds to 0 s: the profile would divide by it."""
@@ -125,6 +126,10 @@ def plan(q0, q1, v, a, phase, out):  # type: ignore[no-untyped-def]
     if not lower <= MAX_DURATION:
         return TOO_LONG
     return profiles(q0, q1, v, a, phase, out[2], out[3], out[4])
+
+
+plan_direct = entry_point(plan)
+""":func:`plan` without the dispatcher's type checks: for callers that pass its exact types."""
 
 
 @njit(cache=True)

@@ -310,7 +310,6 @@ def plan_joint_move(
 _F64 = np.dtype(np.float64)
 _kernels: Any = None
 _plan_direct: Any = None  # the plan kernel's entry point, set with _kernels (calling None: TypeError)
-_F64 = np.dtype(np.float64)
 
 
 def _load_kernels() -> Any:
@@ -319,9 +318,7 @@ def _load_kernels() -> Any:
     from modman.planning import _trapezoid_kernel
 
     _kernels = _trapezoid_kernel
-    overloads: Any = _trapezoid_kernel.plan.overloads
-    (compiled,) = overloads.values()  # its one explicit signature
-    _plan_direct = compiled.entry_point
+    _plan_direct = _trapezoid_kernel.plan_direct
     return _kernels
 
 
