@@ -33,7 +33,6 @@ from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from modman import PAPER_6DOF, PAPER_7DOF, validate
 from modman.bus import BusEvent, Master, Motion, SimulatedBus
@@ -41,6 +40,7 @@ from modman.errors import ModmanError
 from modman.kinematics import forward_kinematics
 from modman.model import Model, build_model
 from modman.stream.source import OverlaySource
+from modman.typing import Array
 from modman.validate import shown
 
 if TYPE_CHECKING:
@@ -48,7 +48,6 @@ if TYPE_CHECKING:
 
 __all__ = ["PICKS_KEPT", "Q6_LINE", "Q6_PLUG", "Q7_LINE", "Pace", "Step", "Story", "TrialPlayback"]
 
-Array = NDArray[np.float64]
 PICKS_KEPT = 8
 """Pick-and-place results the story keeps (:attr:`Story.picks`), the newest (our choice)."""
 

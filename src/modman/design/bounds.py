@@ -27,19 +27,16 @@ from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
-from numpy.typing import NDArray
 
 from modman import se3
 from modman.design.task import Task
 from modman.placement import CONNECTIONS, Gene, Piece, gene_arrays, matmul4, packed, pieces_of, place_piece
+from modman.typing import Array, IntArray
 
 __all__ = ["GRAVITY", "CheapBounds", "cheap_bounds", "dof_needed", "piece_reach", "reach_by_dof"]
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
 """World gravity (m/s^2): z is up."""
-
-Array = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 
 def piece_reach(piece: Piece) -> float:

@@ -56,7 +56,6 @@ from typing import Any
 
 import numpy as np
 from numba import njit
-from numpy.typing import NDArray
 
 from modman.design.bounds import CheapBounds, cheap_bounds
 from modman.design.enumerate import Candidate, codes_of
@@ -71,6 +70,7 @@ from modman.kinematics.compiled import attach, moved_frames, one_config
 from modman.placement import pieces_of
 from modman.statics import CONNECTOR_BENDING_NM, CONNECTOR_TENSILE_N, CONNECTOR_TORSION_NM, GRAVITY_ARRAY
 from modman.statics._kernel import joint_torque, transform_point
+from modman.typing import Array, BoolArray, IntArray
 from modman.validate import frozen
 
 __all__ = [
@@ -88,8 +88,6 @@ __all__ = [
 
 FILTERS: tuple[str, ...] = ("reach", "wrist_torque", "ik", "joint_limits", "torque", "connector", "keep_out")
 
-Array = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 RANK_TOL = 1e-12
 """Squared singular values below this share of the largest count as zero (``s_min / s_max <
@@ -270,7 +268,7 @@ def full_evaluation(
     b: int,
     task: Task,
     common: dict[str, Any],
-    ik: tuple[Array, NDArray[np.bool_], NDArray[np.bool_], Array],
+    ik: tuple[Array, BoolArray, BoolArray, Array],
     *,
     seconds: dict[str, float],
 ) -> Evaluation:
@@ -398,9 +396,7 @@ def _goals(task: Task) -> _Goals:
     )
 
 
-def solve_batch_goals(
-    placed: Placed, task: Task
-) -> tuple[Array, NDArray[np.bool_], NDArray[np.bool_], Array]:
+def solve_batch_goals(placed: Placed, task: Task) -> tuple[Array, BoolArray, BoolArray, Array]:
     """IK of every goal for every assembly of a batch: the IK package's padded-batch kernel
     (:func:`modman.ik.layout.pack` and :func:`~modman.ik.layout.run` on the batch's joint trees),
     one call per kind of goal.
@@ -428,7 +424,7 @@ def solve_batch_goals(
     return q, reached, within, err[:, :, :2]
 
 
-def why_missed(task: Task, reached: NDArray[np.bool_], err: Array) -> str:
+def why_missed(task: Task, reached: BoolArray, err: Array) -> str:
     """The line naming one assembly's first missed goal (``reached (n_goals,)``, ``err (n_goals, 2)``)."""
     i = reached.tolist().index(False)  # plain Python: this runs for most candidates
     g = task.goals[i]

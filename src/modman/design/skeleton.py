@@ -25,18 +25,16 @@ from functools import lru_cache
 from typing import TypeVar
 
 import numpy as np
-from numpy.typing import NDArray
 
 from modman.catalog import Catalog
 from modman.design.task import Task
 from modman.ik.layout import KernelTree
 from modman.placement import CONNECTIONS, Gene, Piece, gene_arrays, packed, pieces_of, place_batch, place_step
+from modman.typing import Array, IntArray
 from modman.validate import frozen
 
 __all__ = ["Chain", "Gene", "Placed", "Skeleton", "Step", "apply_piece", "place", "signature", "skeleton_of"]
 
-Array = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 QUANTUM = 1e-8
 """Grid (m, rad, kg) on which skeletons are compared: far above rounding, far below any real size."""
@@ -61,11 +59,11 @@ class Step:
     cap_a: Array
     cap_b: Array
     digest: bytes
-    out_keys: NDArray[np.int64]
+    out_keys: IntArray
 
 
-def _q(a: Array) -> NDArray[np.int64]:
-    out: NDArray[np.int64] = np.rint(np.asarray(a) / QUANTUM).astype(np.int64)
+def _q(a: Array) -> IntArray:
+    out: IntArray = np.rint(np.asarray(a) / QUANTUM).astype(np.int64)
     return out
 
 
@@ -153,16 +151,16 @@ class Skeleton:
     lower: Array
     upper: Array
     rated: Array
-    node_seg: NDArray[np.int64]
+    node_seg: IntArray
     node_mass: Array
     node_com: Array
-    cap_seg: NDArray[np.int64]
+    cap_seg: IntArray
     cap_a: Array
     cap_b: Array
     cap_r: Array
-    conn_seg: NDArray[np.int64]
+    conn_seg: IntArray
     conn_T: Array
-    conn_node: NDArray[np.int64]
+    conn_node: IntArray
     base_nodes: int
     base_caps: int
 

@@ -39,7 +39,6 @@ from types import MappingProxyType
 from typing import Any, Literal
 
 import numpy as np
-from numpy.typing import NDArray
 
 from modman import se3, so3
 from modman.catalog import Catalog, load_catalog
@@ -48,6 +47,7 @@ from modman.design.errors import TaskError
 from modman.errors import CatalogError, one_of
 from modman.fileschema import read_text
 from modman.ik.options import MAX_ITERATIONS, MAX_RESTARTS
+from modman.typing import Array
 from modman.validate import frozen, is_finite_real, pose_from_mapping, shown
 
 __all__ = [
@@ -81,8 +81,6 @@ MAX_GENERATIONS = 10_000
 _SEARCH_KEYS = ("max_modules", "method", "max_candidates", "seed", "population", "generations")
 _IK_KEYS = ("restarts", "max_iterations")
 _ID = re.compile(r"^[0-9]{3}$")
-
-Array = NDArray[np.float64]
 
 
 @dataclass(frozen=True)

@@ -23,7 +23,6 @@ from dataclasses import dataclass, field
 from types import MappingProxyType, TracebackType
 
 import numpy as np
-from numpy.typing import NDArray
 
 from modman._attributes import Attribute
 from modman.catalog import Catalog
@@ -43,11 +42,11 @@ from modman.stream.wire import (
     World,
     decode,
 )
+from modman.typing import Array
 from modman.validate import shown
 
 __all__ = ["ClientStats", "StreamClient", "StreamState", "WorldState", "format_address", "parse_address"]
 
-Array = NDArray[np.float64]
 _log = logging.getLogger("modman.stream.client")
 REBUILD_DUTY = 0.2
 """Most of the client thread's time that model builds may take (our choice): after a build that took

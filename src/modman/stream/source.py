@@ -22,13 +22,14 @@ from collections.abc import Mapping, Sequence
 from typing import Any, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from modman import so3
 from modman.catalog import Catalog
 from modman.errors import ConfigurationError
 from modman.model import Model, build_model
 from modman.stream.wire import Image, Objects, Shape, World, encode
+from modman.typing import Array
 
 __all__ = [
     "ManualSource",
@@ -40,8 +41,6 @@ __all__ = [
     "WorldSnapshot",
     "pose7",
 ]
-
-Array = NDArray[np.float64]
 
 
 class Snapshot(NamedTuple):

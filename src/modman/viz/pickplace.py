@@ -40,6 +40,7 @@ from modman.perception.segment import Scan
 from modman.pickplace.world import TABLE_RGBA, TRAY_RGBA, ObjectSpec, Workcell
 from modman.scene import Box
 from modman.stream.wire import MAX_IMAGE_BYTES, MAX_IMAGE_SIDE, Shape
+from modman.typing import Array
 
 __all__ = ["PICTURE_WIDTH", "LiveTrial", "PickPlaceView", "annotated", "picture", "world_shapes"]
 
@@ -49,8 +50,6 @@ PICTURE_WIDTH = 320
 51 KiB), well inside a 64 KiB frame after base64; 160 x 120 would blur the objects to a few pixels."""
 PICTURE_QUALITY = 80
 """JPEG quality of the stream's picture (OUR CHOICE: PIL's default is 75; the outlines stay crisp)."""
-
-Array = NDArray[np.float64]
 
 
 def _rgb(rgba: ArrayLike) -> tuple[int, int, int]:

@@ -35,6 +35,7 @@ from modman.errors import ConfigurationError, ModmanError
 from modman.model import Model, build_model
 from modman.stream import ScriptedSource, StreamClient, Ticker
 from modman.stream._ratelimit import RateLimitedLog
+from modman.typing import Array
 from modman.validate import is_finite_real, shown
 from modman.viz import configurator, origin
 from modman.viz.cloud import DEFAULT_SAMPLES, Cloud, CloudWorker
@@ -48,7 +49,6 @@ from modman.viz.sliders import JointSliders
 
 __all__ = ["Viewer"]
 
-Array = NDArray[np.float64]
 _log = logging.getLogger("modman.viz")
 TRAIL_PERIOD_S = 0.1
 MAX_FPS = 240.0
