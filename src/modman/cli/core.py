@@ -22,7 +22,14 @@ from modman.cli._common import (
     rich_console,
     save_npy,
 )
-from modman.cli._options import calibration_option, catalog_option, choice_option, codes_argument, json_option
+from modman.cli._options import (
+    calibration_option,
+    catalog_option,
+    choice_option,
+    codes_argument,
+    json_option,
+    path_option,
+)
 from modman.errors import ConfigurationError, ModmanError
 from modman.model import Model
 
@@ -198,13 +205,8 @@ _q_options = [
         help="Joint values, comma separated, one per joint (radians / metres); --q=-0.5,0.2 works.",
     ),
     click.option("--deg", is_flag=True, help="Revolute joint values in degrees."),
-    click.option(
-        "--q-file",
-        type=click.Path(dir_okay=False),
-        default=None,
-        help="Batch of joint values: .npy of shape (B, n).",
-    ),
-    click.option("--out", type=click.Path(dir_okay=False), default=None, help="Output .npy for --q-file."),
+    path_option("--q-file", help="Batch of joint values: .npy of shape (B, n)."),
+    path_option("--out", help="Output .npy for --q-file."),
 ]
 
 
@@ -359,9 +361,7 @@ def jacobian_cmd(
 
 @click.command("urdf")
 @codes_argument
-@click.option(
-    "-o", "--output", "output", type=click.Path(dir_okay=False), required=True, help="URDF file to write."
-)
+@path_option("-o", "--output", "output", required=True, help="URDF file to write.")
 @click.option("--name", default="modman", show_default=True, help="Robot name.")
 @click.option("--no-visuals", is_flag=True, help="Leave out the visual and collision geometry.")
 @click.option(
@@ -408,12 +408,7 @@ def urdf_cmd(
 @click.option(
     "--canonical", is_flag=True, help="Reorder chains canonically (depth first, child ports ascending)."
 )
-@click.option(
-    "--to-file",
-    type=click.Path(dir_okay=False),
-    default=None,
-    help="Write the assembly file (.json or .yaml) instead of printing codes.",
-)
+@path_option("--to-file", help="Write the assembly file (.json or .yaml) instead of printing codes.")
 @catalog_option
 @json_option
 def codes_cmd(

@@ -14,6 +14,7 @@ from modman.cli._options import (
     catalog_option,
     choice_option,
     json_option,
+    path_option,
     plot_option,
     port_option,
     seconds_option,
@@ -53,20 +54,16 @@ from modman.design.errors import DesignError
 @click.option(
     "--timeout", type=float, default=10.0, show_default=True, help="Seconds to wait for a Dask scheduler."
 )
-@click.option(
+@path_option(
     "--checkpoint",
     "checkpoint_path",
-    default=None,
     metavar="FILE",
-    type=click.Path(dir_okay=False),
     help="Exhaustive search: append finished partitions to this SQLite file (must not exist).",
 )
-@click.option(
+@path_option(
     "--resume",
     "resume_path",
-    default=None,
     metavar="FILE",
-    type=click.Path(dir_okay=False),
     help="Continue the exhaustive search checkpointed in FILE (started there when missing).",
 )
 @click.option("--view", is_flag=True, help="Open the best assembly in the viewer (modman view).")

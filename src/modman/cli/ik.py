@@ -183,20 +183,14 @@ def _print(model: Model, res: Any, names: list[str], batch: bool) -> None:
     help="What to reach: the pose, the position only, or position + approach (z) axis.",
 )
 @opt.seed_option("Seed of the restarts.")
-@click.option(
-    "--restarts", type=click.IntRange(0, 10_000), default=100, show_default=True, help="Random restarts."
-)
-@click.option(
-    "--max-iterations", type=click.IntRange(1, 10_000), default=30, show_default=True, help="Per attempt."
-)
+@opt.int_option("--restarts", low=0, high=10_000, default=100, help="Random restarts.")
+@opt.int_option("--max-iterations", low=1, high=10_000, default=30, help="Per attempt.")
 @click.option("--tol-position", type=float, default=1e-6, show_default=True, help="Success threshold, m.")
 @click.option(
     "--tol-orientation", type=float, default=1e-6, show_default=True, help="Success threshold, rad."
 )
 @click.option("--rest", "rest_text", metavar="Q", default=None, help="Rest posture for redundant arms.")
-@click.option(
-    "--out", type=click.Path(dir_okay=False), default=None, help="Batch: save q (B, n) to this .npy."
-)
+@opt.path_option("--out", help="Batch: save q (B, n) to this .npy.")
 @opt.catalog_option
 @opt.calibration_option
 @opt.json_option

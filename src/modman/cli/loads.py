@@ -17,7 +17,14 @@ import click
 import numpy as np
 
 from modman.cli._common import emit_json, get_model, load_q_batch, parse_q, rich_console
-from modman.cli._options import calibration_option, catalog_option, codes_argument, json_option, seed_option
+from modman.cli._options import (
+    calibration_option,
+    catalog_option,
+    codes_argument,
+    json_option,
+    path_option,
+    seed_option,
+)
 from modman.errors import ConfigurationError
 from modman.validate import number
 
@@ -34,7 +41,7 @@ def _fmt_q(q: np.ndarray) -> str:
     "--payload", type=float, default=0.0, show_default=True, help="Payload at every end effector (kg)."
 )
 @click.option("--q", "q_text", default=None, metavar="Q", help="One configuration, comma separated.")
-@click.option("--q-file", default=None, type=click.Path(dir_okay=False), help="Configurations: .npy (B, n).")
+@path_option("--q-file", help="Configurations: .npy (B, n).")
 @click.option("--deg", is_flag=True, help="Revolute values of --q / --q-file in degrees.")
 @click.option("--samples", type=int, default=2000, show_default=True, help="Workspace sample size.")
 @seed_option("Seed of the workspace sample.")

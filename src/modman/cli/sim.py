@@ -17,9 +17,7 @@ from modman.errors import ConfigurationError, ModmanError
 
 @click.command("mjcf")
 @opt.codes_argument
-@click.option(
-    "-o", "--output", "output", type=click.Path(dir_okay=False), required=True, help="MJCF file to write."
-)
+@opt.path_option("-o", "--output", "output", required=True, help="MJCF file to write.")
 @click.option("--name", default="modman", show_default=True, help="Model name.")
 @click.option("--timestep", type=float, default=1e-3, show_default=True, help="Physics time step (s).")
 @click.option("--no-visuals", is_flag=True, help="Leave out all geometry (meshes and capsules).")

@@ -14,6 +14,7 @@ from modman.cli._options import (
     catalog_option,
     host_option,
     json_option,
+    number_option,
     port_option,
     realtime_option,
     seconds_option,
@@ -23,9 +24,7 @@ from modman.errors import ModmanError
 
 def _rate_option(help: str) -> Any:
     """``--rate HZ``: frames per second of a stream server, 1 to 1000."""
-    return click.option(
-        "--rate", type=click.FloatRange(1.0, 1000.0), default=100.0, show_default=True, help=help
-    )
+    return number_option("--rate", low=1.0, high=1000.0, default=100.0, help=help)
 
 
 def _stop_on_signals() -> threading.Event:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import click
 
 from modman.cli._common import get_assembly, get_catalog
-from modman.cli._options import catalog_option
+from modman.cli._options import catalog_option, number_option, port_option, seconds_option
 from modman.cli.stream import _stop_on_signals
 from modman.errors import ConfigurationError
 
@@ -15,18 +15,14 @@ from modman.errors import ConfigurationError
 @click.option(
     "--connect", "address", default=None, metavar="HOST:PORT", help="Follow a stream server instead."
 )
-@click.option(
-    "--port", type=click.IntRange(0, 65535), default=8080, show_default=True, help="Web server port."
-)
+@port_option("--port", default=8080, help="Web server port.")
 @click.option(
     "--host",
     default="127.0.0.1",
     show_default=True,
     help="Address the web server binds; e.g. 0.0.0.0 to let other machines open the page.",
 )
-@click.option(
-    "--fps", type=click.FloatRange(1.0, 120.0), default=30.0, show_default=True, help="Redraw rate."
-)
+@number_option("--fps", low=1.0, high=120.0, default=30.0, help="Redraw rate.")
 @click.option(
     "--allow-origin",
     "allow_origins",
@@ -35,7 +31,7 @@ from modman.errors import ConfigurationError
     help="Also accept the viewer's WebSocket from pages of this origin (e.g. a reverse proxy's "
     "https://robots.example.org); every other page is refused at the handshake. Repeatable.",
 )
-@click.option("--duration", type=click.FloatRange(0.0, None), default=None, help="Stop after S seconds.")
+@seconds_option("--duration", help="Stop after S seconds.")
 @click.option(
     "--scene", "scene_path", default=None, help="Obstacles to draw, with a tool gizmo that plans around them."
 )

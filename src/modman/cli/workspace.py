@@ -13,6 +13,7 @@ from modman.cli._options import (
     catalog_option,
     choice_option,
     codes_argument,
+    int_option,
     json_option,
     plot_option,
     seed_option,
@@ -27,12 +28,8 @@ def _sampling_options(f: Any) -> Any:
     f = click.option("--voxel", type=float, default=DEFAULT_VOXEL, show_default=True, help="Voxel edge, m.")(
         f
     )
-    return click.option(
-        "--samples",
-        type=click.IntRange(min=1),
-        default=DEFAULT_SAMPLES,
-        show_default=True,
-        help="Joint-space samples, uniform within the limits.",
+    return int_option(
+        "--samples", low=1, default=DEFAULT_SAMPLES, help="Joint-space samples, uniform within the limits."
     )(f)
 
 
