@@ -432,11 +432,6 @@ class Checkpoint:
         except sqlite3.DatabaseError as exc:
             raise DesignError(f"{self.path}: not a modman checkpoint ({exc})") from None
 
-    def done(self) -> dict[str, list[Evaluation]]:
-        """Every finished partition's evaluations, by partition key (all in memory at once:
-        :meth:`rows` reads one partition at a time)."""
-        return dict(self.rows())
-
     def rows(self) -> Iterator[tuple[str, list[Evaluation]]]:
         """Each finished partition's key and evaluations, one partition at a time.
 

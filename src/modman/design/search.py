@@ -215,7 +215,7 @@ def _chunks(asked: list[Candidate], capacity: int, batch_size: int | None) -> li
     if batch_size is None:
         n = max(1, math.ceil(2 * capacity / IN_FLIGHT))
         batch_size = max(1, math.ceil(len(asked) / n))
-    return [asked[i : i + batch_size] for i in range(0, len(asked), batch_size)]
+    return _batches(asked, capacity, batch_size)
 
 
 def _drive(
