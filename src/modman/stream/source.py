@@ -24,7 +24,7 @@ from typing import Any, NamedTuple, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike
 
-from modman import so3
+from modman import so3, validate
 from modman.catalog import Catalog
 from modman.errors import ConfigurationError
 from modman.model import Model, build_model
@@ -101,8 +101,6 @@ def pose7(pose: ArrayLike, name: str = "pose") -> tuple[float, ...]:
     Raises:
         ConfigurationError: Neither shape, non-finite numbers, or a quaternion far from unit length.
     """
-    from modman import validate
-
     a = np.asarray(pose, dtype=np.float64) if not isinstance(pose, np.ndarray) else pose
     if a.shape == (4, 4):
         T = validate.array(a, name, (4, 4))
